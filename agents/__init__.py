@@ -1,0 +1,1 @@
+"""Stable-baselines3 agent factories for the complexity-augmented environments."""

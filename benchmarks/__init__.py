@@ -1,0 +1,1 @@
+"""Runnable benchmark modules (``python -m benchmarks.<name> --help``); each takes --json."""
