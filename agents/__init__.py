@@ -1,1 +1,26 @@
-"""Stable-baselines3 agent factories for the complexity-augmented environments."""
+"""Stable-baselines3 agents for the complexity-augmented environments.
+
+``AgentConfig`` holds the hyper-parameters every variant shares, ``make_agent`` builds a DQN
+or PPO agent, ``make_variant_env`` shapes what each variant observes, and ``evaluate`` plays
+fixed held-out scenarios with the deterministic policy.
+"""
+
+from agents.config import ALGOS, AgentConfig
+from agents.evaluation import EpisodeResult, eval_seeds, evaluate, run_episode
+from agents.extractor import DictFlattenExtractor
+from agents.factory import make_agent
+from agents.variants import VARIANTS, VariantObservation, make_variant_env
+
+__all__ = [
+    "ALGOS",
+    "VARIANTS",
+    "AgentConfig",
+    "DictFlattenExtractor",
+    "EpisodeResult",
+    "VariantObservation",
+    "eval_seeds",
+    "evaluate",
+    "make_agent",
+    "make_variant_env",
+    "run_episode",
+]

@@ -1,0 +1,66 @@
+"""Agent hyper-parameters: one frozen config per algorithm, shared by every variant."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+ALGOS = ("dqn", "ppo")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Hyper-parameters of an SB3 agent; every variant of a comparison gets the same ones.
+
+    The DQN defaults are those of highway-env's stable-baselines3 DQN example
+    (``scripts/sb3_highway_dqn.py``): MLP 256-256, lr 5e-4, buffer 15k, learning_starts 200,
+    batch 32, gamma 0.8, one gradient step per environment step, target update every 50.
+    """
+
+    algo: str = "dqn"
+    net_arch: tuple[int, ...] = (256, 256)
+    learning_rate: float = 5e-4
+    gamma: float = 0.8
+    batch_size: int = 32
+    # DQN
+    buffer_size: int = 15_000
+    learning_starts: int = 200
+    train_freq: int = 1  # [environment steps]
+    gradient_steps: int = 1
+    target_update_interval: int = 50  # [environment steps]
+    exploration_fraction: float = 0.1  # SB3's default, as in the example
+    exploration_final_eps: float = 0.05
+    # PPO
+    n_steps: int = 256  # [environment steps per update]
+    n_epochs: int = 10
+    ent_coef: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        if not self.net_arch or any(int(h) <= 0 for h in self.net_arch):
+            raise ValueError(f"net_arch must be positive layer sizes, got {self.net_arch}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
+        if self.learning_rate <= 0 or self.batch_size <= 0:
+            raise ValueError("learning_rate and batch_size must be positive")
+
+    @classmethod
+    def for_algo(cls, algo: str, **overrides: Any) -> AgentConfig:
+        """The defaults for ``algo`` with ``overrides``; an unknown key raises, naming it."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise TypeError(f"unknown AgentConfig field(s): {', '.join(unknown)}")
+        base = cls(algo=algo)
+        if algo == "ppo":
+            base = replace(base, learning_rate=3e-4, batch_size=64, gamma=0.8)
+        return replace(base, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+
+__all__ = ["ALGOS", "AgentConfig"]

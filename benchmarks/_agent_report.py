@@ -1,0 +1,277 @@
+"""The report of ``benchmarks.compare_agents``: results.json, summary.json, report.md, PNGs."""
+
+from __future__ import annotations
+
+import io
+import platform
+import subprocess
+import warnings
+from collections import defaultdict
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envcomplex.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from envcomplex.stats import bootstrap_ci, sign_flip_p_value
+
+METRICS = {  # key in an episode row -> (label, how a row gives the value)
+    "return": ("return", lambda r: r["episode_return"]),
+    "crash_rate": ("crash rate", lambda r: float(r["crashed"])),
+    "speed": ("mean speed [m/s]", lambda r: r["mean_speed"]),
+}
+PACKAGES = ("envcomplex", "torch", "stable-baselines3", "gymnasium", "highway-env", "numpy")
+
+
+def _by_seed(rows: list[dict], variant: str, metric: str) -> dict[int, dict[int, float]]:
+    """{seed: {scenario_seed: value}} of one variant."""
+    pick = METRICS[metric][1]
+    out: dict[int, dict[int, float]] = defaultdict(dict)
+    for r in rows:
+        if r["variant"] == variant:
+            out[r["seed"]][r["scenario_seed"]] = float(pick(r))
+    return out
+
+
+def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
+    """Per-variant intervals and paired differences against ``baseline``."""
+    summary: dict[str, Any] = {"variants": {}, "differences_vs_baseline": {}}
+    for v in variants:
+        summary["variants"][v] = {
+            m: bootstrap_ci([list(s.values()) for s in _by_seed(rows, v, m).values()]).to_dict()
+            for m in METRICS
+        }
+    if "baseline" not in variants:
+        return summary
+    for v in variants:
+        if v == "baseline":
+            continue
+        diffs: dict[str, Any] = {}
+        for m in METRICS:
+            base, other = _by_seed(rows, "baseline", m), _by_seed(rows, v, m)
+            per_seed = []
+            for seed in sorted(set(base) & set(other)):
+                shared = sorted(set(base[seed]) & set(other[seed]))
+                per_seed.append([other[seed][k] - base[seed][k] for k in shared])
+            interval = bootstrap_ci(per_seed)
+            seed_means = [float(np.mean(d)) for d in per_seed if d]
+            diffs[m] = {**interval.to_dict(), "p_sign_flip": sign_flip_p_value(seed_means)}
+        summary["differences_vs_baseline"][v] = diffs
+    return summary
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _git_commit() -> str:
+    try:
+        root = Path(__file__).resolve().parents[1]
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        return commit + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+
+
+def _png(fig) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    return buffer.getvalue()
+
+
+def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Path) -> Path:
+    """Training episode return against timesteps, mean over seeds per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for v in variants:
+        curves = [r["curve"] for r in results.values() if r["spec"]["variant"] == v]
+        if not curves:
+            continue
+        horizon = max(r["spec"]["timesteps"] for r in results.values())
+        edges = np.linspace(0, horizon, 21)
+        binned = []
+        for c in curves:
+            t, y = np.asarray(c["timesteps"]), np.asarray(c["returns"])
+            binned.append(
+                [
+                    y[(t > a) & (t <= b)].mean() if ((t > a) & (t <= b)).any() else np.nan
+                    for a, b in zip(edges[:-1], edges[1:])
+                ]
+            )
+        binned = np.asarray(binned, dtype=float)
+        centre = (edges[:-1] + edges[1:]) / 2
+        with warnings.catch_warnings():  # bins no episode ended in stay empty (NaN)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(binned, axis=0)
+            low, high = np.nanmin(binned, axis=0), np.nanmax(binned, axis=0)
+        (line,) = ax.plot(centre, mean, label=f"{v} ({len(curves)} seeds)")
+        ax.fill_between(centre, low, high, color=line.get_color(), alpha=0.15)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("training episode return")
+    ax.set_title("Learning curves (mean over seeds; band: min-max)")
+    ax.legend()
+    fig.tight_layout()
+    data = _png(fig)
+    plt.close(fig)
+    return atomic_write_bytes(path, data)
+
+
+def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
+    """Return, crash rate and speed per variant with their 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4 * len(METRICS), 3.6), dpi=110)
+    for ax, (metric, (label, _)) in zip(axes, METRICS.items()):
+        stats = [summary["variants"][v][metric] for v in variants]
+        mean, low, high = (
+            np.array([np.nan if _missing(s[k]) else s[k] for s in stats], float)
+            for k in ("mean", "ci_low", "ci_high")
+        )
+        ax.bar(variants, mean, yerr=[mean - low, high - mean], capsize=4, color="#4c72b0")
+        ax.set_title(label)
+        ax.tick_params(axis="x", rotation=20)
+    fig.suptitle("Held-out evaluation (95 % hierarchical bootstrap intervals)")
+    fig.tight_layout()
+    data = _png(fig)
+    plt.close(fig)
+    return atomic_write_bytes(path, data)
+
+
+def _missing(value: float | None) -> bool:
+    return value is None or value != value  # None after JSON, NaN before
+
+
+def _fmt(d: dict[str, Any], digits: int = 3) -> str:
+    if _missing(d["mean"]):
+        return "–"
+    return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
+
+
+def write_report(
+    out: Path,
+    args: Any,
+    specs: list[Any],
+    results: dict[str, dict],
+    failures: dict[str, str],
+    command: str,
+) -> dict[str, Any]:
+    """Write results.json, summary.json, report.md and the PNGs; return the summary."""
+    variants = [
+        v for v in args.variants if any(r["spec"]["variant"] == v for r in results.values())
+    ]
+    rows = [row for name in sorted(results) for row in results[name]["episodes"]]
+    atomic_write_json(out / "results.json", rows)
+    summary = summarise(rows, variants)
+    summary.update(
+        {
+            "command": command,
+            "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
+            "versions": _versions(),
+            "git_commit": _git_commit(),
+            "runs_planned": len(specs),
+            "runs_finished": len(results),
+            "runs_failed": sorted(failures),
+            "training": {
+                name: {
+                    "ep_rew_mean_last100": r["ep_rew_mean_last100"],
+                    "ep_len_mean_last100": r["ep_len_mean_last100"],
+                    "train_s": r["train_s"],
+                }
+                for name, r in sorted(results.items())
+            },
+        }
+    )
+    atomic_write_json(out / "summary.json", summary)
+    lines = [
+        "# Agents with and without complexity",
+        "",
+        f"Command: `{command}`  ",
+        f"Git commit: `{summary['git_commit']}`  ",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in summary["versions"].items()),
+        "",
+        f"Environment `{args.env}`, algorithm {args.algo}, {args.seeds} training seeds x "
+        f"{args.timesteps} steps per variant, {args.eval_episodes} held-out evaluation "
+        f"scenarios per run (deterministic policy). Runs finished: {len(results)} of "
+        f"{len(specs)}.",
+        "",
+        "## Per variant (mean [95 % hierarchical bootstrap interval])",
+        "",
+        "| variant | return | crash rate | mean speed [m/s] | seeds |",
+        "|---|---|---|---|---|",
+    ]
+    for v in variants:
+        s = summary["variants"][v]
+        lines.append(
+            f"| {v} | {_fmt(s['return'])} | {_fmt(s['crash_rate'])} | {_fmt(s['speed'], 2)} "
+            f"| {s['return']['n_seeds']} |"
+        )
+    if summary["differences_vs_baseline"]:
+        lines += [
+            "",
+            "## Paired differences against baseline (variant - baseline)",
+            "",
+            "Paired by training seed and evaluation scenario; p from a sign-flip test on the "
+            "per-seed mean differences (with few seeds, no p-value can be small: 2 seeds give "
+            "p >= 0.5).",
+            "",
+            "| variant | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for v, d in summary["differences_vs_baseline"].items():
+            cells = []
+            for m, digits in (("return", 3), ("crash_rate", 3), ("speed", 2)):
+                p = d[m]["p_sign_flip"]
+                cells += [_fmt(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
+            lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Training",
+        "",
+        "| run | ep_rew_mean (last 100) | ep_len_mean | train s |",
+        "|---|---|---|---|",
+    ]
+    for name, t in summary["training"].items():
+        rew = "–" if t["ep_rew_mean_last100"] is None else f"{t['ep_rew_mean_last100']:.2f}"
+        length = "–" if t["ep_len_mean_last100"] is None else f"{t['ep_len_mean_last100']:.1f}"
+        lines.append(f"| {name} | {rew} | {length} | {t['train_s']:.0f} |")
+    if results:
+        plot_learning_curves(results, variants, out / "learning_curves.png")
+        plot_bars(summary, variants, out / "evaluation.png")
+        lines += [
+            "",
+            "![learning curves](learning_curves.png)",
+            "",
+            "![evaluation](evaluation.png)",
+        ]
+    if failures:
+        lines += ["", "## Failed runs", ""]
+        for name, error in sorted(failures.items()):
+            lines += [f"### {name}", "", "```", error.strip()[-2000:], "```", ""]
+    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    return summary
+
+
+__all__ = ["plot_bars", "plot_learning_curves", "summarise", "write_report"]

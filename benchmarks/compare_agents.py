@@ -1,0 +1,314 @@
+"""Train RL agents with and without the complexity feature and compare how they drive.
+
+Every variant (``baseline``, ``complexity``, ``oracle``, ``noise``; see ``agents.variants``)
+is trained with the same algorithm, hyper-parameters, budget and seeds, then evaluated with
+its deterministic policy on the same held-out scenario seeds. The report gives each
+variant's mean and 95 % hierarchical-bootstrap interval of return, crash rate and speed,
+and the paired differences against ``baseline``.
+
+    python -m benchmarks.compare_agents                      # quick preset (< 15 min)
+    python -m benchmarks.compare_agents --preset full        # >= 5 seeds, 2e4 steps each
+    python -m benchmarks.compare_agents --env highway-fast-v0 --variants baseline noise
+
+Each finished (variant, seed) is written atomically under ``--out``; rerunning the same
+command skips them, Ctrl-C keeps them, and a failed run is reported while the others go on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import hashlib
+import json
+import multiprocessing as mp
+import shlex
+import sys
+import time
+import traceback
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from envcomplex.io import atomic_write_json
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "quick": {"seeds": 2, "timesteps": 3000, "eval_episodes": 10},
+    "full": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30},
+}
+
+
+@dataclass(frozen=True)
+class Args:
+    preset: str = field(default="quick", metadata={"help": "quick (< 15 min) or full"})
+    env: str = field(default="ComplexityHighway-v0", metadata={"help": "gymnasium env id"})
+    variants: tuple[str, ...] = field(
+        default=("baseline", "complexity", "oracle", "noise"),
+        metadata={"help": "variants to train (baseline, complexity, oracle, noise)"},
+    )
+    seeds: int | None = field(default=None, metadata={"help": "training seeds per variant"})
+    timesteps: int | None = field(default=None, metadata={"help": "environment steps per run"})
+    eval_episodes: int | None = field(
+        default=None, metadata={"help": "held-out evaluation episodes per run"}
+    )
+    algo: str = field(default="dqn", metadata={"help": "dqn or ppo"})
+    detector: str = field(
+        default="oracle", metadata={"help": "detector of the Complexity* envs (oracle, yolo)"}
+    )
+    workers: int = field(default=1, metadata={"help": "runs trained in parallel processes"})
+    out: Path | None = field(
+        default=None, metadata={"help": "output folder (default runs/compare-<timestamp>)"}
+    )
+    json: Path | None = field(default=None, metadata={"help": "also write summary.json here"})
+
+    def resolved(self) -> Args:
+        """Fill what the preset decides, and check every value."""
+        from agents import ALGOS, VARIANTS
+
+        if self.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        preset = PRESETS[self.preset]
+        filled = {k: preset[k] if getattr(self, k) is None else getattr(self, k) for k in preset}
+        unknown = [v for v in self.variants if v not in VARIANTS]
+        if unknown or not self.variants:
+            raise ValueError(f"--variants must be among {VARIANTS}, got {list(self.variants)}")
+        if self.algo not in ALGOS:
+            raise ValueError(f"--algo must be one of {ALGOS}, got {self.algo!r}")
+        for key in ("seeds", "timesteps", "eval_episodes"):
+            if filled[key] < 1:
+                raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        _check_env_id(self.env)
+        out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
+        return replace(self, **filled, out=Path(out))
+
+
+def _check_env_id(env_id: str) -> None:
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers highway-env's ids)
+
+    import envs  # noqa: F401  (registers ours)
+
+    if env_id not in gym.registry:
+        ours = sorted(k for k in gym.registry if k.startswith("Complexity"))
+        raise ValueError(
+            f"--env {env_id!r} is not a registered gymnasium id; ours: {ours or 'none yet'}, "
+            "highway-env's: highway-fast-v0, merge-v0, roundabout-v0, ..."
+        )
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.compare_agents",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    for f in fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        kind = {"workers": int, "seeds": int, "timesteps": int, "eval_episodes": int}.get(f.name)
+        if f.name == "variants":
+            p.add_argument(flag, nargs="+", default=list(f.default), help=f.metadata["help"])
+        elif f.name in ("out", "json"):
+            p.add_argument(flag, type=Path, default=None, help=f.metadata["help"])
+        else:
+            p.add_argument(flag, type=kind or str, default=f.default, help=f.metadata["help"])
+    ns = vars(p.parse_args(argv))
+    ns["variants"] = tuple(ns["variants"])
+    return Args(**ns)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: a variant and a seed, with everything that decides its result."""
+
+    variant: str
+    seed: int
+    env: str
+    algo: str
+    timesteps: int
+    eval_episodes: int
+    env_kwargs: dict[str, Any]
+    agent: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return f"{self.env}__{self.variant}__{self.algo}__seed{self.seed}"
+
+    def key(self) -> str:
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def plan_runs(args: Args) -> list[RunSpec]:
+    from agents import AgentConfig
+
+    env_kwargs = {"detector": args.detector} if args.env.startswith("Complexity") else {}
+    agent = AgentConfig.for_algo(args.algo).to_dict()
+    return [
+        RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)
+        for s in range(args.seeds)
+        for v in args.variants
+    ]
+
+
+def train_and_evaluate(spec: RunSpec, run_dir: Path, progress: Any = None) -> dict[str, Any]:
+    """Train one agent, evaluate it, and return its result (rows, curve, timing)."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+
+    from agents import AgentConfig, eval_seeds, evaluate, make_agent, make_variant_env
+    from envcomplex.seeding import seed_everything
+
+    torch.set_num_threads(1)
+    seed_everything(spec.seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = Monitor(make_variant_env(spec.env, spec.variant, spec.seed, spec.env_kwargs))
+    config = AgentConfig(**{**spec.agent, "net_arch": tuple(spec.agent["net_arch"])})
+    model = make_agent(env, config, seed=spec.seed, tensorboard_log=run_dir.parent.parent / "tb")
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            if progress is not None and self.num_timesteps % 100 == 0:
+                progress.put(100)
+            return True
+
+    start = time.perf_counter()
+    model.learn(spec.timesteps, callback=Progress(), tb_log_name=spec.name)
+    train_s = time.perf_counter() - start
+    curve = {
+        "timesteps": [int(t) for t in _cumsum(env.get_episode_lengths())],
+        "returns": [float(r) for r in env.get_episode_rewards()],
+        "lengths": [int(n) for n in env.get_episode_lengths()],
+    }
+    eval_env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.env_kwargs)
+    episodes = evaluate(model, eval_env, eval_seeds(spec.eval_episodes))
+    eval_env.close()
+    env.close()
+    last = curve["returns"][-100:]
+    return {
+        "key": spec.key(),
+        "spec": asdict(spec),
+        "train_s": train_s,
+        "eval_s": time.perf_counter() - start - train_s,
+        "ep_rew_mean_last100": sum(last) / len(last) if last else None,
+        "ep_len_mean_last100": (sum(curve["lengths"][-100:]) / len(last) if last else None),
+        "curve": curve,
+        "episodes": [{"variant": spec.variant, "seed": spec.seed, **e.to_dict()} for e in episodes],
+    }
+
+
+def _cumsum(values: list[int]) -> list[int]:
+    total, out = 0, []
+    for v in values:
+        total += v
+        out.append(total)
+    return out
+
+
+def _worker(job: tuple[RunSpec, str, Any]) -> tuple[str, dict[str, Any] | None, str | None]:
+    spec, run_dir, progress = job
+    try:
+        result = train_and_evaluate(spec, Path(run_dir), progress)
+    except Exception:  # a failed run is reported; the others go on
+        return spec.name, None, traceback.format_exc()
+    atomic_write_json(Path(run_dir) / "result.json", result)
+    return spec.name, result, None
+
+
+def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """The saved result of ``spec`` in ``run_dir``, or None; a result of another spec raises."""
+    path = run_dir / "result.json"
+    if not path.is_file():
+        return None
+    result = json.loads(path.read_text())
+    if result.get("key") != spec.key():
+        raise ValueError(
+            f"{path} holds a run with other settings than this command's {spec.name}; "
+            "use another --out or remove it"
+        )
+    return result
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    from tqdm import tqdm
+
+    from benchmarks._agent_report import write_report
+
+    args = parse_args(argv).resolved()
+    out: Path = args.out  # type: ignore[assignment]
+    specs = plan_runs(args)
+    results, failures, todo = {}, {}, []
+    for spec in specs:
+        done = load_finished(out / "runs" / spec.name, spec)
+        if done is None:
+            todo.append(spec)
+        else:
+            results[spec.name] = done
+    print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
+    bar = tqdm(total=sum(s.timesteps for s in todo), unit="step", desc="training", smoothing=0)
+    try:
+        if args.workers == 1 or len(todo) <= 1:
+            queue = _InlineQueue(bar)
+            for spec in todo:
+                name, result, error = _worker((spec, str(out / "runs" / spec.name), queue))
+                _collect(name, result, error, results, failures, bar)
+        else:
+            with mp.get_context("spawn").Manager() as manager:
+                queue = manager.Queue()
+                jobs = [(s, str(out / "runs" / s.name), queue) for s in todo]
+                with mp.get_context("spawn").Pool(args.workers) as pool:
+                    pending = pool.imap_unordered(_worker, jobs)
+                    for _ in jobs:
+                        while True:
+                            _drain(queue, bar)
+                            try:
+                                name, result, error = pending.next(timeout=0.5)
+                                break
+                            except mp.TimeoutError:
+                                continue
+                        _collect(name, result, error, results, failures, bar)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"\ninterrupted: {len(results)} finished runs are kept in {out}; rerun to resume")
+        raise SystemExit(130) from None
+    bar.close()
+    command = "python -m benchmarks.compare_agents " + shlex.join(
+        sys.argv[1:] if argv is None else argv
+    )
+    summary = write_report(out, args, specs, results, failures, command)
+    if args.json is not None:
+        atomic_write_json(args.json, summary)
+    print(f"\nreport: {out / 'report.md'}\nresults in {out}")
+    if failures:
+        print(f"{len(failures)} run(s) failed: {', '.join(sorted(failures))} (see report.md)")
+    return summary
+
+
+class _InlineQueue:
+    def __init__(self, bar: Any) -> None:
+        self.bar = bar
+
+    def put(self, n: int) -> None:
+        self.bar.update(n)
+
+
+def _drain(queue: Any, bar: Any) -> None:
+    import queue as queue_module
+
+    while True:
+        try:
+            bar.update(queue.get_nowait())
+        except queue_module.Empty:
+            return
+
+
+def _collect(name, result, error, results, failures, bar) -> None:
+    if error is None:
+        results[name] = result
+    else:
+        failures[name] = error
+        bar.write(f"run {name} failed:\n{error.strip().splitlines()[-1]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""Tests of benchmarks.compare_agents: outputs, resuming, failures and argument checks."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import benchmarks.compare_agents as compare
+
+TINY = ["--env", "highway-fast-v0", "--seeds", "1", "--timesteps", "40", "--eval-episodes", "2"]
+
+
+def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
+    out = tmp_path / "cmp"
+    argv = [*TINY, "--variants", "baseline", "noise", "--out", str(out)]
+    summary = compare.main([*argv, "--json", str(tmp_path / "s.json")])
+    for name in (
+        "results.json",
+        "summary.json",
+        "report.md",
+        "learning_curves.png",
+        "evaluation.png",
+    ):
+        assert (out / name).is_file(), name
+    rows = json.loads((out / "results.json").read_text())
+    assert len(rows) == 2 * 1 * 2  # variants x seeds x episodes
+    assert {r["variant"] for r in rows} == {"baseline", "noise"}
+    assert {r["scenario_seed"] for r in rows} == {1_000_000, 1_000_001}
+    for key in (
+        "episode_return",
+        "crashed",
+        "mean_speed",
+        "distance",
+        "lane_changes",
+        "mean_complexity_predicted",
+        "mean_complexity_true",
+    ):
+        assert key in rows[0]
+    assert set(summary["variants"]) == {"baseline", "noise"}
+    assert "noise" in summary["differences_vs_baseline"]
+    assert json.loads((tmp_path / "s.json").read_text())["runs_finished"] == 2
+    report = (out / "report.md").read_text()
+    assert "| baseline |" in report and "Git commit" in report and "stable-baselines3" in report
+    assert list((out / "tb").iterdir())  # TensorBoard logs per run
+
+    def must_not_train(*_args, **_kwargs):
+        raise AssertionError("a finished run was trained again")
+
+    original = compare.train_and_evaluate
+    compare.train_and_evaluate = must_not_train
+    try:
+        compare.main(argv)  # the same command: everything is skipped
+    finally:
+        compare.train_and_evaluate = original
+    assert "2 finished before, 0 to train" in capsys.readouterr().out
+
+
+def test_other_settings_in_the_same_folder_are_refused(tmp_path) -> None:
+    out = str(tmp_path / "cmp")
+    compare.main([*TINY, "--variants", "baseline", "--out", out])
+    with pytest.raises(ValueError, match="other settings"):
+        compare.main([*TINY[:-1], "3", "--variants", "baseline", "--out", out])
+
+
+def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
+    out = tmp_path / "cmp"
+    # highway-fast-v0 predicts no complexity: the oracle run fails, baseline still runs.
+    summary = compare.main([*TINY, "--variants", "baseline", "oracle", "--out", str(out)])
+    assert summary["runs_failed"] == ["highway-fast-v0__oracle__dqn__seed0"]
+    assert summary["runs_finished"] == 1
+    report = (out / "report.md").read_text()
+    assert "## Failed runs" in report and "needs an environment that predicts" in report
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--variants", "fancy"], "--variants must be among"),
+        (["--algo", "sac"], "--algo must be one of"),
+        (["--preset", "huge"], "--preset must be one of"),
+        (["--seeds", "0"], "--seeds must be >= 1"),
+        (["--workers", "0"], "--workers must be >= 1"),
+        (["--env", "Nowhere-v0"], "'Nowhere-v0' is not a registered gymnasium id"),
+    ],
+)
+def test_bad_arguments(argv, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        compare.parse_args(argv).resolved()
+
+
+def test_presets_fill_what_is_not_given() -> None:
+    quick = compare.parse_args(["--env", "highway-fast-v0"]).resolved()
+    full = compare.parse_args(["--env", "highway-fast-v0", "--preset", "full", "--seeds", "7"])
+    full = full.resolved()
+    assert (quick.seeds, quick.timesteps) == (2, 3000)
+    assert (full.seeds, full.timesteps) == (7, 20_000)
+    assert str(quick.out).startswith("runs/compare-")
