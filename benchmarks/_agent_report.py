@@ -71,7 +71,8 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _git_commit() -> str:
+def git_commit() -> str:
+    """The checkout's commit, marked when tracked files differ from it."""
     try:
         root = Path(__file__).resolve().parents[1]
         commit = subprocess.run(
@@ -177,6 +178,7 @@ def write_report(
     results: dict[str, dict],
     failures: dict[str, str],
     command: str,
+    commit: str,
 ) -> dict[str, Any]:
     """Write results.json, summary.json, report.md and the PNGs; return the summary."""
     variants = [
@@ -190,7 +192,7 @@ def write_report(
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
             "versions": _versions(),
-            "git_commit": _git_commit(),
+            "git_commit": commit,
             "runs_planned": len(specs),
             "runs_finished": len(results),
             "runs_failed": sorted(failures),
@@ -274,4 +276,4 @@ def write_report(
     return summary
 
 
-__all__ = ["plot_bars", "plot_learning_curves", "summarise", "write_report"]
+__all__ = ["git_commit", "plot_bars", "plot_learning_curves", "summarise", "write_report"]

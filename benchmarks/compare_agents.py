@@ -232,9 +232,10 @@ def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from tqdm import tqdm
 
-    from benchmarks._agent_report import write_report
+    from benchmarks._agent_report import git_commit, write_report
 
     args = parse_args(argv).resolved()
+    commit = git_commit()  # at the start: the code that trains is the code reported
     out: Path = args.out  # type: ignore[assignment]
     specs = plan_runs(args)
     results, failures, todo = {}, {}, []
@@ -275,7 +276,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     command = "python -m benchmarks.compare_agents " + shlex.join(
         sys.argv[1:] if argv is None else argv
     )
-    summary = write_report(out, args, specs, results, failures, command)
+    summary = write_report(out, args, specs, results, failures, command, commit)
     if args.json is not None:
         atomic_write_json(args.json, summary)
     print(f"\nreport: {out / 'report.md'}\nresults in {out}")

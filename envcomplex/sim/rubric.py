@@ -1,0 +1,204 @@
+"""The "simulated volunteer": a complexity level 0..4 for each window of simulated driving.
+
+BDD100K's labels came from people watching the videos (the paper's Table III); in the
+simulator a documented rubric stands in for them, computed from the simulator's ground
+truth rather than from pixels. At every simulation step :class:`SceneObserver` measures,
+in the ego's frame:
+
+- ``n_in_view``: vehicles ahead inside the camera's field of view (half-angle 32°, as a
+  1020 px focal length on a 1280 px image) and range (80 m);
+- ``min_gap_m``: the bumper-to-bumper gap to the nearest vehicle in the ego's corridor
+  (``|lateral offset| < 2.5 m``), ahead or behind;
+- ``min_ttc_s``: the smallest time-to-collision in that corridor (vehicles closing in);
+- ``rel_speed``: the mean |longitudinal speed difference| of vehicles within 40 m;
+- ``lane_changes``, ``hard_brakes``: lane changes and decelerations below -3 m/s² of
+  vehicles within 50 m since the previous step (the ego's own hard braking included);
+- ``crashed``: the ego has collided.
+
+:func:`window_score` turns a window of steps into one score,
+
+    score =  mean(n_in_view) / 8
+           + max(clip((20 m - gap) / 20 m, 0, 1))
+           + max(clip((5 s - ttc) / 5 s, 0, 1))
+           + 0.5 * mean(rel_speed) / (10 m/s)
+           + 0.5 * min(lane changes, 4) / 2
+           + 0.5 * min(hard brakes, 4) / 2
+           + condition (day 0, rain 0.4, night 0.6)
+           + 2 * crashed,
+
+and :func:`score_to_level` cuts it at four thresholds. :func:`calibrate_thresholds` places
+them so that the levels of a dataset follow the paper's Table II (32.8 / 44.8 / 18.6 / 3.2 /
+0.5 %); the dataset maker calibrates on its own windows and records the thresholds.
+
+What this is not: people's judgement. The rubric rewards what it measures (traffic, gaps,
+closing speeds, manoeuvres, visibility); it knows nothing of pedestrians, signs or road
+works, which highway-env does not simulate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+
+TABLE_II_FREQUENCIES = (0.3284, 0.4483, 0.1859, 0.0323, 0.0052)  # paper, levels 0..4
+CONDITION_WEIGHT = {"day": 0.0, "rain": 0.4, "night": 0.6}
+# Provisional thresholds, calibrated to Table II on 1,500 windows of 4 s from randomised
+# highway-fast-v0 scenarios with IDM egos (seed 0); datasets recalibrate their own.
+DEFAULT_THRESHOLDS = (0.9, 1.6, 2.6, 3.4)
+
+VIEW_HALF_ANGLE_RAD = math.atan(640 / 1020)  # about 32°
+VIEW_RANGE_M = 80.0
+CORRIDOR_HALF_WIDTH_M = 2.5
+NEAR_M = 40.0
+EVENT_RANGE_M = 50.0
+HARD_BRAKE_MS2 = -3.0
+
+
+@dataclass(frozen=True)
+class SceneFrame:
+    """What the rubric measures at one simulation step."""
+
+    n_in_view: int
+    min_gap_m: float
+    min_ttc_s: float
+    rel_speed: float  # [m/s]
+    lane_changes: int
+    hard_brakes: int
+    crashed: bool
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class SceneObserver:
+    """Measures :class:`SceneFrame` s step by step; remembers each vehicle's last lane and
+    speed to count lane changes and hard braking. Call :meth:`reset` at every episode."""
+
+    def __init__(self) -> None:
+        self._last: dict[int, tuple[tuple, float]] = {}
+
+    def reset(self) -> None:
+        self._last.clear()
+
+    def observe(self, env: gym.Env, dt: float) -> SceneFrame:
+        """Measure the scene of ``env`` now; ``dt`` [s] is the time since the last call."""
+        if dt <= 0:
+            raise ValueError(f"dt must be positive, got {dt}")
+        base = env.unwrapped
+        ego = base.vehicle
+        others = [v for v in base.road.vehicles if v is not ego]
+        lane_changes = hard_brakes = 0
+        last = self._last.get(id(ego))
+        if last is not None and (ego.speed - last[1]) / dt < HARD_BRAKE_MS2:
+            hard_brakes += 1
+        memory = {id(ego): (tuple(ego.lane_index), float(ego.speed))}
+        if not others:
+            self._last = memory
+            return SceneFrame(0, math.inf, math.inf, 0.0, 0, hard_brakes, bool(ego.crashed))
+        c, s = math.cos(ego.heading), math.sin(ego.heading)
+        positions = np.array([v.position for v in others]) - ego.position
+        dx = positions[:, 0] * c + positions[:, 1] * s  # (N,) ahead of the ego [m]
+        dy = -positions[:, 0] * s + positions[:, 1] * c  # (N,) to its left [m]
+        headings = np.array([v.heading for v in others])
+        speeds = np.array([v.speed for v in others])
+        v_long = speeds * np.cos(headings - ego.heading)  # (N,) along the ego's heading
+        distance = np.hypot(dx, dy)
+        in_view = (
+            (dx > 0) & (dx <= VIEW_RANGE_M) & (np.abs(dy) <= dx * math.tan(VIEW_HALF_ANGLE_RAD) + 1)
+        )
+        corridor = np.abs(dy) < CORRIDOR_HALF_WIDTH_M
+        lengths = np.array([v.LENGTH for v in others])
+        gap = np.abs(dx) - (lengths + ego.LENGTH) / 2
+        closing = np.where(dx > 0, ego.speed - v_long, v_long - ego.speed)  # [m/s]
+        ttc = np.where(
+            corridor & (closing > 0.1), np.maximum(gap, 0) / np.maximum(closing, 0.1), np.inf
+        )
+        near = distance < NEAR_M
+        for v, d in zip(others, distance.tolist()):
+            lane, speed = tuple(v.lane_index), float(v.speed)
+            previous = self._last.get(id(v))
+            if previous is not None and d < EVENT_RANGE_M:
+                before = previous[0]
+                lane_changes += int(before[:2] == lane[:2] and before[2] != lane[2])
+                hard_brakes += int((speed - previous[1]) / dt < HARD_BRAKE_MS2)
+            memory[id(v)] = (lane, speed)
+        self._last = memory
+        return SceneFrame(
+            n_in_view=int(in_view.sum()),
+            min_gap_m=float(gap[corridor].min()) if corridor.any() else math.inf,
+            min_ttc_s=float(ttc.min()),
+            rel_speed=float(np.abs(v_long[near] - ego.speed).mean()) if near.any() else 0.0,
+            lane_changes=lane_changes,
+            hard_brakes=hard_brakes,
+            crashed=bool(ego.crashed),
+        )
+
+
+def window_score(frames: Sequence[SceneFrame], condition: str = "day") -> float:
+    """The rubric's score of a window of frames (see the module docstring)."""
+    if not frames:
+        raise ValueError("window_score needs at least one frame")
+    if condition not in CONDITION_WEIGHT:
+        raise ValueError(f"condition must be one of {sorted(CONDITION_WEIGHT)}, got {condition!r}")
+    n_view = np.mean([f.n_in_view for f in frames])
+    gap = min(f.min_gap_m for f in frames)
+    ttc = min(f.min_ttc_s for f in frames)
+    rel = np.mean([f.rel_speed for f in frames])
+    changes = sum(f.lane_changes for f in frames)
+    brakes = sum(f.hard_brakes for f in frames)
+    return float(
+        n_view / 8
+        + np.clip((20.0 - gap) / 20.0, 0, 1)
+        + np.clip((5.0 - ttc) / 5.0, 0, 1)
+        + 0.5 * rel / 10.0
+        + 0.5 * min(changes, 4) / 2
+        + 0.5 * min(brakes, 4) / 2
+        + CONDITION_WEIGHT[condition]
+        + 2.0 * any(f.crashed for f in frames)
+    )
+
+
+def score_to_level(score: float, thresholds: Sequence[float] = DEFAULT_THRESHOLDS) -> int:
+    """Level 0..4: the number of thresholds the score reaches."""
+    t = np.asarray(thresholds, dtype=float)
+    if t.shape != (4,) or not np.all(np.diff(t) > 0):
+        raise ValueError(f"thresholds must be 4 increasing values, got {list(thresholds)}")
+    if not math.isfinite(score):
+        raise ValueError(f"score must be finite, got {score}")
+    return int(np.searchsorted(t, score, side="right"))
+
+
+def calibrate_thresholds(
+    scores: Sequence[float], frequencies: Sequence[float] = TABLE_II_FREQUENCIES
+) -> tuple[float, float, float, float]:
+    """Thresholds that split ``scores`` into levels with the given ``frequencies``.
+
+    Each threshold is the quantile at the cumulative frequency of the levels below it, so
+    ``score_to_level`` then reproduces the frequencies up to ties.
+    """
+    s = np.asarray(scores, dtype=float)
+    p = np.asarray(frequencies, dtype=float)
+    if s.ndim != 1 or len(s) < 20 or not np.isfinite(s).all():
+        raise ValueError(f"need at least 20 finite scores to calibrate, got {s.shape}")
+    if p.shape != (5,) or (p <= 0).any() or not math.isclose(p.sum(), 1.0, abs_tol=1e-3):
+        raise ValueError(f"frequencies must be 5 positive shares summing to 1, got {list(p)}")
+    cuts = np.quantile(s, np.cumsum(p)[:4])
+    for k in range(1, 4):  # ties in the scores: keep the thresholds strictly increasing
+        cuts[k] = max(cuts[k], np.nextafter(cuts[k - 1], math.inf))
+    return tuple(float(c) for c in cuts)  # type: ignore[return-value]
+
+
+__all__ = [
+    "CONDITION_WEIGHT",
+    "DEFAULT_THRESHOLDS",
+    "TABLE_II_FREQUENCIES",
+    "SceneFrame",
+    "SceneObserver",
+    "calibrate_thresholds",
+    "score_to_level",
+    "window_score",
+]

@@ -1,0 +1,139 @@
+"""Tests of envcomplex.sim.rubric: the measured scene, the score, levels and calibration."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import highway_env  # noqa: F401
+import numpy as np
+import pytest
+from highway_env.vehicle.behavior import IDMVehicle
+
+from envcomplex.sim.rubric import (
+    TABLE_II_FREQUENCIES,
+    SceneFrame,
+    SceneObserver,
+    calibrate_thresholds,
+    score_to_level,
+    window_score,
+)
+
+QUIET = SceneFrame(0, math.inf, math.inf, 0.0, 0, 0, False)
+
+
+def frame(**changes) -> SceneFrame:
+    return SceneFrame(**{**QUIET.to_dict(), **changes})
+
+
+def test_score_terms_by_hand() -> None:
+    assert window_score([QUIET]) == 0.0
+    assert window_score([frame(n_in_view=8)]) == pytest.approx(1.0)
+    assert window_score([frame(min_gap_m=10.0)]) == pytest.approx(0.5)
+    assert window_score([frame(min_ttc_s=2.5)]) == pytest.approx(0.5)
+    assert window_score([frame(rel_speed=10.0)]) == pytest.approx(0.5)
+    assert window_score([frame(lane_changes=1), frame(lane_changes=1)]) == pytest.approx(0.5)
+    assert window_score([frame(hard_brakes=9)]) == pytest.approx(1.0)  # capped at 4
+    assert window_score([QUIET], "night") == pytest.approx(0.6)
+    assert window_score([QUIET, frame(crashed=True)]) == pytest.approx(2.0)
+    # means over the window for counts and speeds, worst case for gaps and TTC
+    assert window_score([frame(n_in_view=8), QUIET]) == pytest.approx(0.5)
+    assert window_score([frame(min_gap_m=0.0), QUIET]) == pytest.approx(1.0)
+
+
+def test_score_rejects_bad_input() -> None:
+    with pytest.raises(ValueError, match="at least one frame"):
+        window_score([])
+    with pytest.raises(ValueError, match="condition must be one of"):
+        window_score([QUIET], "fog")
+
+
+def test_levels_and_threshold_checks() -> None:
+    t = (1.0, 2.0, 3.0, 4.0)
+    assert [score_to_level(s, t) for s in (0.0, 0.99, 1.0, 2.5, 3.99, 4.0, 9.0)] == [
+        0,
+        0,
+        1,
+        2,
+        3,
+        4,
+        4,
+    ]
+    with pytest.raises(ValueError, match="4 increasing"):
+        score_to_level(1.0, (1.0, 1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match="finite"):
+        score_to_level(math.nan, t)
+
+
+def test_calibration_reproduces_table_ii() -> None:
+    scores = np.random.default_rng(0).gamma(2.0, 0.7, 20_000)
+    t = calibrate_thresholds(scores)
+    shares = np.bincount([score_to_level(s, t) for s in scores], minlength=5) / len(scores)
+    np.testing.assert_allclose(shares, TABLE_II_FREQUENCIES, atol=0.002)
+    with pytest.raises(ValueError, match="at least 20"):
+        calibrate_thresholds([1.0, 2.0])
+    with pytest.raises(ValueError, match="frequencies"):
+        calibrate_thresholds(scores, (0.5, 0.5, 0.0, 0.0, 0.0))
+
+
+def test_calibration_keeps_thresholds_increasing_under_ties() -> None:
+    t = calibrate_thresholds([0.0] * 90 + [1.0] * 10)
+    assert all(b > a for a, b in zip(t, t[1:]))
+
+
+@pytest.fixture
+def scene():
+    """highway-fast-v0 with the ego alone at 25 m/s, then vehicles placed by the test."""
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=0)
+    base = env.unwrapped
+    ego = base.vehicle
+    base.road.vehicles[:] = [ego]
+    ego.speed = 25.0
+
+    def place(dx: float, lane: int, speed: float) -> IDMVehicle:
+        lane_index = ("0", "1", lane)
+        position = base.road.network.get_lane(lane_index).position(ego.position[0] + dx, 0)
+        v = IDMVehicle(base.road, position, heading=0.0, speed=speed)
+        base.road.vehicles.append(v)
+        return v
+
+    return env, ego, place
+
+
+def test_observer_measures_gap_ttc_and_view(scene) -> None:
+    env, ego, place = scene
+    lane = ego.lane_index[2]
+    place(20.0, lane, 20.0)  # 20 m ahead in the ego's lane, 5 m/s slower
+    place(-45.0, lane, 25.0)  # behind, beyond 40 m: not in view, not closing, not near
+    f = SceneObserver().observe(env, dt=0.2)
+    assert f.n_in_view == 1
+    assert f.min_gap_m == pytest.approx(20.0 - 5.0)  # centre distance minus two half lengths
+    assert f.min_ttc_s == pytest.approx(15.0 / 5.0)
+    assert f.rel_speed == pytest.approx(5.0)  # the 40 m neighbourhood: only the one ahead
+    assert (f.lane_changes, f.hard_brakes, f.crashed) == (0, 0, False)
+
+
+def test_observer_counts_lane_changes_and_hard_braking(scene) -> None:
+    env, ego, place = scene
+    other_lane = (ego.lane_index[2] + 1) % env.unwrapped.config["lanes_count"]
+    v = place(15.0, other_lane, 25.0)
+    observer = SceneObserver()
+    observer.observe(env, dt=0.2)
+    v.lane_index = (v.lane_index[0], v.lane_index[1], ego.lane_index[2])  # it cuts in
+    v.speed -= 1.0  # -5 m/s² over 0.2 s
+    f = observer.observe(env, dt=0.2)
+    assert (f.lane_changes, f.hard_brakes) == (1, 1)
+    f = observer.observe(env, dt=0.2)  # nothing new happened since
+    assert (f.lane_changes, f.hard_brakes) == (0, 0)
+    observer.reset()
+    assert observer.observe(env, dt=0.2).lane_changes == 0
+    with pytest.raises(ValueError, match="dt must be positive"):
+        observer.observe(env, dt=0.0)
+
+
+def test_empty_road(scene) -> None:
+    env, _, _ = scene
+    f = SceneObserver().observe(env, dt=0.2)
+    assert (f.n_in_view, f.min_gap_m, f.min_ttc_s) == (0, math.inf, math.inf)
+    assert window_score([f]) == 0.0
