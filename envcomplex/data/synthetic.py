@@ -76,6 +76,60 @@ def write_video(
     return path
 
 
+def write_tiny_darknet(
+    folder: str | os.PathLike[str],
+    names: tuple[str, ...] = ("person", "car", "dog"),
+    box_cells: float | None = None,
+    class_index: int = 1,
+    seed: int = 0,
+) -> dict[str, str]:
+    """Write a tiny Darknet YOLO network (``net.cfg``, ``net.weights``, ``net.names``).
+
+    Two convolutions (the first batch-normalised, stride 2) and a one-anchor YOLO layer:
+    an input of ``S`` px gives an ``S/2 x S/2`` grid. With ``box_cells=None`` all weights
+    are random. Otherwise the last convolution's weights are zero and its biases make
+    every cell predict a box of ``box_cells`` cells centred on it, objectness
+    ``sigmoid(3)``, class ``class_index`` at ``sigmoid(3)`` and the others at
+    ``sigmoid(-3)``: a network whose output is known exactly.
+
+    Returns:
+        The ``cfg``, ``weights`` and ``names`` paths, as the ``darknet`` backend takes them.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    n_out, hidden, anchor = 5 + len(names), 4, 8
+    (folder / "net.cfg").write_text(
+        "[net]\nbatch=1\nwidth=32\nheight=32\nchannels=3\n\n"
+        f"[convolutional]\nbatch_normalize=1\nfilters={hidden}\nsize=3\nstride=2\npad=1\n"
+        "activation=leaky\n\n"
+        f"[convolutional]\nsize=1\nstride=1\npad=1\nfilters={n_out}\nactivation=linear\n\n"
+        f"[yolo]\nmask=0\nanchors={anchor},{anchor}\nclasses={len(names)}\nnum=1\n"
+    )
+    (folder / "net.names").write_text("\n".join(names) + "\n")
+    rng = np.random.default_rng(seed)
+    with open(folder / "net.weights", "wb") as f:
+        np.array([0, 2, 0], np.int32).tofile(f)  # major, minor, revision
+        np.array([0], np.int64).tofile(f)  # images seen
+        for values in (np.zeros(hidden), np.ones(hidden), np.zeros(hidden), np.ones(hidden)):
+            values.astype(np.float32).tofile(f)  # biases, scales, rolling mean, variance
+        rng.normal(0, 0.5, (hidden, 3, 3, 3)).astype(np.float32).tofile(f)
+        if box_cells is None:
+            rng.normal(0, 1.0, n_out).astype(np.float32).tofile(f)
+            rng.normal(0, 1.0, (n_out, hidden)).astype(np.float32).tofile(f)
+        else:
+            # one cell is 2 input px; the anchor is `anchor` px: w = exp(tw) * anchor / S
+            tw = math.log(box_cells * 2 / anchor)
+            biases = [0.0, 0.0, tw, tw, 3.0] + [
+                3.0 if c == class_index else -3.0 for c in range(len(names))
+            ]
+            np.array(biases, np.float32).tofile(f)
+            np.zeros((n_out, hidden), np.float32).tofile(f)
+    return {
+        k: str(folder / f"net.{e}")
+        for k, e in (("cfg", "cfg"), ("weights", "weights"), ("names", "names"))
+    }
+
+
 def vehicle_motion(t_s: np.ndarray) -> dict[str, np.ndarray]:
     """The synthetic car: speed, acceleration, yaw rate and heading at times ``t_s``."""
     v = 8.0 + 3.0 * np.sin(2 * np.pi * t_s / 12.0)  # m/s
@@ -141,4 +195,11 @@ def synthetic_info(
     }
 
 
-__all__ = ["DASHCAM_MOUNT", "frame_index_of", "synthetic_info", "vehicle_motion", "write_video"]
+__all__ = [
+    "DASHCAM_MOUNT",
+    "frame_index_of",
+    "synthetic_info",
+    "vehicle_motion",
+    "write_tiny_darknet",
+    "write_video",
+]

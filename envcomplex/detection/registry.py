@@ -15,6 +15,8 @@ from envcomplex.detection.base import Detector
 
 _REGISTRY: dict[str, Callable[..., Detector] | str] = {
     "none": "envcomplex.detection.base:NoneDetector",
+    "darknet": "envcomplex.detection.darknet:DarknetDetector",
+    "labels": "envcomplex.detection.labels:LabelsDetector",
 }
 
 

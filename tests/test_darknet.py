@@ -1,0 +1,92 @@
+"""Tests of the darknet backend on tiny Darknet networks written by the tests (real cv2.dnn)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envcomplex.data.synthetic import write_tiny_darknet
+from envcomplex.detection import Detector, make_detector
+from envcomplex.detection.darknet import DarknetDetector
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - w * h
+    return w * h / union
+
+
+def test_known_network_gives_known_boxes(tmp_path: Path) -> None:
+    """Every cell of the 16x16 grid predicts a one-cell 'car' box at sigmoid(3)^2."""
+    paths = write_tiny_darknet(tmp_path, box_cells=1.0, class_index=1)
+    det = make_detector("darknet", **paths, input_size="32", conf_threshold="0.5")
+    assert isinstance(det, Detector) and det.needs_pixels
+    frames = [np.zeros((48, 64, 3), np.uint8), np.full((720, 1280, 3), 90, np.uint8)]
+    small, large = det.detect(frames)
+    assert len(small) == len(large) == 256 and set(small.categories) == {"car"}
+    sig = 1 / (1 + np.exp(-3.0))
+    np.testing.assert_allclose(small.scores, sig * sig, rtol=1e-5)
+    cells = {(round(float(x1) / 4), round(float(y1) / 3)) for x1, y1, _, _ in small.boxes}
+    assert cells == {(i, j) for i in range(16) for j in range(16)}
+    np.testing.assert_allclose(small.boxes[:, 2] - small.boxes[:, 0], 4.0, atol=1e-4)  # 64/16
+    np.testing.assert_allclose(large.boxes[:, 3] - large.boxes[:, 1], 45.0, atol=1e-3)  # 720/16
+
+
+def test_confidence_threshold_drops_weak_boxes(tmp_path: Path) -> None:
+    paths = write_tiny_darknet(tmp_path, box_cells=1.0)
+    det = make_detector("darknet", **paths, input_size=32, conf_threshold=0.95)
+    assert [len(d) for d in det.detect([np.zeros((32, 32, 3), np.uint8)])] == [0]
+
+
+def test_nms_removes_overlapping_boxes(tmp_path: Path) -> None:
+    """Four-cell boxes on every cell overlap; after NMS no two exceed the IoU threshold."""
+    paths = write_tiny_darknet(tmp_path, box_cells=4.0)
+    det = make_detector("darknet", **paths, input_size=32, nms_threshold=0.3)
+    (found,) = det.detect([np.zeros((64, 64, 3), np.uint8)])
+    assert 4 <= len(found) < 256
+    for i in range(len(found)):
+        for j in range(i + 1, len(found)):
+            assert _iou(found.boxes[i], found.boxes[j]) <= 0.3 + 1e-6
+    assert (found.boxes >= 0).all() and (found.boxes <= 64).all()  # clipped to the frame
+
+
+def test_batched_equals_one_frame_at_a_time(tmp_path: Path) -> None:
+    paths = write_tiny_darknet(tmp_path, seed=2)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (72, 128, 3), dtype=np.uint8) for _ in range(5)]
+    frames.append(rng.integers(0, 255, (100, 60, 3), dtype=np.uint8))  # another size
+    batched = DarknetDetector(**paths, input_size=64, conf_threshold=0.6, batch_size=4)
+    single = DarknetDetector(**paths, input_size=64, conf_threshold=0.6, batch_size=1)
+    got, want = batched.detect(frames), single.detect(frames)
+    assert sum(len(d) for d in got) > 0
+    for a, b in zip(got, want):
+        assert a.categories == b.categories
+        np.testing.assert_allclose(a.boxes, b.boxes, atol=1e-3)
+        np.testing.assert_allclose(a.scores, b.scores, atol=1e-5)
+    assert (got[5].boxes[:, [0, 2]] <= 60).all() and (got[5].boxes[:, [1, 3]] <= 100).all()
+
+
+def test_bad_arguments_are_named(tmp_path: Path) -> None:
+    paths = write_tiny_darknet(tmp_path)
+    with pytest.raises(TypeError, match=r"unknown darknet argument\(s\) \['conf'\]"):
+        make_detector("darknet", **paths, conf=0.3)
+    with pytest.raises(TypeError, match=r"needs argument\(s\) \['weights'\]"):
+        make_detector("darknet", cfg=paths["cfg"], names=paths["names"])
+    with pytest.raises(ValueError, match="darknet weights: no such file"):
+        make_detector("darknet", **{**paths, "weights": str(tmp_path / "yolov3.weights")})
+    with pytest.raises(ValueError, match="conf_threshold must be float, got 'high'"):
+        make_detector("darknet", **paths, conf_threshold="high")
+    with pytest.raises(ValueError, match="multiple of 32"):
+        make_detector("darknet", **paths, input_size=100)
+    names = tmp_path / "two.names"
+    names.write_text("a\nb\n")
+    det = make_detector("darknet", **{**paths, "names": str(names)}, input_size=32)
+    with pytest.raises(ValueError, match="predicts 3 classes but .*two.names lists 2"):
+        det.detect([np.zeros((32, 32, 3), np.uint8)])
+    broken = tmp_path / "broken.cfg"
+    broken.write_text("[net]\nwidth=32\n[nonsense]\n")
+    with pytest.raises(ValueError, match="OpenCV cannot load the Darknet network"):
+        make_detector("darknet", **{**paths, "cfg": str(broken)})
