@@ -1,0 +1,212 @@
+"""Tests of python -m envcomplex.prepare on a small BDD100K-like tree with broken inputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envcomplex import prepare
+from envcomplex.data.bdd import dynamics, estimate_frame, read_info
+from envcomplex.data.keyframes import keyframe_indices
+from envcomplex.data.samples import SampleStore
+from envcomplex.data.synthetic import synthetic_info, write_tiny_darknet, write_video
+from envcomplex.heatmap import heat_maps
+from envcomplex.prepare import main, parse_detector_args
+
+REPO = Path(__file__).resolve().parents[1]
+SIZE = (128, 72)
+FPS = 30.0
+
+
+def _add(root: Path, name: str, video_s: float | None, info) -> None:
+    """A video of ``video_s`` seconds (None: none) and an info file (dict, str or None)."""
+    if video_s is not None:
+        write_video(root / "videos" / "train" / f"{name}.mov", video_s, FPS, SIZE)
+    if info is not None:
+        path = root / "info" / "100k" / "train" / f"{name}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(info if isinstance(info, str) else json.dumps(info))
+
+
+LABELS = """video,start_s,end_s,complexity,driving
+ok,0,4,1,1
+ok,4,8,3,0
+ok,8,12,,
+short,0,4,2,1
+short,4,8,2,1
+noinfo,0,4,0,1
+empty,0,4,0,1
+noloc,0,4,0,1
+cut,0,4,4,1
+"""
+
+
+@pytest.fixture(scope="module")
+def bdd(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("bdd")
+    _add(root, "ok", 12.2, synthetic_info(12.2, seed=1))
+    _add(root, "short", 6.0, synthetic_info(6.0, seed=2))
+    _add(root, "noinfo", 4.2, None)
+    _add(root, "empty", 4.2, "")
+    no_locations = synthetic_info(4.2)
+    del no_locations["locations"]
+    _add(root, "noloc", 4.2, no_locations)
+    _add(root, "cut", 4.2, synthetic_info(4.2))
+    cut = root / "videos" / "train" / "cut.mov"
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size // 3])
+    _add(root, "nolabel", 4.2, synthetic_info(4.2))
+    (root / "labels.csv").write_text(LABELS)
+    return root
+
+
+def _skipped(store: Path) -> dict[tuple[str, str], str]:
+    with open(store / "skipped.csv", newline="") as f:
+        return {(r["video"], r["start_s"]): r["reason"] for r in csv.DictReader(f)}
+
+
+def _run(bdd: Path, out: Path, *extra: str) -> int:
+    return main(
+        ["--bdd-root", str(bdd), "--labels", str(bdd / "labels.csv"), "--out", str(out)]
+        + ["--no-progress", *extra]
+    )
+
+
+def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path) -> None:
+    out = tmp_path / "store"
+    assert _run(bdd, out) == 0
+    store = SampleStore(out)
+    store.verify()
+    assert len(store) == 3 and store.labels.tolist() == [1, 3, 2]  # ok 0..4, 4..8, short 0..4
+    assert store.groups.tolist() == ["ok", "ok", "short"]
+    assert store.spec.heatmap_shape == (12, 72, 128) and store.spec.dynamics_shape == (40, 4)
+    meta = store.meta(1)
+    assert (meta["video"], meta["start_s"], meta["end_s"], meta["driving"]) == ("ok", 4.0, 8.0, 0)
+    assert meta["detector"] == "none" and meta["n_boxes"] == [0] * 12
+    assert meta["frame_indices"] == keyframe_indices(4.0, 8.0, FPS).tolist()
+    info = read_info(bdd / "info" / "100k" / "train" / "ok.json")
+    np.testing.assert_allclose(
+        store[1].dynamics, dynamics(info, 4.0, 8.0, 10.0, estimate_frame(info)), rtol=1e-6
+    )
+    assert not store[1].heatmaps.any()
+    assert _skipped(out) == {
+        ("cut", "0"): "unreadable video",
+        ("empty", "0"): "empty info",
+        ("nolabel", ""): "unlabelled",
+        ("noinfo", "0"): "no info",
+        ("noloc", "0"): "bad info",
+        ("ok", "8"): "unlabelled",
+        ("short", "4"): "too short",
+    }
+    attrs = store.attrs
+    assert attrs["detector"] == "none" and attrs["detector_args"] == {}
+    assert attrs["bdd_root"] == str(bdd.resolve()) and "envcomplex.prepare" in attrs["command"]
+    summary = json.loads((out / "prepare.json").read_text())
+    assert summary["samples_written"] == 3 and summary["skipped"]["unlabelled"] == 2
+
+
+def test_interrupted_run_resumes_and_refuses_another_detector(
+    bdd: Path, tmp_path: Path, monkeypatch
+) -> None:
+    real = prepare.process_video
+
+    def interrupted(video, *args):
+        if video.name == "short":
+            raise KeyboardInterrupt
+        return real(video, *args)
+
+    out = tmp_path / "store"
+    monkeypatch.setattr(prepare, "process_video", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _run(bdd, out)
+    assert len(SampleStore(out)) == 2  # ok's two samples survived the interruption
+    assert _skipped(out)[("noloc", "0")] == "bad info"
+    monkeypatch.setattr(prepare, "process_video", real)
+    assert _run(bdd, out) == 0
+    summary = json.loads((out / "prepare.json").read_text())
+    assert summary["videos_resumed"] == 1 and summary["samples_written"] == 1  # only short
+    assert len(SampleStore(out)) == 3 and _skipped(out)[("short", "4")] == "too short"
+    assert len(_skipped(out)) == 7  # no row lost or doubled across the two runs
+    (tmp_path / "boxes").mkdir()
+    args = ["--detector", "labels", "--detector-arg", f"boxes_dir={tmp_path / 'boxes'}"]
+    assert _run(bdd, out, *args) == 2
+
+
+def test_labels_detector_heat_maps(bdd: Path, tmp_path: Path) -> None:
+    root = tmp_path / "bdd"
+    shutil.copytree(bdd, root)
+    frames = [
+        {
+            "index": i,
+            "labels": [{"category": "car", "box2d": {"x1": 10, "y1": 20, "x2": 60, "y2": 50}}],
+        }
+        for i in range(0, 400)
+    ]
+    (root / "boxes").mkdir()
+    (root / "boxes" / "ok.json").write_text(json.dumps({"name": "ok", "frames": frames}))
+    out = tmp_path / "store"
+    assert _run(root, out, "--detector", "labels") == 0
+    store = SampleStore(out)
+    assert [store.meta(i)["video"] for i in range(len(store))] == ["ok", "ok"]
+    assert store.meta(0)["n_boxes"] == [1] * 12
+    want = heat_maps([[[10, 20, 60, 50]]] * 12, [["car"]] * 12, SIZE, (128, 72))
+    np.testing.assert_allclose(store[0].heatmaps, want, rtol=1e-6)
+    skipped = _skipped(out)
+    assert skipped[("short", "0")] == "detector failure"  # no box file for it
+    assert store.attrs["detector_args"] == {"boxes_dir": str(root / "boxes")}
+
+
+def test_darknet_through_the_command_line(bdd: Path, tmp_path: Path) -> None:
+    net = write_tiny_darknet(tmp_path / "net", box_cells=1.0)
+    out = tmp_path / "store"
+    args = [f"--detector-arg={k}={v}" for k, v in net.items()] + ["--detector-arg=input_size=32"]
+    assert _run(bdd, out, "--detector", "darknet", *args) == 0
+    store = SampleStore(out)
+    assert len(store) == 3 and store.meta(0)["n_boxes"] == [256] * 12
+    assert store[0].heatmaps.min() > 0  # one box on every cell
+    assert store.attrs["detector_args"]["input_size"] == "32"
+    assert _run(bdd, tmp_path / "s2", "--detector", "darknet", "--detector-arg=conf=1") == 2
+
+
+def test_two_spawned_workers_give_the_same_store(bdd: Path, tmp_path: Path) -> None:
+    assert _run(bdd, tmp_path / "one") == 0
+    assert _run(bdd, tmp_path / "two", "--workers", "2") == 0
+    one, two = SampleStore(tmp_path / "one"), SampleStore(tmp_path / "two")
+    assert one.shard_names == two.shard_names and one.labels.tolist() == two.labels.tolist()
+    for a, b in zip(one.batch(range(len(one))), two.batch(range(len(two)))):
+        np.testing.assert_array_equal(a, b)
+    assert _skipped(tmp_path / "one") == _skipped(tmp_path / "two")
+
+
+def test_nothing_processed_is_a_failure(bdd: Path, tmp_path: Path) -> None:
+    root = tmp_path / "bdd"
+    _add(root, "cut", 4.2, synthetic_info(4.2))
+    (root / "videos" / "train" / "cut.mov").write_bytes(b"\x00" * 64)
+    (root / "labels.csv").write_text("video,start_s,end_s,complexity,driving\ncut,0,4,1,1\n")
+    assert _run(root, tmp_path / "store") == 1
+    assert _skipped(tmp_path / "store") == {("cut", "0"): "unreadable video"}
+
+
+def test_bad_labels_and_arguments(bdd: Path, tmp_path: Path, capsys) -> None:
+    labels = tmp_path / "labels.csv"
+    labels.write_text("video,start_s,end_s,complexity,driving\nok,0,4,1,1\nok,0,4,9,1\n")
+    code = main(["--bdd-root", str(bdd), "--labels", str(labels), "--out", str(tmp_path / "s")])
+    assert code == 2 and "labels.csv:3: complexity 9 outside 0..4" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="'cfg' is not K=V"):
+        parse_detector_args(["cfg"])
+
+
+def test_help() -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "envcomplex.prepare", "--help"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert run.returncode == 0 and "--detector-arg" in run.stdout and "--workers" in run.stdout
