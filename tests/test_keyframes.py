@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -15,7 +16,7 @@ from envcomplex.data.keyframes import (
     keyframe_times,
     probe_video,
 )
-from envcomplex.data.synthetic import frame_index_of, write_video
+from envcomplex.data.synthetic import frame_index_of, tag_rotation, write_video
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +100,14 @@ def test_portrait_and_odd_sized_videos(tmp_path: Path, size) -> None:
     (seg,) = KeyframeReader(path).segments([(0.0, 4.0)])
     assert seg.image_size == size and seg.frames[3].shape == (size[1], size[0], 3)
     assert [frame_index_of(f) for f in seg.frames] == seg.frame_indices.tolist()
+
+
+def test_rotated_video_comes_out_upright(tmp_path: Path) -> None:
+    path = tag_rotation(write_video(tmp_path / "rot.mov", 4.5, 30.0, (128, 72)), 90)
+    (seg,) = KeyframeReader(path).segments([(0.0, 4.0)])
+    assert seg.image_size == (72, 128) and seg.frames[0].shape == (128, 72, 3)
+    turned_back = [cv2.rotate(f, cv2.ROTATE_90_COUNTERCLOCKWISE) for f in seg.frames]
+    assert [frame_index_of(f) for f in turned_back] == seg.frame_indices.tolist()
 
 
 def test_truncated_and_missing_videos_are_errors(tmp_path: Path, video: Path) -> None:

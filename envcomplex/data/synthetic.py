@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -130,6 +131,28 @@ def write_tiny_darknet(
     }
 
 
+def tag_rotation(path: str | os.PathLike[str], degrees: int = 90) -> Path:
+    """Set the display rotation of a ``.mov`` written by :func:`write_video`, in place.
+
+    Rewrites the 3x3 matrix of the first track header (``tkhd``), as phones do for videos
+    shot sideways; players and OpenCV then show the frames turned by ``degrees`` clockwise.
+    """
+    if degrees not in (0, 90, 180, 270):
+        raise ValueError(f"degrees must be 0, 90, 180 or 270, got {degrees}")
+    path = Path(path)
+    data = bytearray(path.read_bytes())
+    at = data.find(b"tkhd")
+    if at < 0 or data[at + 4] != 0:
+        raise ValueError(f"{path}: no version-0 track header to tag")
+    one = 1 << 16  # 16.16 fixed point
+    cos, sin = {0: (1, 0), 90: (0, 1), 180: (-1, 0), 270: (0, -1)}[degrees]
+    matrix = (cos * one, sin * one, 0, -sin * one, cos * one, 0, 0, 0, 1 << 30)
+    offset = at + 4 + 40  # type, then version/flags, times, track id, duration, layer...
+    data[offset : offset + 36] = struct.pack(">9i", *matrix)
+    path.write_bytes(bytes(data))
+    return path
+
+
 def vehicle_motion(t_s: np.ndarray) -> dict[str, np.ndarray]:
     """The synthetic car: speed, acceleration, yaw rate and heading at times ``t_s``."""
     v = 8.0 + 3.0 * np.sin(2 * np.pi * t_s / 12.0)  # m/s
@@ -199,6 +222,7 @@ __all__ = [
     "DASHCAM_MOUNT",
     "frame_index_of",
     "synthetic_info",
+    "tag_rotation",
     "vehicle_motion",
     "write_tiny_darknet",
     "write_video",
