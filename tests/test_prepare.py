@@ -210,3 +210,31 @@ def test_help() -> None:
         cwd=REPO,
     )
     assert run.returncode == 0 and "--detector-arg" in run.stdout and "--workers" in run.stdout
+
+
+def test_real_20_second_clip_gives_five_samples(bdd_info_dir: Path, tmp_path: Path) -> None:
+    """A real BDD100K info file of a 20 s clip, with a video of that length."""
+    name = "01b0505f-5f564e84"
+    root = tmp_path / "bdd"
+    info_path = root / "info" / "train" / f"{name}.json"
+    info_path.parent.mkdir(parents=True)
+    shutil.copy(bdd_info_dir / f"{name}.json", info_path)
+    info = read_info(info_path)
+    write_video(root / "videos" / "train" / f"{name}.mov", info.duration_s, FPS, (64, 36))
+    assert prepare_labels_template(root) == 5
+    rows = (root / "labels.csv").read_text().splitlines()
+    filled = [rows[0]] + [f"{r[:-1]}{k % 5},{int(k < 3)}" for k, r in enumerate(rows[1:])]
+    (root / "labels.csv").write_text("\n".join(filled) + "\n")
+    assert _run(root, tmp_path / "store") == 0
+    store = SampleStore(tmp_path / "store")
+    assert len(store) == 5 and store.labels.tolist() == [0, 1, 2, 3, 4]
+    assert [store.meta(i)["driving"] for i in range(5)] == [1, 1, 1, 0, 0]
+    frame = estimate_frame(info)
+    np.testing.assert_allclose(store[4].dynamics, dynamics(info, 16.0, 20.0, 10.0, frame))
+    assert store[4].dynamics[-1, 1] > 3.0  # the car pulls away at the end of this clip
+
+
+def prepare_labels_template(root: Path) -> int:
+    from envcomplex.data.labels import write_template
+
+    return write_template(root, root / "labels.csv")[1]
