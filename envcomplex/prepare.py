@@ -41,6 +41,7 @@ from envcomplex.data.bdd import (
     BDDFormatError,
     BDDVideo,
     EmptyInfoError,
+    VehicleFrame,
     dynamics,
     estimate_frame,
     find_videos,
@@ -49,7 +50,7 @@ from envcomplex.data.bdd import (
 from envcomplex.data.keyframes import N_KEYFRAMES, KeyframeReader, SegmentFrames, VideoError
 from envcomplex.data.labels import SEGMENT_S, SegmentLabel, read_labels
 from envcomplex.data.samples import Sample, SampleStore, SampleStoreError, SampleWriter, StoreSpec
-from envcomplex.detection import Detector, make_detector
+from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.labels import IndexedDetector
 from envcomplex.heatmap import heat_maps
 from envcomplex.io import atomic_write_json, atomic_write_text
@@ -118,7 +119,16 @@ def _blank_frames(seg: SegmentFrames) -> list[np.ndarray]:
     return [np.broadcast_to(np.zeros(1, np.uint8), (h, w, 3))] * len(seg.frame_indices)
 
 
-def _sample(video, row, settings, seg, found, heat, dyn, frame) -> Sample:
+def _sample(
+    video: BDDVideo,
+    row: SegmentLabel,
+    settings: PrepareSettings,
+    seg: SegmentFrames,
+    found: list[Detection],
+    heat: np.ndarray,
+    dyn: np.ndarray,
+    frame: VehicleFrame,
+) -> Sample:
     return Sample(
         heatmaps=heat,
         dynamics=dyn,
@@ -332,8 +342,9 @@ def main(argv: list[str] | None = None) -> int:
             args.detector, detector_args, rate_hz=args.rate_hz, accel_sign=args.accel_sign
         )
         detector = settings.make_detector()  # bad arguments fail here, before any work
-        videos = find_videos(args.bdd_root, args.split)
-        labels = read_labels(args.labels, {v.name for v in videos})
+        everything = find_videos(args.bdd_root)  # labels may name videos of other splits
+        labels = read_labels(args.labels, {v.name for v in everything})
+        videos = [v for v in everything if args.split is None or v.split in args.split]
     except (ValueError, TypeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -184,6 +184,19 @@ def test_two_spawned_workers_give_the_same_store(bdd: Path, tmp_path: Path) -> N
     assert _skipped(tmp_path / "one") == _skipped(tmp_path / "two")
 
 
+def test_split_selects_videos_while_labels_span_all(bdd: Path, tmp_path: Path) -> None:
+    root = tmp_path / "bdd"
+    shutil.copytree(bdd, root)
+    val = root / "videos" / "val"
+    val.mkdir()
+    shutil.move(root / "videos" / "train" / "short.mov", val / "short.mov")
+    assert _run(root, tmp_path / "store", "--split", "train") == 0
+    store = SampleStore(tmp_path / "store")
+    assert set(store.groups.tolist()) == {"ok"} and "short" not in {
+        v for v, _ in _skipped(tmp_path / "store")
+    }
+
+
 def test_nothing_processed_is_a_failure(bdd: Path, tmp_path: Path) -> None:
     root = tmp_path / "bdd"
     _add(root, "cut", 4.2, synthetic_info(4.2))

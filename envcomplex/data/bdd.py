@@ -28,6 +28,13 @@ The vehicle frame (:func:`estimate_frame`), per video, because phones sit differ
 3. *Left* is ``up x forward`` (x forward, y left, z up, ISO 8855); the yaw rate is the gyro
    along *up*, less its mean while the GPS says the car stands still (at least 2 s).
 
+Quirks of the real files, and what happens: empty or missing files are errors the caller
+lists (:class:`EmptyInfoError`, a ``None`` info path); 20 s clips simply have fewer
+windows; a first GPS fix seconds before or after ``startTime`` is fine (speeds are
+interpolated, and held constant beyond the first and last fix); ``course`` is not used (it
+repeats for many seconds), the yaw rate comes from the gyro. Videos are taken to start at
+``startTime``.
+
 It fails when the phone moves in its mount during the clip (the mean is then not gravity),
 when a phone uses the other accelerometer sign (set ``accel_sign=+1``), and, for the
 camera-axis fallback, when the camera does not look ahead; :class:`VehicleFrame` records
