@@ -10,10 +10,11 @@ keyframes in one decoding pass (:mod:`envcomplex.data.keyframes`), a detector's 
     python -m envcomplex.prepare --bdd-root R --labels L --detector NAME \\
         [--detector-arg K=V ...] --out STORE [--workers N]
 
-A rerun skips the videos already in the store (resuming an interrupted run), and refuses
-a store made with another detector. Every video or segment that did not become a sample
-is listed in ``STORE/skipped.csv`` (``video,start_s,end_s,reason,detail``), rewritten
-atomically after each video; the reasons are ``no info``, ``empty info``, ``bad info``,
+A rerun skips the videos already in the store (resuming an interrupted run; labels edited
+since then need a new ``--out``), and refuses a store made with another detector. Every
+video or segment that did not become a sample is listed in ``STORE/skipped.csv``
+(``video,start_s,end_s,reason,detail``), rewritten atomically every few seconds, at the end
+and on Ctrl-C; the reasons are ``no info``, ``empty info``, ``bad info``,
 ``unreadable video``, ``too short``, ``unlabelled``, ``bad segment``, ``detector failure``
 and ``internal error``. ``STORE/prepare.json`` holds the counts and the time per stage.
 The exit code is non-zero only when the store ends up empty.
@@ -58,6 +59,7 @@ from envcomplex.io import atomic_write_json, atomic_write_text
 log = logging.getLogger(__name__)
 
 SKIPPED_COLUMNS = ("video", "start_s", "end_s", "reason", "detail")
+_SAVE_EVERY_S = 2.0  # skipped.csv is rewritten at most this often, and at the end [s]
 STAGES = ("dynamics", "keyframes", "detect", "heatmaps")  # seconds spent in each
 
 
@@ -391,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
 
     seconds = dict.fromkeys(STAGES, 0.0)
     written = 0
-    start = time.perf_counter()
+    start = last_saved = time.perf_counter()
     bar = tqdm(total=len(tasks), unit="video", disable=args.no_progress, desc="prepare")
     pool = None
     try:
@@ -409,7 +411,9 @@ def main(argv: list[str] | None = None) -> int:
             skipped += result.skipped
             for stage, value in result.seconds.items():
                 seconds[stage] += value
-            _write_skipped(skipped_path, skipped)
+            if time.perf_counter() - last_saved >= _SAVE_EVERY_S:
+                _write_skipped(skipped_path, skipped)
+                last_saved = time.perf_counter()
             bar.update(1)
             bar.set_postfix(samples=written, skipped=len(skipped))
     finally:
@@ -417,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
         if pool is not None:
             pool.terminate()
             pool.join()
-    _write_skipped(skipped_path, skipped)
+        _write_skipped(skipped_path, skipped)  # also when interrupted: nothing is lost
     total = len(SampleStore(args.out))
     reasons = Counter(r["reason"] for r in skipped)
     summary = {
