@@ -110,7 +110,7 @@ def main_benchmark(argv: list[str] | None = None) -> dict:
         start = time.perf_counter()
         code = main(
             ["--bdd-root", str(root), "--labels", str(root / "labels.csv"), "--no-progress"]
-            + ["--out", str(Path(tmp) / "store"), "--workers", "2"]
+            + ["--out", str(Path(tmp) / "store"), "--workers", "2", "--previews", "0"]
         )
         workers2 = (time.perf_counter() - start) / args.videos
         if code != 0:

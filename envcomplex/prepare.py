@@ -16,7 +16,9 @@ video or segment that did not become a sample is listed in ``STORE/skipped.csv``
 (``video,start_s,end_s,reason,detail``), rewritten atomically every few seconds, at the end
 and on Ctrl-C; the reasons are ``no info``, ``empty info``, ``bad info``,
 ``unreadable video``, ``too short``, ``unlabelled``, ``bad segment``, ``detector failure``
-and ``internal error``. ``STORE/prepare.json`` holds the counts and the time per stage.
+and ``internal error``. ``STORE/prepare.json`` holds the counts and the time per stage, and
+``STORE/previews/<video>.png`` shows keyframes of the first few videos with their boxes and
+heat maps, to check the detector (or the box files) at a glance.
 The exit code is non-zero only when the store ends up empty.
 """
 
@@ -36,6 +38,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from envcomplex.data.bdd import (
@@ -53,8 +56,8 @@ from envcomplex.data.labels import SEGMENT_S, SegmentLabel, read_labels
 from envcomplex.data.samples import Sample, SampleStore, SampleStoreError, SampleWriter, StoreSpec
 from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.labels import IndexedDetector
-from envcomplex.heatmap import heat_maps
-from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.heatmap import heat_maps, render_overlay
+from envcomplex.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -102,6 +105,7 @@ class VideoResult:
     samples: list[Sample] = field(default_factory=list)
     skipped: list[dict[str, str]] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+    preview_png: bytes | None = None
 
     def skip(self, row: SegmentLabel | None, reason: str, detail: str) -> None:
         self.skipped.append(
@@ -113,6 +117,30 @@ class VideoResult:
                 "detail": detail,
             }
         )
+
+
+def preview_strip(
+    frames: Sequence[np.ndarray],
+    found: Sequence[Detection],
+    heat: np.ndarray,
+    picks: Sequence[int] = (0, 4, 8, 11),
+    width: int = 320,
+) -> np.ndarray:
+    """Keyframes side by side, each with its boxes drawn and its heat map blended in (BGR)."""
+    tiles = []
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    for k in picks:
+        tile = render_overlay(np.ascontiguousarray(frames[k]), heat[k], alpha=0.45)
+        scale = width / tile.shape[1]
+        h = max(int(round(tile.shape[0] * scale)), 1)
+        tile = cv2.resize(tile, (width, h), interpolation=cv2.INTER_AREA)
+        for box, category in zip(found[k].boxes * scale, found[k].categories):
+            x1, y1, x2, y2 = (int(round(v)) for v in box)
+            cv2.rectangle(tile, (x1, y1), (x2, y2), (0, 255, 0), 1)
+            cv2.putText(tile, category, (x1 + 2, max(y1 - 3, 10)), font, 0.4, (0, 255, 0), 1)
+        cv2.putText(tile, f"keyframe {k}", (4, h - 6), font, 0.4, (255, 255, 255), 1)
+        tiles.append(tile)
+    return np.concatenate(tiles, axis=1)
 
 
 def _blank_frames(seg: SegmentFrames) -> list[np.ndarray]:
@@ -152,9 +180,16 @@ def _sample(
 
 
 def process_video(
-    video: BDDVideo, rows: Sequence[SegmentLabel], settings: PrepareSettings, detector: Detector
+    video: BDDVideo,
+    rows: Sequence[SegmentLabel],
+    settings: PrepareSettings,
+    detector: Detector,
+    preview: bool = False,
 ) -> VideoResult:
-    """Turn one video's labelled segments into samples; never raises for bad data."""
+    """Turn one video's labelled segments into samples; never raises for bad data.
+
+    With ``preview``, ``result.preview_png`` shows the first sample (:func:`preview_strip`).
+    """
     result = VideoResult(video.name)
     if not rows:
         result.skip(None, "unlabelled", "no rows in the labels file")
@@ -193,7 +228,9 @@ def process_video(
     try:
         reader = KeyframeReader(video.video_path, settings.n_keyframes)
         segments = iter(
-            reader.segments([(row.start_s, row.end_s) for row in todo], detector.needs_pixels)
+            reader.segments(
+                [(row.start_s, row.end_s) for row in todo], detector.needs_pixels or preview
+            )
         )
         while True:
             tick = time.perf_counter()
@@ -233,6 +270,9 @@ def process_video(
             )
             result.seconds["heatmaps"] += time.perf_counter() - tick
             result.samples.append(_sample(video, row, settings, seg, found, heat, dyn, frame))
+            if preview and result.preview_png is None:
+                ok, png = cv2.imencode(".png", preview_strip(seg.frames, found, heat))
+                result.preview_png = png.tobytes() if ok else None
     except VideoError as e:
         for k, row in enumerate(todo):
             if k not in done:
@@ -257,13 +297,13 @@ def _init_worker(settings: PrepareSettings) -> None:
     _WORKER = (settings, settings.make_detector())
 
 
-def _run(task: tuple[BDDVideo, list[SegmentLabel]]) -> VideoResult:
-    video, rows = task
+def _run(task: tuple[BDDVideo, list[SegmentLabel], bool]) -> VideoResult:
+    video, rows, preview = task
     if _WORKER is None:
         raise RuntimeError("prepare worker used before _init_worker")
     settings, detector = _WORKER
     try:
-        return process_video(video, rows, settings, detector)
+        return process_video(video, rows, settings, detector, preview)
     except Exception as e:  # a bug must not lose the other videos
         result = VideoResult(video.name)
         for row in rows:
@@ -326,6 +366,12 @@ def _parser() -> argparse.ArgumentParser:
         choices=(-1.0, 1.0),
         help="-1: the phone reports gravity pointing down (BDD100K); +1: the other convention",
     )
+    p.add_argument(
+        "--previews",
+        type=int,
+        default=5,
+        help="write STORE/previews/<video>.png (keyframes, boxes, heat) for this many videos",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -387,7 +433,13 @@ def main(argv: list[str] | None = None) -> int:
     pending_names = {v.name for v in pending}
     skipped_path = args.out / "skipped.csv"
     skipped = [r for r in _read_skipped(skipped_path) if r["video"] not in pending_names]
-    tasks = [(v, rows_of.get(v.name, [])) for v in pending]
+    hopeful = [  # videos likely to give samples get the previews
+        v.name
+        for v in pending
+        if v.info_path is not None
+        and any(r.complexity is not None for r in rows_of.get(v.name, []))
+    ][: max(args.previews, 0)]
+    tasks = [(v, rows_of.get(v.name, []), v.name in hopeful) for v in pending]
 
     from tqdm import tqdm
 
@@ -408,6 +460,10 @@ def main(argv: list[str] | None = None) -> int:
         for result in results:
             if result.samples:
                 written += writer.write_shard(result.video, result.samples)
+            if result.preview_png is not None:
+                atomic_write_bytes(
+                    args.out / "previews" / f"{result.video}.png", result.preview_png
+                )
             skipped += result.skipped
             for stage, value in result.seconds.items():
                 seconds[stage] += value
@@ -444,7 +500,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if total else 1
 
 
-__all__ = ["PrepareSettings", "VideoResult", "main", "parse_detector_args", "process_video"]
+__all__ = [
+    "PrepareSettings",
+    "VideoResult",
+    "main",
+    "parse_detector_args",
+    "preview_strip",
+    "process_video",
+]
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -159,6 +160,11 @@ def test_labels_detector_heat_maps(bdd: Path, tmp_path: Path) -> None:
     np.testing.assert_allclose(store[0].heatmaps, want, rtol=1e-6)
     skipped = _skipped(out)
     assert skipped[("short", "0")] == "detector failure"  # no box file for it
+    preview = cv2.imread(str(out / "previews" / "ok.png"))
+    assert preview.shape == (180, 4 * 320, 3)  # four keyframes, each 320 px wide
+    edge = preview[50, 25:150]  # the box's top edge, y = 20 px of 72 -> 50 of 180
+    assert (edge[:, 1] > 200).mean() > 0.8 and (edge[:, [0, 2]] < 80).all(axis=1).mean() > 0.8
+    assert sorted(p.name for p in (out / "previews").iterdir()) == ["ok.png"]
     assert store.attrs["detector_args"] == {"boxes_dir": str(root / "boxes")}
 
 
