@@ -174,7 +174,7 @@ def _sample(
             "n_boxes": [len(d) for d in found],
             "frame_indices": seg.frame_indices.tolist(),
             "image_size": list(seg.image_size),
-            "vehicle_frame": frame.forward_method,
+            "vehicle_frame": frame.to_json(),
         },
     )
 
