@@ -202,3 +202,12 @@ def test_find_videos_accepts_both_layouts(tmp_path: Path, bdd_info_dir: Path) ->
         find_videos(tmp_path)
     with pytest.raises(BDDFormatError, match="no 'videos' folder"):
         find_videos(tmp_path / "nowhere")
+
+
+def test_the_other_accelerometer_sign_contradicts_camera_and_course(bdd_info_dir: Path) -> None:
+    """Why accel_sign defaults to -1: with +1, forward points into the screen and a right
+    turn comes out as a left one."""
+    info = read_info(bdd_info_dir / f"{TURNING}.json")
+    flipped = estimate_frame(info, accel_sign=1.0)
+    assert flipped.forward_method == "speed-fit" and flipped.forward[2] > 0.9  # +z: the screen
+    assert dynamics(info, 0.0, 40.0, frame=flipped)[:, 3].sum() / 10.0 > np.radians(60)
