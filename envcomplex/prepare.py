@@ -216,6 +216,10 @@ def process_video(
         return result
     try:
         info = read_info(video.info_path)
+        if info.timelapse:
+            raise BDDFormatError(
+                info.path, "timelapse", "a timelapse clip: video time is not real time"
+            )
         frame = estimate_frame(info, accel_sign=settings.accel_sign)
     except BDDFormatError as e:
         reason = "empty info" if isinstance(e, EmptyInfoError) else "bad info"

@@ -46,6 +46,7 @@ noinfo,0,4,0,1
 empty,0,4,0,1
 noloc,0,4,0,1
 cut,0,4,4,1
+lapse,0,4,1,1
 """
 
 
@@ -63,6 +64,7 @@ def bdd(tmp_path_factory) -> Path:
     cut = root / "videos" / "train" / "cut.mov"
     cut.write_bytes(cut.read_bytes()[: cut.stat().st_size // 3])
     _add(root, "nolabel", 4.2, synthetic_info(4.2))
+    _add(root, "lapse", 4.2, {**synthetic_info(4.2), "timelapse": True})
     (root / "labels.csv").write_text(LABELS)
     return root
 
@@ -101,6 +103,7 @@ def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path
     assert _skipped(out) == {
         ("cut", "0"): "unreadable video",
         ("empty", "0"): "empty info",
+        ("lapse", "0"): "bad info",
         ("nolabel", ""): "unlabelled",
         ("noinfo", "0"): "no info",
         ("noloc", "0"): "bad info",
@@ -135,7 +138,7 @@ def test_interrupted_run_resumes_and_refuses_another_detector(
     summary = json.loads((out / "prepare.json").read_text())
     assert summary["videos_resumed"] == 1 and summary["samples_written"] == 1  # only short
     assert len(SampleStore(out)) == 3 and _skipped(out)[("short", "4")] == "too short"
-    assert len(_skipped(out)) == 7  # no row lost or doubled across the two runs
+    assert len(_skipped(out)) == 8  # no row lost or doubled across the two runs
     (tmp_path / "boxes").mkdir()
     args = ["--detector", "labels", "--detector-arg", f"boxes_dir={tmp_path / 'boxes'}"]
     assert _run(bdd, out, *args) == 2
