@@ -6,7 +6,9 @@ segments: keyframes (one decoding pass, 120 keyframes converted to images), heat
 (20 boxes per keyframe from a stand-in detector that needs pixels but costs nothing) and
 dynamics, and again with the ``darknet`` backend on the tiny test network. The baseline is
 decoding every frame to an image (``cap.read()``), as a naive reader would. The 2-core
-figure is the wall time of ``python -m envcomplex.prepare --workers 2`` over four videos.
+figure is the wall time of ``python -m envcomplex.prepare --workers 2`` over four videos;
+``process_video_cpu_s`` is the CPU time of one video (all threads), which other jobs on a
+shared machine disturb less than wall times.
 
     python -m benchmarks.prepare_speed --json runs/prepare_speed.json
 """
@@ -75,12 +77,12 @@ def _read_every_frame(path: Path) -> float:
 def _timed(video, rows, settings, detector, repeat: int) -> dict[str, float]:
     runs = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = process_video(video, rows, settings, detector)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         if len(result.samples) != len(rows):
             raise RuntimeError(f"benchmark video lost segments: {result.skipped}")
-        runs.append({**result.seconds, "wall": wall})
+        runs.append({**result.seconds, "wall": wall, "cpu": cpu})
     return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
 
 
@@ -124,6 +126,7 @@ def main_benchmark(argv: list[str] | None = None) -> dict:
         "dynamics_s": stages["dynamics"],
         "seconds_per_video_no_detector": no_detector,
         "process_video_wall_s": stages["wall"],
+        "process_video_cpu_s": stages["cpu"],  # all threads; less sensitive to other jobs
         "read_every_frame_s": baseline,
         "keyframes_speedup_vs_read_every_frame": baseline / stages["keyframes"],
         "seconds_per_video_2_workers": workers2,
