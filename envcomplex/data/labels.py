@@ -26,6 +26,8 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from envcomplex.data.bdd import find_videos
+from envcomplex.data.keyframes import VideoError, probe_video
 from envcomplex.io import atomic_write_text
 
 COLUMNS = ("video", "start_s", "end_s", "complexity", "driving")
@@ -158,9 +160,6 @@ def write_template(
     Returns:
         ``(videos, rows, unreadable)``: counts written and the videos skipped, with reasons.
     """
-    from envcomplex.data.bdd import find_videos
-    from envcomplex.data.keyframes import VideoError, probe_video
-
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(COLUMNS)
@@ -208,8 +207,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if n_videos else 1
     videos = None
     if args.bdd_root is not None:
-        from envcomplex.data.bdd import find_videos
-
         videos = {v.name for v in find_videos(args.bdd_root)}
     try:
         labels = read_labels(args.labels, videos)
