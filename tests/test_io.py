@@ -20,6 +20,21 @@ def test_atomic_write_replaces_and_leaves_no_temporaries(tmp_path) -> None:
     assert [p.name for p in path.parent.iterdir()] == ["a.txt"]
 
 
+def test_atomic_outputs_get_ordinary_permissions(tmp_path) -> None:
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        path = atomic_write_text(tmp_path / "a.txt", "x")
+        with atomic_directory(tmp_path / "d") as tmp:
+            (tmp / "x").write_text("y")
+    finally:
+        os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755
+
+
 def test_json_writes_nan_as_null_and_numpy_as_python(tmp_path) -> None:
     path = atomic_write_json(
         tmp_path / "f.json", {"a": math.nan, "b": np.float32(1.5), "c": np.arange(2)}
