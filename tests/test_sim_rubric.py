@@ -137,3 +137,13 @@ def test_empty_road(scene) -> None:
     f = SceneObserver().observe(env, dt=0.2)
     assert (f.n_in_view, f.min_gap_m, f.min_ttc_s) == (0, math.inf, math.inf)
     assert window_score([f]) == 0.0
+
+
+def test_simulated_windows_are_reproducible_and_calibratable() -> None:
+    from envcomplex.sim.rubric import simulate_window_scores
+
+    a = simulate_window_scores(24, seed=3)
+    np.testing.assert_array_equal(a, simulate_window_scores(24, seed=3))
+    assert a.shape == (24,) and (a >= 0).all() and len(set(a.tolist())) > 5
+    t = calibrate_thresholds(a)
+    assert all(y > x for x, y in zip(t, t[1:]))

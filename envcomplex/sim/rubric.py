@@ -46,9 +46,10 @@ import numpy as np
 
 TABLE_II_FREQUENCIES = (0.3284, 0.4483, 0.1859, 0.0323, 0.0052)  # paper, levels 0..4
 CONDITION_WEIGHT = {"day": 0.0, "rain": 0.4, "night": 0.6}
-# Provisional thresholds, calibrated to Table II on 1,500 windows of 4 s from randomised
-# highway-fast-v0 scenarios with IDM egos (seed 0); datasets recalibrate their own.
-DEFAULT_THRESHOLDS = (0.9, 1.6, 2.6, 3.4)
+# Provisional thresholds, calibrated to Table II on 1,500 windows of 4 s from 266 randomised
+# highway-fast-v0 episodes (IDM egos 60 %, mostly idle random egos 40 %) by
+# `python -m envcomplex.sim.rubric --windows 1500 --seed 0`; datasets recalibrate their own.
+DEFAULT_THRESHOLDS = (0.71, 1.70, 5.55, 6.81)
 
 VIEW_HALF_ANGLE_RAD = math.atan(640 / 1020)  # about 32°
 VIEW_RANGE_M = 80.0
@@ -192,6 +193,72 @@ def calibrate_thresholds(
     return tuple(float(c) for c in cuts)  # type: ignore[return-value]
 
 
+def simulate_window_scores(
+    n_windows: int, seed: int = 0, env_id: str = "highway-fast-v0", window_s: float = 4.0
+) -> np.ndarray:
+    """Scores of ``n_windows`` windows of randomised driving, for calibration.
+
+    Each episode (scenario seed = episode number, from ``seed`` on) is driven either by
+    highway-env's IDM model (60 %) or by a mostly idle random policy (40 %), one simulation
+    step per policy step, and cut into windows of ``window_s``.
+    """
+    import highway_env  # noqa: F401
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    from envcomplex.sim.scenario import ScenarioRandomization
+
+    rng = np.random.default_rng(seed)
+    env = ScenarioRandomization(gym.make(env_id))
+    sim_hz = env.unwrapped.config["simulation_frequency"]
+    env.unwrapped.configure({"policy_frequency": sim_hz})  # one simulation step per step
+    per_window = max(int(round(window_s * sim_hz)), 1)
+    observer, scores, episode = SceneObserver(), [], seed
+    while len(scores) < n_windows:
+        _, info = env.reset(seed=episode)
+        episode += 1
+        observer.reset()
+        base = env.unwrapped
+        idm = rng.random() < 0.6
+        if idm:  # road.act() then drives the ego like every other vehicle
+            ego = IDMVehicle.create_from(base.vehicle)
+            base.road.vehicles[base.road.vehicles.index(base.vehicle)] = ego
+            base.controlled_vehicles[0] = ego
+        frames, done = [], False
+        while not done and len(scores) < n_windows:
+            action = 1 if idm else int(rng.choice(5, p=[0.03, 0.85, 0.03, 0.06, 0.03]))
+            _, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+            frames.append(observer.observe(env, 1.0 / sim_hz))
+            if len(frames) == per_window or done:
+                scores.append(window_score(frames, info["scenario"]["condition"]))
+                frames = []
+    env.close()
+    return np.asarray(scores)
+
+
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+
+    from tqdm import tqdm
+
+    p = argparse.ArgumentParser(
+        prog="python -m envcomplex.sim.rubric",
+        description="Calibrate the rubric's thresholds to Table II on simulated windows.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--windows", type=int, default=1500, help="4 s windows to simulate")
+    p.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
+    args = p.parse_args(argv)
+    with tqdm(total=1, desc="simulating", bar_format="{desc}: {elapsed}") as bar:
+        scores = simulate_window_scores(args.windows, args.seed, args.env)
+        bar.update()
+    thresholds = calibrate_thresholds(scores)
+    shares = np.bincount([score_to_level(x, thresholds) for x in scores], minlength=5)
+    print("thresholds:", ", ".join(f"{t:.2f}" for t in thresholds))
+    print("level shares:", ", ".join(f"{v / len(scores):.4f}" for v in shares))
+
+
 __all__ = [
     "CONDITION_WEIGHT",
     "DEFAULT_THRESHOLDS",
@@ -200,5 +267,10 @@ __all__ = [
     "SceneObserver",
     "calibrate_thresholds",
     "score_to_level",
+    "simulate_window_scores",
     "window_score",
 ]
+
+
+if __name__ == "__main__":
+    main()
