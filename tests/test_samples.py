@@ -161,3 +161,22 @@ def test_store_spec_rejects_bad_shapes() -> None:
         StoreSpec(dynamics_shape=(40, 3))
     with pytest.raises(ValueError, match="heatmap_shape"):
         StoreSpec(heatmap_shape=(12, 72))
+
+
+def test_batch_matches_single_reads_in_any_order(tmp_path) -> None:
+    writer = SampleWriter(tmp_path, SPEC)
+    for k in range(3):
+        writer.write_shard(f"v{k}", make_samples(f"v{k}", 3, k))
+    store = SampleStore(tmp_path)
+    order = [8, 0, 4, 3, -1, 5, 0]
+    heat, dyn, labels = store.batch(order)
+    for b, i in enumerate(order):
+        np.testing.assert_array_equal(heat[b], store[i].heatmaps)
+        np.testing.assert_array_equal(dyn[b], store[i].dynamics)
+        assert labels[b] == store[i].label
+    heat, dyn, labels = store.batch(np.array([], dtype=np.int64))
+    assert heat.shape == (0, 12, 9, 16) and labels.shape == (0,)
+    with pytest.raises(IndexError, match="sample 9 out of range"):
+        store.batch([0, 9])
+    with pytest.raises(TypeError, match="ints"):
+        store.batch([0.5])

@@ -237,15 +237,36 @@ class SampleStore(Sequence[Sample]):
         )
 
     def batch(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Heat maps ``(B, K, H, W)``, dynamics ``(B, T, 4)`` and labels ``(B,)`` at once."""
-        indices = list(indices)
-        heat = np.empty((len(indices), *self.spec.heatmap_shape), dtype=np.float32)
-        dyn = np.empty((len(indices), *self.spec.dynamics_shape), dtype=np.float32)
-        for b, i in enumerate(indices):
-            shard, j, _ = self._locate(i)
-            heat[b] = shard.heatmaps[j]
-            dyn[b] = shard.dynamics[j]
-        return heat, dyn, self.labels[indices]
+        """Heat maps ``(B, K, H, W)``, dynamics ``(B, T, 4)`` and labels ``(B,)`` at once.
+
+        Reads each shard touched with one fancy-indexed copy (in sorted order, which is
+        what memory-mapped files read fastest), however the indices are ordered.
+        """
+        idx = self._as_indices(indices)
+        heat = np.empty((len(idx), *self.spec.heatmap_shape), dtype=np.float32)
+        dyn = np.empty((len(idx), *self.spec.dynamics_shape), dtype=np.float32)
+        shard_of = np.searchsorted(self._starts, idx, side="right") - 1
+        for k in np.unique(shard_of):
+            rows = np.flatnonzero(shard_of == k)
+            rows = rows[np.argsort(idx[rows], kind="stable")]
+            local = idx[rows] - self._starts[k]
+            shard = self._shard(int(k))
+            heat[rows] = shard.heatmaps[local]
+            dyn[rows] = shard.dynamics[local]
+        return heat, dyn, self.labels[idx]
+
+    def _as_indices(self, indices: Iterable[int]) -> np.ndarray:
+        """Sample indices as an int64 array in ``0..len-1`` (negative ones count from the end)."""
+        idx = np.asarray(list(indices) if not isinstance(indices, np.ndarray) else indices)
+        if idx.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) or idx.dtype == bool:
+            raise TypeError(f"store indices must be a 1-D sequence of ints, got {idx.dtype}")
+        n = len(self)
+        bad = (idx < -n) | (idx >= n)
+        if bad.any():
+            raise IndexError(f"sample {idx[bad][0]} out of range for a store of {n}")
+        return np.where(idx < 0, idx + n, idx).astype(np.int64)
 
     def meta(self, index: int) -> dict[str, Any]:
         shard, j, _ = self._locate(index)

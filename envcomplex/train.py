@@ -1,0 +1,473 @@
+"""Train ComplexityNet on a sample store: AdamW, class weights, early stopping, checkpoints.
+
+    python -m envcomplex.train --data runs/toy-store --out runs/train-toy
+
+The validation split is grouped by video (no video on both sides) and stratified. Every
+epoch writes a checkpoint atomically (weights and optimizer state as safetensors, the rest
+as JSON; nothing is pickled); ``--resume`` continues after the last saved epoch and, since
+each epoch's shuffle and dropout are seeded from (seed, epoch), gives the same weights as a
+run that was never interrupted. The output folder holds ``model.safetensors`` +
+``model.json`` (the best epoch, loadable with ``ComplexityNet.from_pretrained``),
+``history.json``, ``val_report.{json,md}``, ``val_confusion.png`` and TensorBoard scalars
+under ``tb/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import logging
+import os
+import time
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from envcomplex.data.samples import SampleStore
+from envcomplex.folds import grouped_holdout
+from envcomplex.io import atomic_directory, atomic_write_json, atomic_write_text
+from envcomplex.metrics import classification_report, plot_confusion
+from envcomplex.model import ComplexityConfig, ComplexityNet
+from envcomplex.seeding import seed_everything
+
+log = logging.getLogger(__name__)
+WEIGHTINGS = ("none", "inverse", "sqrt_inverse")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings; every field is also a command-line flag."""
+
+    epochs: int = field(default=40, metadata={"help": "most epochs to train"})
+    batch_size: int = field(default=64, metadata={"help": "samples per step"})
+    lr: float = field(default=1e-3, metadata={"help": "AdamW learning rate"})
+    weight_decay: float = field(default=0.05, metadata={"help": "AdamW weight decay"})
+    patience: int = field(
+        default=6, metadata={"help": "stop after this many epochs without a better val loss"}
+    )
+    val_fraction: float = field(
+        default=0.15, metadata={"help": "share of videos held out for early stopping"}
+    )
+    class_weighting: str = field(
+        default="sqrt_inverse",
+        metadata={"help": f"cross-entropy class weights, one of {WEIGHTINGS}"},
+    )
+    grad_clip: float = field(default=1.0, metadata={"help": "gradient-norm clip (0: none)"})
+    seed: int = field(default=0, metadata={"help": "seed of init, split, shuffles, dropout"})
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "patience"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"TrainConfig.{name} must be an int >= 1, got {value!r}")
+        if self.lr <= 0 or self.weight_decay < 0 or self.grad_clip < 0:
+            raise ValueError(
+                f"TrainConfig needs lr > 0, weight_decay >= 0, grad_clip >= 0, got "
+                f"{self.lr}, {self.weight_decay}, {self.grad_clip}"
+            )
+        if not 0.0 < self.val_fraction < 0.5:
+            raise ValueError(
+                f"TrainConfig.val_fraction must be in (0, 0.5), got {self.val_fraction}"
+            )
+        if self.class_weighting not in WEIGHTINGS:
+            raise ValueError(
+                f"TrainConfig.class_weighting must be one of {WEIGHTINGS}, got "
+                f"{self.class_weighting!r}"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"TrainConfig.seed must be an int >= 0, got {self.seed!r}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"unknown TrainConfig key(s): {', '.join(unknown)}")
+        return cls(**data)
+
+
+@dataclass
+class FitResult:
+    """The best model of a run and how it got there."""
+
+    model: ComplexityNet
+    best_epoch: int
+    history: list[dict[str, float]]
+    out_dir: Path
+
+
+# ---------------------------------------------------------------------------------------
+# Pieces
+
+
+def class_weights(labels: np.ndarray, n_classes: int, mode: str) -> np.ndarray:
+    """Cross-entropy weights ``(n_classes,)``: ``(1/share)**p`` (p = 1 or 0.5), scaled so
+    the mean weight over the samples is 1; classes absent from ``labels`` get 0."""
+    if mode not in WEIGHTINGS:
+        raise ValueError(f"class weighting must be one of {WEIGHTINGS}, got {mode!r}")
+    counts = np.bincount(np.asarray(labels, np.int64), minlength=n_classes).astype(np.float64)
+    if mode == "none":
+        return np.ones(n_classes, np.float32)
+    power = 1.0 if mode == "inverse" else 0.5
+    weights = np.zeros(n_classes)
+    present = counts > 0
+    weights[present] = (counts.sum() / counts[present]) ** power
+    weights /= (weights * counts).sum() / counts.sum()
+    return weights.astype(np.float32)
+
+
+def input_statistics(
+    store: SampleStore, indices: np.ndarray, max_samples: int = 2048, chunk: int = 128
+) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Heat-map mean and std (all pixels) and per-column dynamics mean and std over
+    ``indices`` (at most ``max_samples`` of them, evenly spaced)."""
+    indices = np.asarray(indices, np.int64)
+    if len(indices) == 0:
+        raise ValueError("input statistics need at least one sample")
+    if len(indices) > max_samples:
+        indices = indices[np.linspace(0, len(indices) - 1, max_samples).round().astype(int)]
+    heat_sum = heat_sq = 0.0
+    heat_n = 0
+    dyn_sum = np.zeros(store.spec.dynamics_shape[1])
+    dyn_sq = np.zeros_like(dyn_sum)
+    dyn_n = 0
+    for start in range(0, len(indices), chunk):
+        heat, dyn, _ = store.batch(indices[start : start + chunk])
+        h = heat.astype(np.float64)
+        heat_sum, heat_sq, heat_n = heat_sum + h.sum(), heat_sq + (h * h).sum(), heat_n + h.size
+        d = dyn.reshape(-1, dyn.shape[-1]).astype(np.float64)
+        dyn_sum, dyn_sq, dyn_n = dyn_sum + d.sum(0), dyn_sq + (d * d).sum(0), dyn_n + len(d)
+    heat_mean = heat_sum / heat_n
+    dyn_mean = dyn_sum / dyn_n
+    heat_std = float(np.sqrt(max(heat_sq / heat_n - heat_mean**2, 0.0)))
+    dyn_std = np.sqrt(np.maximum(dyn_sq / dyn_n - dyn_mean**2, 0.0))
+    return float(heat_mean), heat_std, dyn_mean, dyn_std
+
+
+def iterate_batches(
+    store: SampleStore, indices: np.ndarray, batch_size: int
+) -> Iterator[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """``(heat, dyn, labels)`` tensors of consecutive slices of ``indices``; the next batch
+    is read in a background thread while the current one is used."""
+    starts = range(0, len(indices), batch_size)
+    if not starts:
+        return
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(store.batch, indices[0:batch_size])
+        for start in starts:
+            heat, dyn, labels = pending.result()
+            nxt = start + batch_size
+            if nxt < len(indices):
+                pending = pool.submit(store.batch, indices[nxt : nxt + batch_size])
+            yield torch.from_numpy(heat), torch.from_numpy(dyn), torch.from_numpy(labels)
+
+
+@torch.inference_mode()
+def predict_indices(
+    model: ComplexityNet, store: SampleStore, indices: np.ndarray, batch_size: int = 256
+) -> np.ndarray:
+    """Class probabilities ``(len(indices), n_classes)`` of the samples ``indices``."""
+    model.eval()
+    out = [
+        model(heat, dyn)[0].softmax(-1).numpy()
+        for heat, dyn, _ in iterate_batches(store, np.asarray(indices, np.int64), batch_size)
+    ]
+    return np.concatenate(out) if out else np.zeros((0, model.config.n_classes), np.float32)
+
+
+def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
+    """A ComplexityConfig whose input shapes are the store's, plus ``overrides``."""
+    k, h, w = store.spec.heatmap_shape
+    t, c = store.spec.dynamics_shape
+    base = {
+        "n_keyframes": k,
+        "heatmap_size": (h, w),
+        "dynamics_steps": t,
+        "dynamics_channels": c,
+        "n_classes": store.spec.n_classes,
+    }
+    return ComplexityConfig.from_dict({**base, **overrides})
+
+
+def _fingerprint(indices: np.ndarray) -> str:
+    return hashlib.sha256(np.asarray(indices, np.int64).tobytes()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------
+# Checkpoints: safetensors for tensors, JSON for everything else
+
+
+def _save_checkpoint(folder: Path, model, optimizer, best_state, state: dict) -> None:
+    from safetensors.torch import save_file
+
+    opt = optimizer.state_dict()
+    opt_tensors = {
+        f"{i}.{k}": v.contiguous() for i, s in opt["state"].items() for k, v in s.items()
+    }
+    with atomic_directory(folder) as tmp:
+        save_file(
+            {k: v.contiguous() for k, v in model.state_dict().items()}, tmp / "model.safetensors"
+        )
+        save_file(best_state, tmp / "best.safetensors")
+        save_file(opt_tensors, tmp / "optimizer.safetensors")
+        groups = [{**g, "betas": list(g["betas"])} for g in opt["param_groups"]]
+        (tmp / "state.json").write_text(json.dumps({**state, "param_groups": groups}, indent=1))
+
+
+def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict]:
+    from safetensors.torch import load_file
+
+    try:
+        state = json.loads((folder / "state.json").read_text())
+        model.load_state_dict(load_file(folder / "model.safetensors"))
+        best_state = load_file(folder / "best.safetensors")
+        flat = load_file(folder / "optimizer.safetensors")
+    except (OSError, ValueError, RuntimeError) as e:
+        raise ValueError(f"checkpoint {folder} is damaged: {e}") from None
+    per_param: dict[int, dict[str, torch.Tensor]] = {}
+    for key, value in flat.items():
+        i, name = key.split(".", 1)
+        per_param.setdefault(int(i), {})[name] = value
+    groups = [{**g, "betas": tuple(g["betas"])} for g in state.pop("param_groups")]
+    optimizer.load_state_dict({"state": per_param, "param_groups": groups})
+    return state, best_state
+
+
+# ---------------------------------------------------------------------------------------
+# The loop
+
+
+def fit(
+    store: SampleStore,
+    train_idx: np.ndarray,
+    val_idx: np.ndarray,
+    model_config: ComplexityConfig,
+    train_config: TrainConfig,
+    out_dir: str | os.PathLike[str],
+    resume: bool = False,
+    progress: bool = True,
+) -> FitResult:
+    """Train on ``train_idx``, early-stop on ``val_idx``, checkpoint under ``out_dir``.
+
+    Raises:
+        FileExistsError: ``out_dir`` holds a checkpoint and ``resume`` is False.
+        ValueError: the checkpoint was made with other data or settings, or is damaged.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    train_idx, val_idx = np.asarray(train_idx, np.int64), np.asarray(val_idx, np.int64)
+    if len(train_idx) == 0 or len(val_idx) == 0:
+        raise ValueError(
+            f"need training and validation samples, got {len(train_idx)}, {len(val_idx)}"
+        )
+    out_dir, tc = Path(out_dir), train_config
+    ckpt = out_dir / "checkpoint"
+    identity = {
+        "store": str(store.root.resolve()),
+        "train": _fingerprint(train_idx),
+        "val": _fingerprint(val_idx),
+        "model_config": model_config.to_dict(),
+        # epochs and patience may change between runs: a resume can extend training
+        "train_config": {k: v for k, v in asdict(tc).items() if k not in ("epochs", "patience")},
+    }
+    seed_everything(tc.seed)
+    model = ComplexityNet(model_config)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    weights = torch.from_numpy(
+        class_weights(store.labels[train_idx], model_config.n_classes, tc.class_weighting)
+    )
+    if (ckpt / "state.json").exists():
+        if not resume:
+            raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
+        state, best_state = _load_checkpoint(ckpt, model, optimizer)
+        for key, value in identity.items():
+            if state["identity"].get(key) != value:
+                raise ValueError(
+                    f"{ckpt} was made with another {key}: {state['identity'].get(key)!r}, now {value!r}"
+                )
+        log.info("resuming %s after epoch %d", out_dir, state["epoch"])
+    else:
+        model.set_normalization(*input_statistics(store, train_idx))
+        best_state = {k: v.clone() for k, v in model.state_dict().items()}
+        state = {
+            "identity": identity,
+            "epoch": -1,
+            "best_epoch": -1,
+            "best_val_loss": None,
+            "bad_epochs": 0,
+            "history": [],
+        }
+    writer = SummaryWriter(str(out_dir / "tb"), purge_step=state["epoch"] + 1)
+    try:
+        for epoch in range(state["epoch"] + 1, tc.epochs):
+            if state["bad_epochs"] >= tc.patience:
+                break  # stopped early
+            torch.manual_seed(tc.seed * 100_003 + epoch)  # this epoch's dropout, replayable
+            order = np.random.default_rng([tc.seed, epoch]).permutation(train_idx)
+            model.train()
+            loss_sum = correct = seen = 0.0
+            started = time.perf_counter()
+            bar = tqdm(
+                iterate_batches(store, order, tc.batch_size),
+                total=-(-len(order) // tc.batch_size),
+                desc=f"epoch {epoch}",
+                disable=not progress,
+                leave=False,
+                unit="batch",
+            )
+            for heat, dyn, labels in bar:
+                logits, loss = model(heat, dyn, labels, class_weights=weights)
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                if tc.grad_clip > 0:
+                    torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+                optimizer.step()
+                loss_sum += float(loss.detach()) * len(labels)
+                correct += float((logits.argmax(-1) == labels).sum())
+                seen += len(labels)
+                bar.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.3f}")
+            train_s = time.perf_counter() - started
+            probs = predict_indices(model, store, val_idx)
+            y_val = torch.from_numpy(store.labels[val_idx])
+            val_loss = float(
+                F.cross_entropy(
+                    torch.from_numpy(probs).clamp_min(1e-12).log(), y_val, weight=weights
+                )
+            )
+            report = classification_report(y_val.numpy(), probs.argmax(1), model_config.n_classes)
+            row = {
+                "epoch": epoch,
+                "train_loss": loss_sum / seen,
+                "train_accuracy": correct / seen,
+                "val_loss": val_loss,
+                "val_accuracy": report.accuracy,
+                "val_macro_recall": report.macro_recall,
+                "samples_per_s": seen / train_s,
+            }
+            state["history"].append(row)
+            if state["best_val_loss"] is None or val_loss < state["best_val_loss"] - 1e-6:
+                state.update(best_val_loss=val_loss, best_epoch=epoch, bad_epochs=0)
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            else:
+                state["bad_epochs"] += 1
+            state["epoch"] = epoch
+            _save_checkpoint(ckpt, model, optimizer, best_state, state)
+            for key, tag in (
+                ("train_loss", "losses/train"),
+                ("val_loss", "losses/val"),
+                ("train_accuracy", "charts/train_accuracy"),
+                ("val_accuracy", "eval/val_accuracy"),
+                ("val_macro_recall", "eval/val_macro_recall"),
+                ("samples_per_s", "charts/samples_per_s"),
+            ):
+                writer.add_scalar(tag, row[key], epoch)
+            log.info("epoch %d: %s", epoch, row)
+    finally:
+        writer.close()
+    model.load_state_dict(best_state)
+    model.eval()
+    extra = {"best_epoch": state["best_epoch"], "train_config": asdict(tc)}
+    model.save_pretrained(out_dir / "model.safetensors", extra=extra)
+    atomic_write_json(out_dir / "history.json", state["history"])
+    return FitResult(model, state["best_epoch"], state["history"], out_dir)
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one flag per TrainConfig field, plus --branches, --model-config and --threads."""
+    for f in fields(TrainConfig):
+        flag = "--" + f.name.replace("_", "-")
+        kind = {"int": int, "float": float, "str": str}[str(f.type)]
+        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
+    parser.add_argument(
+        "--branches",
+        default="both",
+        choices=("both", "camera", "dynamics"),
+        help="which input branches the network has",
+    )
+    parser.add_argument(
+        "--model-config",
+        type=Path,
+        default=None,
+        help="JSON file of ComplexityConfig fields to override",
+    )
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch CPU threads (default: all)"
+    )
+
+
+def configs_from_args(
+    args: argparse.Namespace, store: SampleStore
+) -> tuple[ComplexityConfig, TrainConfig]:
+    """The model and training configs the parsed flags describe."""
+    overrides = json.loads(args.model_config.read_text()) if args.model_config else {}
+    overrides.setdefault("branches", args.branches)
+    tc = TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
+    return model_config_for(store, **overrides), tc
+
+
+def write_report(report, out_dir: Path, stem: str, title: str) -> None:
+    """``<stem>.json``, ``<stem>.md`` and ``<stem>_confusion.png`` of one report."""
+    atomic_write_json(out_dir / f"{stem}.json", report.to_dict())
+    atomic_write_text(out_dir / f"{stem}.md", f"# {title}\n\n{report.to_markdown()}\n")
+    plot_confusion(report, out_dir / f"{stem}_confusion.png", title=title)
+
+
+def main(argv: list[str] | None = None) -> FitResult:
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument("--data", type=Path, required=True, help="sample store folder")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
+    add_train_arguments(p)
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    logging.basicConfig(level=logging.WARNING)
+    store = SampleStore(args.data)
+    model_config, tc = configs_from_args(args, store)
+    train_idx, val_idx = grouped_holdout(store.labels, store.groups, tc.val_fraction, tc.seed)
+    print(
+        f"{len(train_idx)} training and {len(val_idx)} validation samples "
+        f"({len(set(store.groups[val_idx]))} held-out videos), {torch.get_num_threads()} threads"
+    )
+    result = fit(store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume)
+    probs = predict_indices(result.model, store, val_idx)
+    report = classification_report(store.labels[val_idx], probs.argmax(1), model_config.n_classes)
+    write_report(report, args.out, "val_report", f"validation, best epoch {result.best_epoch}")
+    print(report.to_markdown())
+    print(
+        f"best epoch {result.best_epoch}: val accuracy {100 * report.accuracy:.2f} %, "
+        f"macro recall {100 * report.macro_recall:.2f} %"
+    )
+    print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
+
+__all__ = [
+    "FitResult",
+    "TrainConfig",
+    "add_train_arguments",
+    "class_weights",
+    "configs_from_args",
+    "fit",
+    "input_statistics",
+    "iterate_batches",
+    "model_config_for",
+    "predict_indices",
+    "write_report",
+]
