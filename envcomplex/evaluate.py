@@ -1,0 +1,232 @@
+"""Stratified k-fold evaluation grouped by video: ComplexityNet against the baselines.
+
+    python -m envcomplex.evaluate --data runs/toy-store --folds 5 --out runs/eval-toy [--ablations]
+
+On the same folds it trains the network (and, with ``--ablations``, its camera-only and
+dynamics-only variants; early stopping on a grouped split of each training part) and fits
+the baselines on each training part. It prints the paper's Table IV layout per fold and
+pooled over folds, and mean ± std over folds of accuracy, macro recall and quadratic
+weighted kappa; it writes ``report.json``, ``report.md``, one confusion-matrix PNG per
+method and each fold's training run under ``fold-<k>/``. ``--resume`` reuses the folds'
+finished or interrupted runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from envcomplex.baselines import FEATURE_NAMES, clip_features, make_baselines
+from envcomplex.data.samples import SampleStore
+from envcomplex.folds import grouped_holdout, grouped_stratified_folds
+from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
+from envcomplex.train import (
+    add_train_arguments,
+    class_weights,
+    configs_from_args,
+    fit,
+    predict_indices,
+)
+
+NETWORK = "ComplexityNet"
+ABLATIONS = {
+    "both": NETWORK,
+    "camera": f"{NETWORK} camera only",
+    "dynamics": f"{NETWORK} dynamics only",
+}
+_METRICS = ("accuracy", "macro_recall", "quadratic_weighted_kappa")
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    finite = [v for v in values if np.isfinite(v)]
+    if not finite:
+        return float("nan"), float("nan")
+    return statistics.fmean(finite), statistics.pstdev(finite) if len(finite) > 1 else 0.0
+
+
+def summarise(
+    per_fold: dict[str, list[ClassificationReport]], pooled: dict[str, ClassificationReport]
+) -> dict:
+    """Mean and std over folds, and the pooled report, of every method."""
+    out = {}
+    for method, reports in per_fold.items():
+        row = {}
+        for metric in _METRICS:
+            mean, std = _mean_std([getattr(r, metric) for r in reports])
+            row[metric] = {"mean": mean, "std": std}
+        out[method] = {"folds": row, "pooled": pooled[method].to_dict()}
+    return out
+
+
+def summary_markdown(summary: dict) -> str:
+    """One row per method: accuracy, macro recall and kappa as mean ± std over folds."""
+    lines = [
+        "| method | accuracy (%) | macro recall (%) | quadratic weighted kappa |",
+        "|---|---|---|---|",
+    ]
+    for method, entry in summary.items():
+        f = entry["folds"]
+        acc, rec, qwk = f["accuracy"], f["macro_recall"], f["quadratic_weighted_kappa"]
+        lines.append(
+            f"| {method} | {100 * acc['mean']:.2f} ± {100 * acc['std']:.2f} | "
+            f"{100 * rec['mean']:.2f} ± {100 * rec['std']:.2f} | "
+            f"{qwk['mean']:.3f} ± {qwk['std']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def evaluate(
+    store: SampleStore,
+    args: argparse.Namespace,
+    out_dir: Path,
+) -> dict:
+    """Run the folds; returns the report written to ``out_dir/report.json``."""
+    model_config, tc = configs_from_args(args, store)
+    n_classes = store.spec.n_classes
+    splits = grouped_stratified_folds(store.labels, store.groups, args.folds, tc.seed)
+    features = clip_features(store)
+    variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
+    methods = [ABLATIONS[v] for v in variants] + [
+        b.name for b in make_baselines(n_classes, tc.seed)
+    ]
+    per_fold: dict[str, list[ClassificationReport]] = {m: [] for m in methods}
+    predictions: dict[str, np.ndarray] = {m: np.full(len(store), -1, np.int64) for m in methods}
+    fold_info = []
+    started = time.perf_counter()
+    for k, (train_idx, test_idx) in enumerate(tqdm(splits, desc="folds", unit="fold")):
+        y_train, y_test = store.labels[train_idx], store.labels[test_idx]
+        inner_train, inner_val = grouped_holdout(
+            y_train, store.groups[train_idx], tc.val_fraction, tc.seed + k
+        )
+        fold_dir = out_dir / f"fold-{k}"
+        for variant in variants:
+            result = fit(
+                store,
+                train_idx[inner_train],
+                train_idx[inner_val],
+                replace(model_config, branches=variant),
+                tc,
+                fold_dir / variant,
+                resume=args.resume,
+            )
+            predictions[ABLATIONS[variant]][test_idx] = predict_indices(
+                result.model, store, test_idx
+            ).argmax(1)
+        weights = class_weights(y_train, n_classes, tc.class_weighting)[y_train]
+        for baseline in make_baselines(n_classes, tc.seed):
+            baseline.fit(features.values[train_idx], y_train, sample_weight=weights)
+            predictions[baseline.name][test_idx] = baseline.predict(features.values[test_idx])
+        for method in methods:
+            per_fold[method].append(
+                classification_report(y_test, predictions[method][test_idx], n_classes)
+            )
+        fold_info.append(
+            {
+                "fold": k,
+                "train_samples": len(train_idx),
+                "test_samples": len(test_idx),
+                "test_videos": sorted(set(store.groups[test_idx].tolist())),
+                "test_class_counts": np.bincount(y_test, minlength=n_classes).tolist(),
+            }
+        )
+    pooled = {m: classification_report(store.labels, predictions[m], n_classes) for m in methods}
+    summary = summarise(per_fold, pooled)
+    report = {
+        "store": str(store.root),
+        "samples": len(store),
+        "videos": len(set(store.groups.tolist())),
+        "class_counts": np.bincount(store.labels, minlength=n_classes).tolist(),
+        "folds": args.folds,
+        "model_config": model_config.to_dict(),
+        "train_config": asdict(tc),
+        "features": list(FEATURE_NAMES),
+        "box_counts_estimated_from_heat": features.n_estimated_boxes,
+        "threads": torch.get_num_threads(),
+        "wall_s": time.perf_counter() - started,
+        "summary": summary,
+        "per_fold": {m: [r.to_dict() for r in reps] for m, reps in per_fold.items()},
+        "fold_info": fold_info,
+    }
+    atomic_write_json(out_dir / "report.json", report)
+    atomic_write_text(out_dir / "report.md", report_markdown(report, per_fold, pooled))
+    for i, method in enumerate(methods):
+        plot_confusion(
+            pooled[method],
+            out_dir / f"confusion_{i}_{method.replace(' ', '_')}.png",
+            title=f"{method}, {args.folds} folds pooled",
+        )
+    return report
+
+
+def report_markdown(report: dict, per_fold: dict, pooled: dict) -> str:
+    """The whole report: summary table, then Table IV per fold and pooled for each method."""
+    parts = [
+        "# Grouped stratified k-fold evaluation",
+        "",
+        f"Store `{report['store']}`: {report['samples']} samples from {report['videos']} "
+        f"videos, classes {report['class_counts']}; {report['folds']} folds grouped by video.",
+        f"Box counts estimated from heat maps for {report['box_counts_estimated_from_heat']} "
+        "samples (the rest from `meta['n_boxes']`).",
+        "",
+        "## Summary (mean ± std over folds)",
+        "",
+        summary_markdown(report["summary"]),
+    ]
+    for method, reports in per_fold.items():
+        parts += [
+            "",
+            f"## {method}",
+            "",
+            "Pooled over folds (rows predicted, columns true):",
+            "",
+            pooled[method].to_markdown(),
+        ]
+        for k, r in enumerate(reports):
+            parts += ["", f"Fold {k}: accuracy {100 * r.accuracy:.2f} %", "", r.to_markdown()]
+    return "\n".join(parts) + "\n"
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument("--data", type=Path, required=True, help="sample store folder")
+    p.add_argument("--folds", type=int, default=5, help="number of folds")
+    p.add_argument("--out", type=Path, default=Path("runs/evaluate"), help="output folder")
+    p.add_argument(
+        "--ablations",
+        action="store_true",
+        help="also train camera-only and dynamics-only networks on the same folds",
+    )
+    p.add_argument("--resume", action="store_true", help="reuse the folds' runs in --out")
+    add_train_arguments(p)
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    logging.basicConfig(level=logging.WARNING)
+    store = SampleStore(args.data)
+    store.verify()
+    report = evaluate(store, args, args.out)
+    if report["box_counts_estimated_from_heat"]:
+        print(
+            f"note: {report['box_counts_estimated_from_heat']} samples had no meta['n_boxes']; "
+            "their box counts are estimated from the heat maps"
+        )
+    print(Path(args.out, "report.md").read_text())
+    print(f"wrote {args.out}")
+    return report
+
+
+if __name__ == "__main__":
+    main()
+
+__all__ = ["evaluate", "main", "report_markdown", "summarise", "summary_markdown"]
