@@ -151,7 +151,9 @@ class FeatureModel:
         from sklearn.preprocessing import StandardScaler
 
         if kind == "gbm":
-            self.model = HistGradientBoostingClassifier(max_iter=200, random_state=seed)
+            self.model = HistGradientBoostingClassifier(
+                max_iter=100, max_leaf_nodes=15, random_state=seed
+            )
             self.name = "gradient boosting on features"
         elif kind == "logistic":
             self.model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))

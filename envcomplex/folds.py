@@ -9,6 +9,7 @@ every training part.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -53,7 +54,10 @@ def grouped_stratified_folds(
     worst: tuple[int, list[int]] = (-1, [])
     for attempt in range(max_tries):
         splitter = StratifiedGroupKFold(n_folds, shuffle=True, random_state=seed + attempt)
-        splits = [(np.sort(tr), np.sort(te)) for tr, te in splitter.split(np.zeros(len(y)), y, g)]
+        with warnings.catch_warnings():  # rare classes are checked below, not warned about
+            warnings.filterwarnings("ignore", "The least populated class", UserWarning)
+            folds = list(splitter.split(np.zeros(len(y)), y, g))
+        splits = [(np.sort(tr), np.sort(te)) for tr, te in folds]
         missing = sorted({c for tr, _ in splits for c in _missing_classes(y, tr)})
         if not missing:
             return splits

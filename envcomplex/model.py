@@ -483,7 +483,10 @@ class ComplexityNet(nn.Module):
         except (SafetensorError, OSError) as e:
             raise ValueError(f"{path} is not a readable safetensors file: {e}") from None
         model = cls(config)
-        missing, unexpected = model.load_state_dict(state, strict=False)
+        try:
+            missing, unexpected = model.load_state_dict(state, strict=False)
+        except RuntimeError as e:  # tensors of the wrong shape
+            raise ValueError(f"{path} does not match its config {config_path}: {e}") from None
         if missing or unexpected:
             raise ValueError(
                 f"{path} does not match its config: missing {missing}, unexpected {unexpected}"
