@@ -57,7 +57,7 @@ class TrainConfig:
     )
     class_weighting: str = field(
         default="sqrt_inverse",
-        metadata={"help": f"cross-entropy class weights, one of {WEIGHTINGS}"},
+        metadata={"help": "cross-entropy class weights", "choices": WEIGHTINGS},
     )
     grad_clip: float = field(default=1.0, metadata={"help": "gradient-norm clip (0: none)"})
     seed: int = field(default=0, metadata={"help": "seed of init, split, shuffles, dropout"})
@@ -388,7 +388,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
         kind = {"int": int, "float": float, "str": str}[str(f.type)]
-        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
+        parser.add_argument(
+            flag,
+            type=kind,
+            default=f.default,
+            choices=f.metadata.get("choices"),
+            help=f.metadata["help"],
+        )
     parser.add_argument(
         "--branches",
         default="both",

@@ -14,8 +14,8 @@ from envcomplex.model import (
     Attention,
     ComplexityConfig,
     ComplexityNet,
-    IncrementalEncoder,
     InceptionResidual,
+    IncrementalEncoder,
 )
 
 SMALL = dict(
@@ -27,6 +27,15 @@ SMALL = dict(
     branch_dim=24,
     dynamics_conv_channels=8,
 )
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Tiny tensors run fastest, and steadiest on a shared machine, on one thread."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 def make_net(seed: int = 0, **overrides) -> ComplexityNet:

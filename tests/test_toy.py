@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envcomplex.data import StoreSpec
-from envcomplex.data.toy import make_toy_store, main
+from envcomplex.data.toy import main, make_toy_store
 
 SPEC = StoreSpec(heatmap_shape=(12, 16, 32))
 

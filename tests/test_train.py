@@ -1,0 +1,188 @@
+"""Tests of envcomplex.train: learning a toy store, checkpoints, resume, the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from envcomplex.data import StoreSpec
+from envcomplex.data.toy import make_toy_store
+from envcomplex.folds import grouped_holdout
+from envcomplex.model import ComplexityNet
+from envcomplex.train import (
+    TrainConfig,
+    class_weights,
+    fit,
+    input_statistics,
+    main,
+    model_config_for,
+    predict_indices,
+)
+
+SMALL = dict(
+    head_dim=16,
+    camera_layers=2,
+    dynamics_layers=2,
+    mlp_hidden=32,
+    branch_dim=32,
+    dynamics_conv_channels=16,
+)
+SPEC = StoreSpec(heatmap_shape=(12, 16, 32))
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Tiny tensors run fastest, and steadiest on a shared machine, on one thread."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    path = tmp_path_factory.mktemp("toy") / "store"
+    return make_toy_store(path, 30, 10, spec=SPEC, class_shares=(0.2,) * 5, seed=0)
+
+
+def test_class_weights() -> None:
+    labels = np.array([0] * 80 + [1] * 20)
+    w = class_weights(labels, 3, "inverse")
+    assert w[2] == 0 and w[1] / w[0] == pytest.approx(4.0)
+    assert (w[labels]).mean() == pytest.approx(1.0)
+    assert class_weights(labels, 3, "sqrt_inverse")[1] / class_weights(labels, 3, "sqrt_inverse")[
+        0
+    ] == pytest.approx(2.0)
+    assert class_weights(labels, 3, "none").tolist() == [1, 1, 1]
+    with pytest.raises(ValueError, match="class weighting must be one of"):
+        class_weights(labels, 3, "focal")
+
+
+def test_input_statistics_match_numpy(toy) -> None:
+    idx = np.arange(0, len(toy), 3)
+    heat, dyn, _ = toy.batch(idx)
+    h_mean, h_std, d_mean, d_std = input_statistics(toy, idx, chunk=7)
+    assert h_mean == pytest.approx(heat.mean(), rel=1e-5) and h_std == pytest.approx(
+        heat.std(), rel=1e-4
+    )
+    np.testing.assert_allclose(d_mean, dyn.reshape(-1, 4).mean(0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(d_std, dyn.reshape(-1, 4).std(0), rtol=1e-4)
+
+
+def test_train_config_rejects_bad_values() -> None:
+    with pytest.raises(ValueError, match="unknown TrainConfig key.*learning_rate"):
+        TrainConfig.from_dict({"learning_rate": 1e-3})
+    with pytest.raises(ValueError, match="class_weighting must be one of"):
+        TrainConfig(class_weighting="balanced")
+    with pytest.raises(ValueError, match="epochs must be an int >= 1"):
+        TrainConfig(epochs=0)
+
+
+def test_learns_the_toy_store_to_95_percent_on_held_out_videos(toy, tmp_path) -> None:
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
+    config = model_config_for(toy, **SMALL)
+    tc = TrainConfig(epochs=18, patience=18, lr=3e-3, seed=0)
+    result = fit(toy, train_idx, val_idx, config, tc, tmp_path / "run", progress=False)
+    accuracy = (predict_indices(result.model, toy, val_idx).argmax(1) == toy.labels[val_idx]).mean()
+    assert accuracy >= 0.95
+    assert result.history[result.best_epoch]["val_loss"] == min(
+        r["val_loss"] for r in result.history
+    )
+    stats = result.model.camera.normalize
+    assert stats.mean.item() == pytest.approx(input_statistics(toy, train_idx)[0], rel=1e-5)
+
+
+def _weights(path):
+    return {k: v for k, v in load_file(path).items()}
+
+
+def test_resume_continues_from_the_saved_epoch_and_matches_one_run(toy, tmp_path) -> None:
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=1)
+    config = model_config_for(toy, **SMALL)
+    tc = TrainConfig(epochs=3, patience=10, seed=1)
+    whole = fit(toy, train_idx, val_idx, config, tc, tmp_path / "whole", progress=False)
+    first = fit(
+        toy,
+        train_idx,
+        val_idx,
+        config,
+        TrainConfig(epochs=1, patience=10, seed=1),
+        tmp_path / "parts",
+        progress=False,
+    )
+    assert [r["epoch"] for r in first.history] == [0]
+    with pytest.raises(FileExistsError, match="pass --resume"):
+        fit(toy, train_idx, val_idx, config, tc, tmp_path / "parts", progress=False)
+    with pytest.raises(ValueError, match="another val"):
+        fit(
+            toy,
+            train_idx,
+            val_idx[:-1],
+            config,
+            tc,
+            tmp_path / "parts",
+            resume=True,
+            progress=False,
+        )
+    resumed = fit(
+        toy, train_idx, val_idx, config, tc, tmp_path / "parts", resume=True, progress=False
+    )
+    assert [r["epoch"] for r in resumed.history] == [0, 1, 2]
+    state = json.loads((tmp_path / "parts" / "checkpoint" / "state.json").read_text())
+    assert state["epoch"] == 2
+    a = _weights(tmp_path / "whole" / "checkpoint" / "model.safetensors")
+    b = _weights(tmp_path / "parts" / "checkpoint" / "model.safetensors")
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=1e-6, msg=key)
+    assert [r["val_loss"] for r in whole.history] == pytest.approx(
+        [r["val_loss"] for r in resumed.history], abs=1e-5
+    )
+
+
+def test_checkpoint_round_trip_gives_identical_logits(toy, tmp_path) -> None:
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
+    result = fit(
+        toy,
+        train_idx,
+        val_idx,
+        model_config_for(toy, **SMALL),
+        TrainConfig(epochs=1),
+        tmp_path,
+        progress=False,
+    )
+    loaded = ComplexityNet.from_pretrained(tmp_path / "model.safetensors")
+    heat, dyn, _ = toy.batch(val_idx[:8])
+    heat, dyn = torch.from_numpy(heat), torch.from_numpy(dyn)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(heat, dyn)[0], result.model(heat, dyn)[0], rtol=0, atol=0)
+    meta = json.loads((tmp_path / "model.json").read_text())
+    assert meta["best_epoch"] == 0 and meta["train_config"]["epochs"] == 1
+
+
+def test_command_line_writes_its_outputs(toy, tmp_path, capsys) -> None:
+    cfg = tmp_path / "small.json"
+    cfg.write_text(json.dumps(SMALL))
+    out = tmp_path / "out"
+    args = ["--data", str(toy.root), "--out", str(out), "--model-config", str(cfg), "--epochs", "2"]
+    main(args)
+    for name in (
+        "model.safetensors",
+        "model.json",
+        "history.json",
+        "val_report.json",
+        "val_report.md",
+        "val_report_confusion.png",
+    ):
+        assert (out / name).is_file(), name
+    assert list((out / "tb").glob("events.out.tfevents.*"))
+    report = json.loads((out / "val_report.json").read_text())
+    assert np.asarray(report["confusion"]).sum() > 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    main([*args, "--resume", "--epochs", "3"])  # extends the run by one epoch
+    assert len(json.loads((out / "history.json").read_text())) == 3
+    with pytest.raises(SystemExit):
+        main(["--data", str(toy.root), "--out", str(out), "--class-weighting", "bogus"])
