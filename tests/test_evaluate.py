@@ -1,0 +1,99 @@
+"""Tests of envcomplex.evaluate: the k-fold report, its files, ablations, damaged stores."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from envcomplex.data import SampleStoreError, StoreSpec
+from envcomplex.data.toy import make_toy_store
+from envcomplex.evaluate import NETWORK, main
+
+SMALL = {
+    "head_dim": 8,
+    "camera_layers": 1,
+    "dynamics_layers": 1,
+    "mlp_hidden": 16,
+    "branch_dim": 16,
+    "dynamics_conv_channels": 8,
+}
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Tiny tensors run fastest, and steadiest on a shared machine, on one thread."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture
+def store(tmp_path):
+    spec = StoreSpec(heatmap_shape=(12, 8, 16))
+    return make_toy_store(
+        tmp_path / "store", 12, 6, spec=spec, class_shares=(0.3, 0.3, 0.2, 0.1, 0.1), seed=2
+    )
+
+
+def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> None:
+    cfg = tmp_path / "small.json"
+    cfg.write_text(json.dumps(SMALL))
+    out = tmp_path / "eval"
+    args = [
+        "--data",
+        str(store.root),
+        "--out",
+        str(out),
+        "--folds",
+        "3",
+        "--epochs",
+        "2",
+        "--model-config",
+        str(cfg),
+        "--ablations",
+        "--val-fraction",
+        "0.25",
+    ]
+    report = main(args)
+    methods = list(report["summary"])
+    assert methods[:3] == [NETWORK, f"{NETWORK} camera only", f"{NETWORK} dynamics only"]
+    assert {
+        "majority class",
+        "object-count thresholds",
+        "gradient boosting on features",
+        "logistic regression on features",
+    } <= set(methods)
+    assert report["box_counts_estimated_from_heat"] == 0
+    tested = [v for f in report["fold_info"] for v in f["test_videos"]]
+    assert sorted(tested) == sorted(set(store.groups.tolist()))  # each video tested once
+    for method in methods:
+        folds = report["per_fold"][method]
+        assert len(folds) == 3
+        pooled = np.asarray(report["summary"][method]["pooled"]["confusion"])
+        assert pooled.sum() == len(store)  # every sample predicted exactly once
+        np.testing.assert_array_equal(pooled, sum(np.asarray(f["confusion"]) for f in folds))
+        mean = report["summary"][method]["folds"]["accuracy"]["mean"]
+        assert mean == pytest.approx(np.mean([f["accuracy"] for f in folds]))
+    majority = report["summary"]["majority class"]["folds"]["quadratic_weighted_kappa"]["mean"]
+    assert majority == pytest.approx(0.0, abs=1e-9) or np.isnan(majority)
+    md = (out / "report.md").read_text()
+    assert "| Acc (%) |" in md and "mean ± std" in md and "Fold 2" in md
+    assert len(list(out.glob("confusion_*.png"))) == len(methods)
+    assert json.loads((out / "report.json").read_text())["folds"] == 3
+    assert (out / "fold-0" / "camera" / "model.safetensors").is_file()
+    assert f"wrote {out}" in capsys.readouterr().out
+    again = main([*args, "--resume"])  # finished folds are reused, not retrained
+    assert again["per_fold"][NETWORK] == report["per_fold"][NETWORK]
+
+
+def test_damaged_store_names_the_shard(store, tmp_path) -> None:
+    path = store.root / store.shard_names[3] / "heatmaps.npy"
+    path.write_bytes(path.read_bytes()[:500])
+    with pytest.raises(
+        SampleStoreError, match=rf"shard '{store.shard_names[3]}'.*heatmaps.npy is damaged"
+    ):
+        main(["--data", str(store.root), "--out", str(tmp_path / "e"), "--folds", "3"])
