@@ -1,0 +1,124 @@
+"""ComplexityNet speed on the CPU: training throughput and online inference latency.
+
+Times, on the paper's sizes (12 keyframes of 128x72, 40 x 4 dynamics):
+
+* ``train_samples_per_s``: forward + backward + AdamW step at batch 64 (target >= 350);
+* ``infer_ms_full``: ``predict`` on one full window, batch 1;
+* ``infer_ms_incremental``: ``IncrementalEncoder.push`` of one new keyframe (target <= 3);
+* the same training step for a direct transcription (the parallel convolutions at full
+  128x72 resolution, pooled 4x afterwards) as the in-run baseline, and optionally a
+  ``torch.compile``d step (``--compile``).
+
+Each figure is the median of ``--repeat`` rounds; ``threads`` is ``torch.get_num_threads()``.
+
+    python -m benchmarks.classifier_speed --json runs/classifier_speed.json
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import torch
+
+from benchmarks._common import finish, parser, time_ms
+from envcomplex.model import ComplexityConfig, ComplexityNet, IncrementalEncoder
+
+
+def train_step_fn(model: torch.nn.Module, batch: int, seed: int):
+    """A closure doing one forward + backward + AdamW step on fixed random inputs."""
+    g = torch.Generator().manual_seed(seed)
+    c = model.config if hasattr(model, "config") else model._orig_mod.config
+    heat = 4 * torch.rand(batch, c.n_keyframes, *c.heatmap_size, generator=g)
+    dyn = torch.randn(batch, c.dynamics_steps, c.dynamics_channels, generator=g)
+    labels = torch.randint(0, c.n_classes, (batch,), generator=g)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    model.train()
+
+    def step() -> None:
+        _, loss = model(heat, dyn, labels)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    return step
+
+
+def samples_per_s(step, batch: int, number: int, repeat: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        step()
+    return batch / (time_ms(step, number=number, repeat=repeat) / 1e3)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--batch", type=int, default=64, help="training batch size")
+    p.add_argument("--repeat", type=int, default=7, help="timing rounds (the median is kept)")
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default: all)")
+    p.add_argument("--compile", action="store_true", help="also time a torch.compile'd step")
+    p.add_argument("--skip-direct", action="store_true", help="skip the slow direct baseline")
+    p.add_argument("--seed", type=int, default=0, help="seed of weights and inputs")
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    config = ComplexityConfig()
+    model = ComplexityNet(config)
+    figures: dict = {"threads": torch.get_num_threads(), "batch": args.batch}
+    figures["parameters"] = sum(p.numel() for p in model.parameters())
+    step = train_step_fn(model, args.batch, args.seed)
+    figures["train_samples_per_s"] = samples_per_s(step, args.batch, 3, args.repeat)
+
+    rng = np.random.default_rng(args.seed)
+    window = (4 * rng.random((12, *config.heatmap_size))).astype(np.float32)
+    dyn = rng.standard_normal((40, 4)).astype(np.float32)
+    model.eval()
+    figures["infer_ms_full"] = time_ms(lambda: model.predict(window, dyn), 20, args.repeat)
+    encoder = IncrementalEncoder(model)
+    for frame in window:
+        encoder.push(frame, dyn)
+    frames = iter(np.resize(window, (100_000, *config.heatmap_size)))
+    figures["infer_ms_incremental"] = time_ms(
+        lambda: encoder.push(next(frames), dyn), 50, args.repeat
+    )
+
+    if not args.skip_direct:
+        torch.manual_seed(args.seed)
+        direct = ComplexityNet(ComplexityConfig(input_pool=1, output_pool=4))
+        rate = samples_per_s(
+            train_step_fn(direct, args.batch, args.seed),
+            args.batch,
+            1,
+            max(3, args.repeat // 2),
+            warmup=1,
+        )
+        figures["direct_train_samples_per_s"] = rate
+        figures["speedup_vs_direct"] = figures["train_samples_per_s"] / rate
+    if args.compile:
+        torch.manual_seed(args.seed)
+        started = time.perf_counter()
+        compiled = torch.compile(ComplexityNet(config))
+        cstep = train_step_fn(compiled, args.batch, args.seed)
+        cstep()
+        figures["compile_s"] = time.perf_counter() - started
+        figures["compiled_train_samples_per_s"] = samples_per_s(cstep, args.batch, 3, args.repeat)
+    figures["targets_met"] = bool(
+        figures["train_samples_per_s"] >= 350 and figures["infer_ms_incremental"] <= 3
+    )
+    figures["load_average_1min"] = _load_average()
+    finish(figures, args.json)
+    return figures
+
+
+def _load_average() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return float("nan")
+
+
+if __name__ == "__main__":
+    main()
+
+__all__ = ["main", "samples_per_s", "train_step_fn"]
