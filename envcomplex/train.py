@@ -61,6 +61,10 @@ class TrainConfig:
     )
     grad_clip: float = field(default=1.0, metadata={"help": "gradient-norm clip (0: none)"})
     seed: int = field(default=0, metadata={"help": "seed of init, split, shuffles, dropout"})
+    bf16: bool = field(
+        default=False,
+        metadata={"help": "bfloat16 autocast for training steps (faster on CPUs with AMX)"},
+    )
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "patience"):
@@ -323,7 +327,8 @@ def fit(
                 unit="batch",
             )
             for heat, dyn, labels in bar:
-                logits, loss = model(heat, dyn, labels, class_weights=weights)
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
+                    logits, loss = model(heat, dyn, labels, class_weights=weights)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 if tc.grad_clip > 0:
@@ -387,6 +392,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     """Add one flag per TrainConfig field, plus --branches, --model-config and --threads."""
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
+        if f.type == "bool":
+            parser.add_argument(
+                flag,
+                action=argparse.BooleanOptionalAction,
+                default=f.default,
+                help=f.metadata["help"],
+            )
+            continue
         kind = {"int": int, "float": float, "str": str}[str(f.type)]
         parser.add_argument(
             flag,

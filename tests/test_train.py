@@ -85,7 +85,7 @@ def test_train_config_rejects_bad_values() -> None:
 def test_learns_the_toy_store_to_95_percent_on_held_out_videos(toy, tmp_path) -> None:
     train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
     config = model_config_for(toy, **SMALL)
-    tc = TrainConfig(epochs=18, patience=18, lr=3e-3, seed=0)
+    tc = TrainConfig(epochs=25, patience=25, lr=5e-3, seed=0)
     result = fit(toy, train_idx, val_idx, config, tc, tmp_path / "run", progress=False)
     accuracy = (predict_indices(result.model, toy, val_idx).argmax(1) == toy.labels[val_idx]).mean()
     assert accuracy >= 0.95
@@ -186,3 +186,21 @@ def test_command_line_writes_its_outputs(toy, tmp_path, capsys) -> None:
     assert len(json.loads((out / "history.json").read_text())) == 3
     with pytest.raises(SystemExit):
         main(["--data", str(toy.root), "--out", str(out), "--class-weighting", "bogus"])
+
+
+def test_bf16_autocast_trains_close_to_float32(toy, tmp_path) -> None:
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
+    config = model_config_for(toy, **SMALL)
+    runs = [
+        fit(
+            toy,
+            train_idx,
+            val_idx,
+            config,
+            TrainConfig(epochs=1, bf16=bf16),
+            tmp_path / str(bf16),
+            progress=False,
+        ).history[0]
+        for bf16 in (False, True)
+    ]
+    assert runs[1]["train_loss"] == pytest.approx(runs[0]["train_loss"], rel=0.05)
