@@ -5,40 +5,47 @@ path per keyframe, then a 6-layer transformer over the 12 keyframes), the vehicl
 branch (a 1D CNN over ``[a_x, v, a_y, yaw_rate]``, then a transformer), the fusion head,
 and the incremental encoder for online use.
 
-Deviations from the paper, and why:
+Deviations from the paper, and why (the paper leaves most sizes open; where it gives one,
+it is kept):
 
-* **Downsampling.** The paper gives the spatial extractor's output (1 x 32 x 18) but not
-  where it downsamples. A 128 x 72 heat map is average-pooled 2x before the parallel
-  convolutions and 2x after them (``input_pool``, ``output_pool``). Heat maps are smooth
-  blobs, so little is lost, and convolving at full resolution was 95 % of the time in a
-  direct transcription (16 samples/s); this is what meets the training-speed target.
+* **Downsampling first.** The paper gives the spatial extractor's output (1 x 32 x 18) but
+  not where it downsamples. The 128 x 72 heat map is average-pooled 4x to 32 x 18 first and
+  the parallel convolutions run at that size (``input_pool=4, output_pool=1``). Heat maps
+  are smooth sums of box-shaped bumps, so little is lost, and convolving at full size is
+  what made a direct transcription slow (``benchmarks.classifier_speed`` times it as
+  ``direct_train_samples_per_s``: ``input_pool=1, output_pool=4``).
 * **Parallel convolutions as one masked 5x5 convolution.** The 3x1, 1x3, 3x3 and 5x5 kernels
   are four groups of output channels of one 5x5 convolution whose weights outside each
-  group's kernel are held at zero (a fixed mask), which is exactly four "same"-padded
-  convolutions in parallel but one call instead of four. Channels per kernel: 4
-  (``branch_channels``); the paper does not give them.
-* **Residual path.** The paper names a residual module without its wiring: the (pooled)
-  input is added to the 1x1 merge of the four branches, so the block learns a correction
-  of the heat map itself.
-* **Attention.** Single-head attention with head dimension 64, scaled by 1/8 as in
-  Eq. (1), computed by ``scaled_dot_product_attention`` with ``scale=1/8``. Model width 64
-  (one head) because Eq. (1) is single-head; ``n_heads`` can raise it.
+  group's kernel are held at zero (a fixed mask): exactly four "same"-padded convolutions in
+  parallel, in one call. 4 channels per kernel (``branch_channels``; not in the paper).
+  ReLU after them, no batch norm (the input is standardised; batch norm cost 30 % of a step).
+* **Residual path.** The paper names a residual module without its wiring: the input is
+  added to the 1x1 merge of the four branches (a weighted channel sum, the same function as
+  a 1x1 convolution to one channel, 2x faster on CPU), so the block learns a correction of
+  the heat map itself; its 1 x 18 x 32 output is flattened and linearly embedded per keyframe.
+* **Attention.** Single-head attention with head dimension 64, scaled by 1/8 as in Eq. (1)
+  (``scaled_dot_product_attention`` with ``scale=1/8``); model width 64, since Eq. (1) is
+  single-head (``n_heads`` can raise it).
 * **Positions.** The paper says the keyframes are "sorted based on timestep" but names no
   positional encoding; without one self-attention cannot see the order, so both branches
   add a learned positional embedding.
-* **Normalisation.** "Add & norm" after each sub-layer (post-norm), as the paper describes;
-  the 6th layer's feed-forward maps to 200 dimensions and its residual goes through a
-  linear projection to match. Token features are averaged into the 200-d branch output.
-* **Dynamics branch.** The paper says it is "similar" to the camera branch: three 1D
-  convolutions (kernel 5; strides 1, 2, 2, so 40 steps at 10 Hz become 10 tokens of 0.4 s)
-  and a transformer of ``dynamics_layers`` (6) layers built like the camera's.
+* **Normalisation.** "Add & norm" after each sub-layer (post-norm), as the paper describes.
+  The 6th layer's 3-layer MLP maps to 200 dimensions and its residual goes through a linear
+  projection to match; the 12 tokens are averaged into the 200-d branch output.
+* **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
+  three 1D convolutions (kernel 5; strides 1, 2, 2, so 40 steps at 10 Hz become 10 tokens
+  of 0.4 s) and ``dynamics_layers`` = 2 transformer layers built like the camera's (the
+  paper's 6 layers are for the camera branch; 2 halve the online latency of this branch).
 * **Fusion.** Concatenation of the two 200-d outputs, then a 2-layer MLP to 5 logits (the
   paper says only that the outputs are "fused together"). ``branches`` selects camera,
   dynamics or both, for the ablation.
+* **Regularisation.** Dropout 0.1 once per layer (after the feed-forward) and in the head;
+  the paper gives none.
 * **Input normalisation.** Heat maps are standardised by one mean and std shared by all
   keyframes (a keyframe moves through every position of the window, so per-position
   statistics would break the incremental encoder), dynamics by one per column. They are
-  buffers, saved with the weights, set from the training split (:meth:`set_normalization`).
+  buffers saved with the weights, set from the training split (:meth:`set_normalization`),
+  and applied inside ``forward``, so callers always pass raw heat maps and dynamics.
 """
 
 from __future__ import annotations
