@@ -63,7 +63,7 @@ class TrainConfig:
     seed: int = field(default=0, metadata={"help": "seed of init, split, shuffles, dropout"})
     bf16: bool = field(
         default=False,
-        metadata={"help": "bfloat16 autocast for training steps (faster on CPUs with AMX)"},
+        metadata={"help": "bfloat16 autocast for training steps (not faster on the dev CPU)"},
     )
 
     def __post_init__(self) -> None:
