@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -70,6 +70,20 @@ class Detector(Protocol):
         ...
 
 
+@runtime_checkable
+class SceneDetector(Protocol):
+    """A detector that reads the simulator's state instead of pixels (``needs_pixels`` False).
+
+    ``detect_env(env)`` returns the ``Detection`` of the env's current dashcam view.
+    """
+
+    needs_pixels: bool
+
+    def detect_env(self, env: Any) -> Detection:
+        """The ``Detection`` of ``env``'s current state."""
+        ...
+
+
 class NoneDetector:
     """Detects nothing: for dynamics-only studies and tests."""
 
@@ -79,4 +93,4 @@ class NoneDetector:
         return [Detection.empty() for _ in frames]
 
 
-__all__ = ["Detection", "Detector", "NoneDetector"]
+__all__ = ["Detection", "Detector", "NoneDetector", "SceneDetector"]

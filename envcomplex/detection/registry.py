@@ -15,6 +15,8 @@ from envcomplex.detection.base import Detector
 
 _REGISTRY: dict[str, Callable[..., Detector] | str] = {
     "none": "envcomplex.detection.base:NoneDetector",
+    "oracle": "envcomplex.sim.oracle:OracleDetector",
+    "yolo": "envcomplex.sim.yolo:YoloDetector",
 }
 
 

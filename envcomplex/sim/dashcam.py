@@ -1,0 +1,494 @@
+"""``DashcamRenderer``: what a forward camera on highway-env's ego vehicle would see.
+
+The renderer draws with OpenCV alone (no pygame display, no ``SDL_VIDEODRIVER``): sky and
+verge, the road surface of every lane ahead (lane centre lines sampled through
+``lane.position(s, r)`` and ``lane.width_at(s)``, so the curved lanes of merge and roundabout
+work), lane markings after the lanes' ``line_types``, and every vehicle and obstacle ahead as
+a shaded 3D box (highway-env's length and width, 1.5 m high, its colour) with windows and
+lamps, drawn far to near so near ones occlude, clipped at the near plane. A condition
+(``day``, ``night``, ``rain``; see ``envcomplex.sim.conditions``) sets palette and
+degradations.
+
+``visible_objects`` draws the same boxes, in the same order, into an id buffer and returns
+the extent of each object's visible pixels: fully occluded or out-of-frame objects are gone,
+partly occluded ones keep their visible extent. The oracle detector is built on it.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from envcomplex.detection.base import Detection
+from envcomplex.sim.camera import Camera, CameraConfig, clip_near
+from envcomplex.sim.conditions import Condition, get_condition
+
+VEHICLE_HEIGHT_M = 1.5
+_SURFACE_STEP_M = 2.0  # sampling of curved lanes [m]
+_DASH_LENGTH_M = 3.0
+_DASH_PERIOD_M = 9.0
+_MARKING_WIDTH_M = 0.15
+_SHIFT = 2  # fixed-point bits of the polygon vertices handed to OpenCV (quarter pixels)
+_NOISE_BANK = 4
+
+# Faces of a box as indices into its 8 corners (bottom: rear-left, rear-right, front-right,
+# front-left; top: the same + 4), each ordered bottom-a, bottom-b, top-b, top-a.
+_FACES = {
+    "rear": (0, 1, 5, 4),
+    "front": (2, 3, 7, 6),
+    "right": (1, 2, 6, 5),
+    "left": (3, 0, 4, 7),
+    "top": (4, 5, 6, 7),
+}
+_SHADE = {"rear": 0.85, "front": 0.85, "right": 0.7, "left": 0.6, "top": 1.0}
+
+
+def _vehicle_colour_bgr(vehicle: object) -> np.ndarray:
+    from highway_env.vehicle.graphics import VehicleGraphics  # pygame import, only when drawing
+
+    r, g, b = VehicleGraphics.get_color(vehicle)[:3]
+    return np.array([b, g, r], dtype=np.float64)
+
+
+def _category(obj: object) -> str | None:
+    from highway_env.vehicle.objects import Obstacle
+
+    from_module = type(obj).__module__
+    if isinstance(obj, Obstacle):
+        return "obstacle"
+    if from_module.startswith("highway_env.vehicle") and hasattr(obj, "speed"):
+        return "car"
+    return None  # landmarks and other non-traffic objects are not drawn
+
+
+@dataclass
+class _Geometry:
+    """World-frame ground quads of one road network, built once and reused."""
+
+    surface: np.ndarray  # (Q, 4, 2) [m]
+    markings: np.ndarray  # (M, 4, 2) [m]
+
+
+def _lane_samples(lane: object, step_m: float) -> np.ndarray:
+    from highway_env.road.lane import SineLane, StraightLane
+
+    length = float(lane.length)
+    if isinstance(lane, StraightLane) and not isinstance(lane, SineLane):
+        return np.array([0.0, length])
+    n = max(2, int(math.ceil(length / step_m)) + 1)
+    return np.linspace(0.0, length, n)
+
+
+def _strip(lane: object, s: np.ndarray, lat_a: np.ndarray, lat_b: np.ndarray) -> np.ndarray:
+    """Quads ``(len(s) - 1, 4, 2)`` between lateral offsets ``lat_a`` and ``lat_b`` along ``s``."""
+    a = np.array([lane.position(si, la) for si, la in zip(s, lat_a)])
+    b = np.array([lane.position(si, lb) for si, lb in zip(s, lat_b)])
+    return np.stack([a[:-1], a[1:], b[1:], b[:-1]], 1)
+
+
+def _build_geometry(network: object) -> _Geometry:
+    from highway_env.road.lane import LineType
+
+    surface, markings = [], []
+    for lane in network.lanes_list():
+        s = _lane_samples(lane, _SURFACE_STEP_M)
+        half = np.array([lane.width_at(si) / 2.0 for si in s])
+        surface.append(_strip(lane, s, -half, half))
+        for side, line_type in enumerate(lane.line_types or ()):
+            sign = -1.0 if side == 0 else 1.0
+            if line_type in (LineType.CONTINUOUS, LineType.CONTINUOUS_LINE):
+                lat = sign * half
+                markings.append(
+                    _strip(lane, s, lat - _MARKING_WIDTH_M / 2, lat + _MARKING_WIDTH_M / 2)
+                )
+            elif line_type == LineType.STRIPED:
+                starts = np.arange(0.0, float(lane.length) - _DASH_LENGTH_M, _DASH_PERIOD_M)
+                for s0 in starts:
+                    ds = np.array([s0, s0 + _DASH_LENGTH_M])
+                    lat = sign * np.array([lane.width_at(x) / 2.0 for x in ds])
+                    markings.append(
+                        _strip(lane, ds, lat - _MARKING_WIDTH_M / 2, lat + _MARKING_WIDTH_M / 2)
+                    )
+    cat = lambda parts: (np.concatenate(parts) if parts else np.zeros((0, 4, 2)))  # noqa: E731
+    return _Geometry(surface=cat(surface), markings=cat(markings))
+
+
+@dataclass
+class _Object:
+    """One vehicle or obstacle as the camera sees it."""
+
+    category: str
+    distance_m: float
+    colour: np.ndarray  # BGR float, before shading and fog
+    corners: np.ndarray  # (8, 3) camera frame
+    faces: list[tuple[str, np.ndarray]] = field(default_factory=list)  # visible, camera frame
+    hull: np.ndarray | None = None  # (K, 2) int32 fixed-point silhouette
+    height_px: float = 0.0  # apparent height [px]
+
+
+@dataclass
+class _Scene:
+    camera: Camera
+    objects: list[_Object]  # far to near
+
+
+class DashcamRenderer:
+    """A forward dashcam on the ego vehicle of a highway-env environment.
+
+    Args:
+        width, height: image size [px] (16:9 by default, like BDD100K).
+        condition: ``"day"``, ``"night"`` or ``"rain"``; may be changed later.
+        seed: seeds the sensor noise and rain streaks.
+        min_box_px: objects whose visible extent is narrower or lower than this are not
+            reported by ``visible_objects`` (they are still drawn).
+        camera: intrinsics and mounting; ``width``/``height`` override its size.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> env = gym.make("highway-fast-v0")
+        >>> _ = env.reset(seed=42)
+        >>> cam = DashcamRenderer(640, 360, condition="night")
+        >>> cam.render(env).shape, cam.render(env).dtype
+        ((360, 640, 3), dtype('uint8'))
+        >>> cam.visible_objects(env).boxes.shape[1]
+        4
+    """
+
+    def __init__(
+        self,
+        width: int = 640,
+        height: int = 360,
+        condition: str = "day",
+        seed: int = 0,
+        min_box_px: float = 4.0,
+        camera: CameraConfig | None = None,
+    ) -> None:
+        base = camera or CameraConfig()
+        self.camera_config = CameraConfig(
+            **{**base.__dict__, "width": width, "height": height}  # validates the size
+        )
+        if not min_box_px >= 0:
+            raise ValueError(f"min_box_px must be >= 0, got {min_box_px!r}")
+        self.min_box_px = float(min_box_px)
+        self._rng = np.random.default_rng(seed)
+        self._geometry_key: weakref.ref | None = None
+        self._geometry: _Geometry | None = None
+        self.condition = condition
+
+    # ----------------------------------------------------------------------------- condition
+    @property
+    def condition(self) -> str:
+        """The name of the current condition."""
+        return self._condition.name
+
+    @condition.setter
+    def condition(self, name: str) -> None:
+        self._condition: Condition = get_condition(name)
+        self._prepare_layers()
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)`` of the frames [px]."""
+        return self.camera_config.width, self.camera_config.height
+
+    def _prepare_layers(self) -> None:
+        """Precompute what does not change between frames: background, noise, streaks."""
+        c, (w, h) = self._condition, self.size
+        horizon = int(round(self.camera_config.horizon_v))
+        rows = np.zeros((h, 3), dtype=np.float64)
+        t = np.linspace(0.0, 1.0, max(horizon, 1))[:, None]
+        rows[:horizon] = (1 - t) * np.array(c.sky_top) + t * np.array(c.sky_horizon)
+        rows[horizon:] = c.ground
+        self._background = np.ascontiguousarray(
+            np.broadcast_to(rows[:, None, :], (h, w, 3)).round().astype(np.uint8)
+        )
+        # Fog over the ground: a flat road at row v is f * h / (v - cy) metres away.
+        v = np.arange(h, dtype=np.float64) + 0.5 - self.camera_config.horizon_v
+        with np.errstate(divide="ignore"):
+            dist = np.where(v > 0, self.camera_config.focal_px * self.camera_config.mount_height_m / v, np.inf)
+        if math.isinf(c.visibility_m):
+            fog_k = np.zeros(h)
+        else:
+            fog_k = np.where(np.isinf(dist), 1.0, 1.0 - np.exp(-dist / c.visibility_m))
+        fog_k[:horizon] = 0.0
+        self._ground_keep = np.round((1.0 - fog_k) * 256).astype(np.uint16)[:, None, None]
+        self._ground_fog = np.round(fog_k[:, None] * np.array(c.fog) * 256).astype(np.uint16)[
+            :, None, :
+        ]
+        self._apply_ground_fog = bool(fog_k.max() > 0.02)
+        rng = np.random.default_rng(12345)  # layers are fixed; per-frame choice uses self._rng
+        self._noise = []
+        if c.noise_std > 0:
+            for _ in range(_NOISE_BANK):
+                n = rng.normal(0.0, c.noise_std, (h, w, 1)).repeat(3, axis=2)
+                n += rng.normal(0.0, c.noise_std * 0.3, (h, w, 3))  # a little colour noise
+                n = np.clip(np.round(n), -255, 255)
+                self._noise.append(
+                    (np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8))
+                )
+        self._streaks = []
+        for _ in range(_NOISE_BANK if c.streaks else 0):
+            layer = np.zeros((h, w, 3), dtype=np.uint8)
+            for _ in range(c.streaks):
+                x, y = rng.uniform(0, w), rng.uniform(0, h)
+                length = rng.uniform(0.04, 0.12) * h
+                dx = length * 0.25
+                grey = int(rng.uniform(40, 90))
+                cv2.line(layer, (int(x), int(y)), (int(x + dx), int(y + length)), (grey,) * 3, 1)
+            self._streaks.append(layer)
+        self._headlight = None
+        if c.headlight_gain > 0:
+            yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+            r = np.hypot((xx - w / 2) / (0.45 * w), (yy - h) / (0.38 * h))
+            pool = c.headlight_gain * np.exp(-(r**2) * 2.0) * (yy > self.camera_config.horizon_v)
+            self._headlight = np.repeat(pool[:, :, None], 3, axis=2).round().astype(np.uint8)
+
+    # ------------------------------------------------------------------------------- scene
+    def _road_geometry(self, road: object) -> _Geometry:
+        network = road.network
+        if self._geometry_key is None or self._geometry_key() is not network:
+            self._geometry = _build_geometry(network)
+            self._geometry_key = weakref.ref(network)
+        return self._geometry
+
+    def _scene(self, env: object) -> _Scene:
+        base = getattr(env, "unwrapped", env)
+        ego = getattr(base, "vehicle", None)
+        road = getattr(base, "road", None)
+        if ego is None or road is None:
+            raise RuntimeError(
+                f"{type(base).__name__} has no ego vehicle or road yet: call env.reset() first"
+            )
+        camera = Camera.on_vehicle(self.camera_config, ego)
+        cfg = self.camera_config
+        others = [
+            (o, cat)
+            for o in list(road.vehicles) + list(road.objects)
+            if o is not ego and (cat := _category(o)) is not None
+        ]
+        if not others:
+            return _Scene(camera, [])
+        pos = np.array([o.position for o, _ in others], dtype=np.float64)  # (N, 2)
+        heading = np.array([o.heading for o, _ in others], dtype=np.float64)
+        length = np.array([getattr(o, "LENGTH", 5.0) for o, _ in others], dtype=np.float64)
+        width = np.array([getattr(o, "WIDTH", 2.0) for o, _ in others], dtype=np.float64)
+        fwd = np.stack([np.cos(heading), np.sin(heading)], 1)  # (N, 2)
+        right = np.stack([-fwd[:, 1], fwd[:, 0]], 1)
+        sx = np.array([-1, -1, 1, 1])[None, :, None] * (length / 2)[:, None, None]
+        sy = np.array([-1, 1, 1, -1])[None, :, None] * (width / 2)[:, None, None]
+        ground = pos[:, None, :] + sx * fwd[:, None, :] + sy * right[:, None, :]  # (N, 4, 2)
+        corners = np.concatenate(
+            [
+                np.concatenate([ground, np.zeros((len(others), 4, 1))], 2),
+                np.concatenate([ground, np.full((len(others), 4, 1), VEHICLE_HEIGHT_M)], 2),
+            ],
+            1,
+        )  # (N, 8, 3) world
+        cam = camera.to_camera(corners)  # (N, 8, 3)
+        z = cam[..., 2]
+        centre = cam.mean(1)
+        distance = np.linalg.norm(centre, axis=1)
+        keep = (z.max(1) > cfg.near_m) & (distance < cfg.far_m)
+        # outward normals of the faces in the camera frame, (N, 5, 3), in _FACES order
+        f_cam = camera.to_camera(np.concatenate([pos + fwd, np.zeros((len(pos), 1))], 1))
+        f_cam -= camera.to_camera(np.concatenate([pos, np.zeros((len(pos), 1))], 1))
+        r_cam = np.stack([f_cam[:, 2], np.zeros(len(pos)), -f_cam[:, 0]], 1)  # (X, Z) -> (Z, -X)
+        up = np.broadcast_to(np.array([0.0, -1.0, 0.0]), f_cam.shape)
+        normals = np.stack([-f_cam, f_cam, r_cam, -r_cam, up], 1)
+        first = cam[:, [idx[0] for idx in _FACES.values()]]  # (N, 5, 3)
+        seen = np.einsum("nfk,nfk->nf", normals, -first) > 0  # the camera is on the outside
+        objects = []
+        names = list(_FACES)
+        for i in np.flatnonzero(keep)[np.argsort(-distance[keep])]:
+            obj, cat = others[i]
+            o = _Object(cat, float(distance[i]), _vehicle_colour_bgr(obj), cam[i])
+            o.faces = [(names[f], cam[i, list(_FACES[names[f]])]) for f in np.flatnonzero(seen[i])]
+            if z[i].min() >= cfg.near_m:
+                px = camera.project(cam[i])
+            else:
+                clipped = [clip_near(cam[i, list(idx)], cfg.near_m) for idx in _FACES.values()]
+                px = camera.project(np.concatenate(clipped))
+            if (
+                px[:, 0].max() < 0
+                or px[:, 0].min() >= cfg.width
+                or px[:, 1].max() < 0
+                or px[:, 1].min() >= cfg.height
+            ):
+                continue
+            o.hull = cv2.convexHull(_fixed(px))
+            o.height_px = float(px[:, 1].max() - px[:, 1].min())
+            objects.append(o)
+        return _Scene(camera, objects)
+
+    # ------------------------------------------------------------------------------- render
+    def render(self, env: object) -> np.ndarray:
+        """The dashcam frame of ``env``'s ego vehicle, ``(H, W, 3)`` uint8 BGR."""
+        frame, _ = self.render_with_objects(env, objects=False)
+        return frame
+
+    def visible_objects(self, env: object) -> Detection:
+        """The visible extent of every vehicle and obstacle in the frame ``render`` draws."""
+        return self._visible(self._scene(env))
+
+    def render_with_objects(
+        self, env: object, objects: bool = True
+    ) -> tuple[np.ndarray, Detection | None]:
+        """``render`` and ``visible_objects`` of one state, sharing the scene between them."""
+        scene = self._scene(env)
+        frame = self._draw(scene, self._road_geometry(env.unwrapped.road))
+        return frame, (self._visible(scene) if objects else None)
+
+    def _draw(self, scene: _Scene, geometry: _Geometry) -> np.ndarray:
+        c = self._condition
+        frame = self._background.copy()
+        _fill_ground_quads(frame, scene.camera, geometry.surface, c.road)
+        _fill_ground_quads(frame, scene.camera, geometry.markings, c.marking)
+        if self._apply_ground_fog:
+            ground = frame[int(round(self.camera_config.horizon_v)) :]
+            h0 = frame.shape[0] - ground.shape[0]
+            mixed = (ground * self._ground_keep[h0:] + self._ground_fog[h0:]) >> 8
+            ground[...] = mixed.astype(np.uint8)
+        for obj in scene.objects:
+            self._draw_object(frame, scene.camera, obj)
+        if self._headlight is not None:
+            cv2.add(frame, self._headlight, dst=frame)
+        if c.contrast < 1.0:
+            cv2.addWeighted(frame, c.contrast, _solid(frame, c.fog), 1.0 - c.contrast, 0, frame)
+        if self._streaks:
+            cv2.add(frame, self._streaks[self._rng.integers(len(self._streaks))], dst=frame)
+        if c.blur_px > 1:
+            cv2.blur(frame, (c.blur_px, c.blur_px), dst=frame)
+        if self._noise:
+            pos, neg = self._noise[self._rng.integers(len(self._noise))]
+            cv2.add(frame, pos, dst=frame)
+            cv2.subtract(frame, neg, dst=frame)
+        return frame
+
+    def _draw_object(self, frame: np.ndarray, camera: Camera, obj: _Object) -> None:
+        c = self._condition
+        base = obj.colour * c.vehicle_gain
+        is_car = obj.category == "car"
+        for name, face in obj.faces:
+            colour = c.fade(base * _SHADE[name], obj.distance_m)
+            _fill(frame, camera, face, colour)
+            if not is_car or name not in ("rear", "front") or obj.height_px < 8:
+                continue
+            # windows: the upper part of the rear / front face, inset
+            glass = c.fade(np.array([60.0, 45.0, 40.0]) * max(c.vehicle_gain, 0.4), obj.distance_m)
+            _fill(frame, camera, _face_patch(face, 0.12, 0.88, 0.55, 0.9), glass)
+            lamp = (40.0, 40.0, 200.0) if name == "rear" else (200.0, 235.0, 240.0)
+            lamp_colour = c.fade(np.array(lamp) * (1.0 if c.lamps else 0.7), obj.distance_m)
+            for a0, a1 in ((0.04, 0.2), (0.8, 0.96)):
+                patch = _face_patch(face, a0, a1, 0.3, 0.45)
+                if c.lamps:
+                    self._glow(frame, camera, patch, np.array(lamp), obj.distance_m)
+                _fill(frame, camera, patch, lamp_colour)
+
+    def _glow(
+        self, frame: np.ndarray, camera: Camera, patch: np.ndarray, lamp: np.ndarray, dist: float
+    ) -> None:
+        centre = patch.mean(0)
+        if centre[2] <= self.camera_config.near_m:
+            return
+        u, v = camera.project(centre)
+        radius = min(self.camera_config.focal_px * 0.12 / centre[2], 12.0)
+        if radius < 0.7:
+            return
+        halo = np.clip(lamp * 0.55, 0, 255)
+        visibility = math.exp(-dist / 600.0)  # lamps carry much farther than surfaces
+        for scale, col in ((2.2, halo * 0.6), (1.4, halo), (0.8, lamp)):
+            cv2.circle(
+                frame,
+                (int(u * 4), int(v * 4)),
+                max(int(radius * scale * 4), 2),
+                tuple(float(x) * visibility for x in col),
+                -1,
+                cv2.LINE_AA,
+                _SHIFT,
+            )
+
+    def _visible(self, scene: _Scene) -> Detection:
+        w, h = self.size
+        ids = np.zeros((h, w), dtype=np.uint16)
+        for k, obj in enumerate(scene.objects, start=1):
+            cv2.fillConvexPoly(ids, obj.hull, k, cv2.LINE_8, _SHIFT)
+        boxes, categories = [], []
+        for k, obj in enumerate(scene.objects, start=1):
+            x, y, bw, bh = cv2.boundingRect(obj.hull)  # in fixed point
+            x0, y0 = max(x >> _SHIFT, 0), max(y >> _SHIFT, 0)
+            x1, y1 = min(((x + bw) >> _SHIFT) + 2, w), min(((y + bh) >> _SHIFT) + 2, h)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            mine = ids[y0:y1, x0:x1] == k
+            cols, rows = np.flatnonzero(mine.any(0)), np.flatnonzero(mine.any(1))
+            if not len(cols):
+                continue  # fully occluded
+            box = [x0 + cols[0], y0 + rows[0], x0 + cols[-1] + 1, y0 + rows[-1] + 1]
+            if box[2] - box[0] < self.min_box_px or box[3] - box[1] < self.min_box_px:
+                continue
+            boxes.append(box)
+            categories.append(obj.category)
+        return Detection(
+            np.array(boxes, dtype=np.float32).reshape(-1, 4),
+            categories,
+            np.ones(len(boxes), dtype=np.float32),
+        )
+
+
+def _fixed(px: np.ndarray) -> np.ndarray:
+    """Pixels -> int32 fixed point with ``_SHIFT`` fractional bits, as OpenCV takes them."""
+    return np.round(px * (1 << _SHIFT)).astype(np.int32)
+
+
+def _solid(frame: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
+    out = np.empty_like(frame)
+    out[...] = colour
+    return out
+
+
+def _face_patch(face: np.ndarray, a0: float, a1: float, b0: float, b1: float) -> np.ndarray:
+    """The sub-rectangle ``[a0, a1] x [b0, b1]`` (across, up) of a face ``(4, 3)``."""
+    o, across, up = face[0], face[1] - face[0], face[3] - face[0]
+    return np.array(
+        [o + a * across + b * up for a, b in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))]
+    )
+
+
+def _fill(frame: np.ndarray, camera: Camera, polygon_cam: np.ndarray, colour: np.ndarray) -> None:
+    clipped = clip_near(polygon_cam, camera.config.near_m)
+    if len(clipped) >= 3:
+        colour = tuple(float(x) for x in np.clip(colour, 0, 255))
+        cv2.fillPoly(frame, [_fixed(camera.project(clipped))], colour, cv2.LINE_AA, _SHIFT)
+
+
+def _fill_ground_quads(
+    frame: np.ndarray, camera: Camera, quads: np.ndarray, colour: tuple[int, int, int]
+) -> None:
+    """Fill road-plane quads ``(Q, 4, 2)``: the ones wholly ahead in one call, others clipped."""
+    if not len(quads):
+        return
+    cfg = camera.config
+    cam = camera.ground_to_camera(quads)  # (Q, 4, 3)
+    z = cam[..., 2]
+    ahead = (z >= cfg.near_m).all(1)
+    crossing = ~ahead & (z >= cfg.near_m).any(1)
+    ahead &= z.min(1) < cfg.far_m
+    polys = []
+    if ahead.any():
+        px = camera.project(cam[ahead])  # (A, 4, 2)
+        u, v = px[..., 0], px[..., 1]
+        on = ~((u < 0).all(1) | (u >= cfg.width).all(1) | (v >= cfg.height).all(1))
+        polys.extend(_fixed(px[on]))
+    for quad in cam[crossing]:
+        clipped = clip_near(quad, cfg.near_m)
+        if len(clipped) >= 3:
+            polys.append(_fixed(camera.project(clipped)))
+    if polys:
+        cv2.fillPoly(frame, polys, colour, cv2.LINE_8, _SHIFT)
+
+
+__all__ = ["VEHICLE_HEIGHT_M", "DashcamRenderer"]

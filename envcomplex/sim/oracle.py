@@ -1,0 +1,60 @@
+"""``OracleDetector``: the ground-truth boxes of what the dashcam sees, read from the simulator.
+
+It draws no pixels: the boxes come from ``DashcamRenderer.visible_objects`` (an id buffer of
+the same boxes the renderer draws), so fully occluded and out-of-frame objects are gone and
+partly occluded ones keep their visible extent. Categories are ``car`` for vehicles and
+``obstacle`` for obstacles; every score is 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from envcomplex.detection.base import Detection
+from envcomplex.sim.camera import CameraConfig
+from envcomplex.sim.dashcam import DashcamRenderer
+
+
+class OracleDetector:
+    """Perfect detection from the simulator's state.
+
+    Args:
+        width, height: the dashcam's frame size [px]; boxes are in its pixels.
+        min_box_px: visible extents narrower or lower than this are not reported.
+        camera: intrinsics and mounting (the renderer's defaults when omitted).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> env = gym.make("highway-fast-v0")
+        >>> _ = env.reset(seed=42)
+        >>> det = OracleDetector().detect_env(env)
+        >>> set(det.categories) <= {"car", "obstacle"}, det.boxes.shape[1]
+        (True, 4)
+    """
+
+    needs_pixels = False
+
+    def __init__(
+        self,
+        width: int = 640,
+        height: int = 360,
+        min_box_px: float = 4.0,
+        camera: CameraConfig | None = None,
+    ) -> None:
+        self._renderer = DashcamRenderer(width, height, min_box_px=min_box_px, camera=camera)
+
+    def detect_env(self, env: object) -> Detection:
+        """The visible objects of ``env``'s current state, in the dashcam's pixels."""
+        return self._renderer.visible_objects(env)
+
+    def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
+        """Not available: the oracle reads the simulator, not images."""
+        raise TypeError(
+            "OracleDetector reads the simulator, not pixels (needs_pixels is False): "
+            "call detect_env(env) instead of detect(frames)"
+        )
+
+
+__all__ = ["OracleDetector"]
