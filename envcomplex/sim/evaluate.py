@@ -1,0 +1,108 @@
+"""Detection quality: average precision at an IoU threshold (mAP@0.5), VOC style.
+
+Matching per image and class, detections taken in decreasing score: a detection is a true
+positive when its best-overlapping unmatched ground-truth box has IoU >= ``iou_threshold``.
+Ground-truth boxes may be marked *ignored* (KITTI's "don't care": objects too small to be
+asked of the detector): a detection whose best match is an ignored box counts neither as a
+true nor as a false positive, and ignored boxes do not count towards recall. AP is the area
+under the precision envelope (all-point interpolation); mAP is the mean over the classes
+that have at least one counted ground-truth box.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from envcomplex.detection.base import Detection
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU matrix ``(len(a), len(b))`` of xyxy boxes."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 4), np.asarray(b, np.float64).reshape(-1, 4)
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    union = area_a[:, None] + area_b[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+@dataclass(frozen=True)
+class APResult:
+    """mAP and the AP and ground-truth count of each class."""
+
+    map: float
+    ap: dict[str, float]
+    n_ground_truth: dict[str, int]
+
+
+def average_precision(
+    predictions: Sequence[Detection],
+    ground_truth: Sequence[Detection],
+    iou_threshold: float = 0.5,
+    min_height_px: float = 0.0,
+) -> APResult:
+    """mAP of ``predictions`` against ``ground_truth`` (one ``Detection`` each per image).
+
+    Args:
+        min_height_px: ground-truth boxes lower than this are ignored (see the module doc).
+
+    Example:
+        >>> gt = [Detection(np.array([[0, 0, 10, 10]]), ["car"])]
+        >>> hit = [Detection(np.array([[1, 0, 10, 10]]), ["car"], np.array([0.9]))]
+        >>> average_precision(hit, gt).map
+        1.0
+    """
+    if len(predictions) != len(ground_truth):
+        raise ValueError(
+            f"{len(predictions)} predictions but {len(ground_truth)} ground-truth images"
+        )
+    classes = sorted({c for d in ground_truth for c in d.categories})
+    ap, counts = {}, {}
+    for cls in classes:
+        records, n_gt = [], 0  # (score, is_tp) of the counted detections
+        for pred, gt in zip(predictions, ground_truth):
+            gmask = np.array([c == cls for c in gt.categories], dtype=bool)
+            pmask = np.array([c == cls for c in pred.categories], dtype=bool)
+            g = gt.boxes[gmask] if len(gt) else np.zeros((0, 4))
+            ignored = (g[:, 3] - g[:, 1]) < min_height_px
+            n_gt += int((~ignored).sum())
+            p = pred.boxes[pmask] if len(pred) else np.zeros((0, 4))
+            s = pred.scores[pmask] if len(pred) else np.zeros(0)
+            order = np.argsort(-s, kind="stable")
+            iou = box_iou(p[order], g)
+            taken = np.zeros(len(g), dtype=bool)
+            for k, i in enumerate(order):
+                if len(g):
+                    cand = np.where(taken, -1.0, iou[k])
+                    j = int(np.argmax(cand))
+                    if cand[j] >= iou_threshold:
+                        taken[j] = True
+                        if not ignored[j]:
+                            records.append((s[i], True))
+                        continue
+                    best_any = int(np.argmax(iou[k]))
+                    if iou[k, best_any] >= iou_threshold and ignored[best_any]:
+                        continue  # a second hit on a don't-care box
+                records.append((s[i], False))
+        counts[cls] = n_gt
+        if n_gt == 0:
+            continue
+        records.sort(key=lambda r: -r[0])
+        tp = np.cumsum([r[1] for r in records], dtype=np.float64)
+        fp = np.cumsum([not r[1] for r in records], dtype=np.float64)
+        recall = tp / n_gt if len(records) else np.zeros(0)
+        precision = tp / np.maximum(tp + fp, 1e-12) if len(records) else np.zeros(0)
+        mrec = np.concatenate([[0.0], recall, [1.0]])
+        mpre = np.concatenate([[1.0], precision, [0.0]])
+        mpre = np.maximum.accumulate(mpre[::-1])[::-1]
+        ap[cls] = float(np.sum((mrec[1:] - mrec[:-1]) * mpre[1:]))
+    mean = float(np.mean(list(ap.values()))) if ap else float("nan")
+    return APResult(map=mean, ap=ap, n_ground_truth=counts)
+
+
+__all__ = ["APResult", "average_precision", "box_iou"]

@@ -1,0 +1,404 @@
+"""Train the compact YOLO from scratch on dashcam frames labelled by the oracle.
+
+    python -m envcomplex.sim.train_detector --out runs/yolo-sim
+
+1. Frames: episodes of highway-fast-v0 (random lane count and density), merge-v0 and
+   roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
+   one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
+   episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Frames are cached
+   letterboxed in ``OUT/cache/*.npz`` (reused on rerun; not for committing).
+2. Training: YOLOv5-style targets (anchors within a 4x size ratio, the centre cell and its
+   two nearest neighbours), GIoU box loss, objectness towards the IoU, BCE classes; AdamW
+   with warm-up and cosine decay, horizontal flips and brightness jitter, an EMA of the
+   weights. A checkpoint after every epoch (``OUT/checkpoint.pt``) makes it resumable.
+3. Evaluation: mAP@0.5 per condition on the held-out frames (``envcomplex.sim.evaluate``),
+   with ground-truth boxes lower than ``--eval-min-height`` px (at 640x360) as don't-care,
+   and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and ``OUT/yolo-sim.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from envcomplex.detection.base import Detection
+from envcomplex.io import atomic_write_bytes, atomic_write_json
+from envcomplex.seeding import seed_everything
+from envcomplex.sim.conditions import CONDITIONS
+from envcomplex.sim.evaluate import average_precision
+from envcomplex.sim.yolo import YoloConfig, YoloNet, decode, letterbox, postprocess, to_tensor
+
+FRAME_SIZE = (640, 360)
+VAL_SEED_START = 100_000
+ENV_IDS = ("highway-fast-v0", "highway-fast-v0", "merge-v0", "roundabout-v0")
+
+
+# ------------------------------------------------------------------------------ frames
+@dataclass
+class FrameSet:
+    """Letterboxed frames and their oracle boxes (in input px)."""
+
+    images: np.ndarray  # (N, H, W, 3) uint8 BGR
+    boxes: list[np.ndarray]  # N x (M, 4) xyxy [input px]
+    classes: list[np.ndarray]  # N x (M,) int
+    conditions: np.ndarray  # (N,) str
+
+
+def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict):
+    """The frames of one episode; ``envs`` keeps one env per id across episodes."""
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the ids)
+
+    from envcomplex.sim.dashcam import DashcamRenderer
+
+    rng = np.random.default_rng(seed)
+    env_id = ENV_IDS[seed % len(ENV_IDS)]
+    condition = list(CONDITIONS)[int(rng.integers(len(CONDITIONS)))]
+    env_config = {}
+    if env_id.startswith("highway"):
+        env_config = {
+            "lanes_count": int(rng.integers(2, 6)),
+            "vehicles_density": float(rng.uniform(0.8, 2.2)),
+            "vehicles_count": 30,
+        }
+    if env_id not in envs:
+        envs[env_id] = gym.make(env_id)
+    env = envs[env_id]
+    env.unwrapped.configure(env_config)  # applied by the next reset
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    renderer = DashcamRenderer(*FRAME_SIZE, condition=condition, seed=seed)
+    out = []
+    for _ in range(frames_per_episode):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        frame, det = renderer.render_with_objects(env)
+        img, scale, px, py = letterbox(frame, config.input_width, config.input_height)
+        boxes = det.boxes * scale + np.array([px, py, px, py], np.float32)
+        cls = np.array([config.classes.index(c) for c in det.categories], dtype=np.int64)
+        out.append((img, boxes.astype(np.float32), cls, condition))
+        if terminated or truncated:
+            break
+    return out
+
+
+def make_frames(
+    seeds: range, frames_per_episode: int, config: YoloConfig, cache: Path, desc: str
+) -> FrameSet:
+    """Render (or load from ``cache``) the frames of the episodes ``seeds``."""
+    key = hashlib.sha1(
+        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 2]).encode()
+    ).hexdigest()[:12]
+    path = cache / f"{desc}-{key}.npz"
+    if path.is_file():
+        z = np.load(path)
+        split = np.cumsum(z["counts"])[:-1]
+        return FrameSet(
+            z["images"],
+            np.split(z["boxes"], split),
+            np.split(z["classes"], split),
+            z["conditions"],
+        )
+    items, envs = [], {}
+    for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
+        items.extend(_episode(seed, frames_per_episode, config, envs))
+    for env in envs.values():
+        env.close()
+    images = np.stack([it[0] for it in items])
+    boxes = [it[1] for it in items]
+    classes = [it[2] for it in items]
+    conditions = np.array([it[3] for it in items])
+    cache.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(
+        tmp,
+        images=images,
+        boxes=np.concatenate(boxes).reshape(-1, 4),
+        classes=np.concatenate(classes),
+        counts=np.array([len(b) for b in boxes]),
+        conditions=conditions,
+    )
+    tmp.replace(path)
+    return FrameSet(images, boxes, classes, conditions)
+
+
+# ------------------------------------------------------------------------------ loss
+def _giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """GIoU of boxes ``(P, 4)`` ``[cx, cy, w, h]``."""
+    a1, a2 = a[:, :2] - a[:, 2:] / 2, a[:, :2] + a[:, 2:] / 2
+    b1, b2 = b[:, :2] - b[:, 2:] / 2, b[:, :2] + b[:, 2:] / 2
+    inter = (torch.min(a2, b2) - torch.max(a1, b1)).clamp(min=0).prod(1)
+    union = a[:, 2:].prod(1) + b[:, 2:].prod(1) - inter + 1e-9
+    hull = (torch.max(a2, b2) - torch.min(a1, b1)).prod(1) + 1e-9
+    iou = inter / union
+    return iou - (hull - union) / hull
+
+
+_BALANCE = (4.0, 1.0, 0.4)  # objectness weight per scale, finest first (YOLOv5)
+_OFFSETS = torch.tensor([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], dtype=torch.float32)
+
+
+def yolo_loss(
+    outputs: list[torch.Tensor], targets: torch.Tensor, config: YoloConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Loss of raw outputs against ``targets`` ``(M, 6)`` ``[image, class, cx, cy, w, h]``."""
+    bce = nn.BCEWithLogitsLoss()
+    anchors = torch.tensor(config.anchors, dtype=torch.float32).view(3, 3, 2)
+    lbox = outputs[0].new_zeros(())
+    lobj, lcls = lbox.clone(), lbox.clone()
+    n_cls = len(config.classes)
+    for level, (out, stride) in enumerate(zip(outputs, config.strides)):
+        b, _, h, w, _ = out.shape
+        tobj = torch.zeros(out.shape[:4], dtype=out.dtype)
+        if len(targets):
+            anc = anchors[level] / stride  # (3, 2) [cells]
+            t = targets.clone()
+            t[:, 2:] /= stride
+            ratio = t[:, None, 4:6] / anc[None]  # (M, 3, 2)
+            ok = torch.max(ratio, 1 / ratio).max(2).values < 4.0  # (M, 3)
+            ti, ai = ok.nonzero(as_tuple=True)
+            t, ai = t[ti], ai
+            gxy = t[:, 2:4]
+            frac = gxy % 1.0
+            # the centre cell and the two neighbours the centre is nearest to
+            use = torch.stack(
+                [
+                    torch.ones_like(frac[:, 0], dtype=torch.bool),
+                    (frac[:, 0] > 0.5) & (gxy[:, 0] < w - 1),
+                    (frac[:, 1] > 0.5) & (gxy[:, 1] < h - 1),
+                    (frac[:, 0] < 0.5) & (gxy[:, 0] > 1),
+                    (frac[:, 1] < 0.5) & (gxy[:, 1] > 1),
+                ]
+            )  # (5, P)
+            k, p = use.nonzero(as_tuple=True)
+            t, ai = t[p], ai[p]
+            cell = (t[:, 2:4] + _OFFSETS[k] * 0.5).floor()
+            gi = cell[:, 0].clamp(0, w - 1).long()
+            gj = cell[:, 1].clamp(0, h - 1).long()
+            bi = t[:, 0].long()
+            pred = out[bi, ai, gj, gi]  # (P, 5 + C)
+            pxy = pred[:, :2].sigmoid() * 2 - 0.5
+            pwh = (pred[:, 2:4].sigmoid() * 2) ** 2 * anc[ai]
+            target_box = torch.cat([t[:, 2:4] - torch.stack([gi, gj], 1), t[:, 4:6]], 1)
+            giou = _giou(torch.cat([pxy, pwh], 1), target_box)
+            lbox = lbox + (1.0 - giou).mean()
+            tobj[bi, ai, gj, gi] = giou.detach().clamp(0).to(tobj.dtype)
+            if n_cls > 1:
+                tcls = torch.zeros_like(pred[:, 5:])
+                tcls[torch.arange(len(t)), t[:, 1].long()] = 1.0
+                lcls = lcls + bce(pred[:, 5:], tcls)
+        lobj = lobj + bce(out[..., 4], tobj) * _BALANCE[level]
+    bs = outputs[0].shape[0]
+    loss = (0.05 * lbox + 1.0 * lobj + 0.25 * lcls) * bs
+    parts = {"box": lbox.item(), "obj": lobj.item(), "cls": lcls.item()}
+    return loss, parts
+
+
+# ------------------------------------------------------------------------------ training
+def _batch(frames: FrameSet, idx: np.ndarray, rng: np.random.Generator, augment: bool):
+    images = frames.images[idx]
+    targets = []
+    w = images.shape[2]
+    out = []
+    for k, (img, i) in enumerate(zip(images, idx)):
+        boxes = frames.boxes[i].copy()
+        if augment:
+            if rng.random() < 0.5:
+                img = img[:, ::-1]
+                boxes[:, [0, 2]] = w - boxes[:, [2, 0]]
+            gain = rng.uniform(0.75, 1.25)
+            img = np.clip(img.astype(np.float32) * gain + rng.uniform(-12, 12), 0, 255)
+            img = img.astype(np.uint8)
+        out.append(img)
+        cxcy = (boxes[:, :2] + boxes[:, 2:]) / 2
+        wh = boxes[:, 2:] - boxes[:, :2]
+        cls = frames.classes[i].astype(np.float32)
+        targets.append(
+            np.concatenate([np.full((len(boxes), 1), k, np.float32), cls[:, None], cxcy, wh], 1)
+        )
+    return to_tensor(out), torch.from_numpy(np.concatenate(targets).reshape(-1, 6))
+
+
+class EMA:
+    """Exponential moving average of a model's weights (decay ramps up over training)."""
+
+    def __init__(self, model: nn.Module, decay: float = 0.999) -> None:
+        self.model = YoloNet(model.config)
+        self.model.load_state_dict(model.state_dict())
+        self.model.eval()
+        self.decay, self.updates = decay, 0
+
+    def update(self, model: nn.Module) -> None:
+        self.updates += 1
+        d = self.decay * (1 - math.exp(-self.updates / 2000))
+        with torch.no_grad():
+            src = model.state_dict()
+            for k, v in self.model.state_dict().items():
+                if v.dtype.is_floating_point:
+                    v.mul_(d).add_(src[k].detach(), alpha=1 - d)
+                else:
+                    v.copy_(src[k])
+
+
+def predict(
+    model: YoloNet, images: np.ndarray, conf: float = 0.001, iou: float = 0.6, batch: int = 32
+) -> list[Detection]:
+    """Detections (input px) of letterboxed ``images`` for evaluation."""
+    cfg, out = model.config, []
+    model.eval()
+    with torch.inference_mode():
+        for s in range(0, len(images), batch):
+            dec = decode(model(to_tensor(list(images[s : s + batch]))), cfg)
+            for boxes, cls, score in postprocess(dec, cfg.classes, conf, iou, max_boxes=300):
+                out.append(Detection(boxes, [cfg.classes[c] for c in cls], score))
+    return out
+
+
+def evaluate(model: YoloNet, frames: FrameSet, min_height_px: float) -> dict[str, float]:
+    """mAP@0.5 per condition and overall; ``min_height_px`` is at input resolution."""
+    cfg = model.config
+    preds = predict(model, frames.images)
+    gts = [
+        Detection(b, [cfg.classes[c] for c in k], np.ones(len(b)))
+        for b, k in zip(frames.boxes, frames.classes)
+    ]
+    result = {}
+    for cond in [*CONDITIONS, "all"]:
+        sel = [i for i, c in enumerate(frames.conditions) if cond in ("all", c)]
+        if not sel:
+            continue
+        p, g = [preds[i] for i in sel], [gts[i] for i in sel]
+        strict = average_precision(p, g, 0.5, min_height_px)
+        loose = average_precision(p, g, 0.5, 0.0)
+        result[f"map50_{cond}"] = strict.map
+        result[f"map50_{cond}_all_sizes"] = loose.map
+        for cls, ap in strict.ap.items():
+            result[f"ap50_{cond}_{cls}"] = ap
+        result[f"frames_{cond}"] = len(sel)
+        result[f"boxes_{cond}"] = int(sum(strict.n_ground_truth.values()))
+    return result
+
+
+def main(argv: list[str] | None = None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--train-episodes", type=int, default=240, help="training episodes (seeds 0..)")
+    p.add_argument("--val-episodes", type=int, default=60, help="held-out episodes (seeds 100000..)")
+    p.add_argument("--frames-per-episode", type=int, default=14, help="frames per episode")
+    p.add_argument("--epochs", type=int, default=20, help="training epochs")
+    p.add_argument("--batch", type=int, default=16, help="batch size")
+    p.add_argument("--lr", type=float, default=2e-3, help="peak AdamW learning rate")
+    p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument(
+        "--eval-min-height", type=float, default=10.0,
+        help="ground-truth boxes lower than this [px at 640x360] are don't-care in map50_*",
+    )
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    config = YoloConfig()
+    train = make_frames(range(args.train_episodes), args.frames_per_episode, config,
+                        out / "cache", "train")
+    val = make_frames(range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
+                      args.frames_per_episode, config, out / "cache", "val")
+    rng = seed_everything(args.seed)
+    model = YoloNet(config)
+    ema = EMA(model)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=5e-4)
+    steps_per_epoch = len(train.images) // args.batch
+    total = steps_per_epoch * args.epochs
+    warmup = min(300, total // 10)
+    start_epoch, log = 0, []
+    ckpt = out / "checkpoint.pt"
+    if ckpt.is_file():
+        state = torch.load(ckpt, weights_only=False)
+        model.load_state_dict(state["model"])
+        ema.model.load_state_dict(state["ema"])
+        ema.updates = state["ema_updates"]
+        opt.load_state_dict(state["opt"])
+        start_epoch, log = state["epoch"], state["log"]
+        rng.bit_generator.state = state["rng"]
+        print(f"resuming from {ckpt} after epoch {start_epoch}")
+    t_start = time.time()
+    for epoch in range(start_epoch, args.epochs):
+        model.train()
+        order = rng.permutation(len(train.images))
+        bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{args.epochs}", unit="batch")
+        losses = []
+        for step in bar:
+            g = epoch * steps_per_epoch + step
+            lr = args.lr * (g / warmup if g < warmup else
+                            0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * (g - warmup) / (total - warmup))))
+            for group in opt.param_groups:
+                group["lr"] = lr
+            x, t = _batch(train, order[step * args.batch : (step + 1) * args.batch], rng, True)
+            loss, parts = yolo_loss(model(x), t, config)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            ema.update(model)
+            losses.append(float(loss))
+            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}", lr=f"{lr:.1e}", **{
+                k: f"{v:.3f}" for k, v in parts.items()})
+        entry = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": time.time() - t_start}
+        if (epoch + 1) % 5 == 0 or epoch + 1 == args.epochs:
+            entry.update(evaluate(ema.model, val, args.eval_min_height * config.input_width / 640))
+        log.append(entry)
+        print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in entry.items()}))
+        buf = _to_bytes({"model": model.state_dict(), "ema": ema.model.state_dict(),
+                         "ema_updates": ema.updates, "opt": opt.state_dict(), "epoch": epoch + 1,
+                         "log": log, "rng": rng.bit_generator.state})
+        atomic_write_bytes(ckpt, buf)
+    final = evaluate(ema.model, val, args.eval_min_height * config.input_width / 640)
+    from safetensors.torch import save_file
+
+    weights = out / "yolo-sim.safetensors"
+    tmp = weights.with_suffix(".tmp")
+    save_file({k: v.contiguous() for k, v in ema.model.state_dict().items()}, str(tmp))
+    tmp.replace(weights)
+    meta = {
+        "config": config.to_dict(),
+        "command": "python -m envcomplex.sim.train_detector " + shlex.join(argv),
+        "seed": args.seed,
+        "train_seeds": [0, args.train_episodes - 1],
+        "val_seeds": [VAL_SEED_START, VAL_SEED_START + args.val_episodes - 1],
+        "train_frames": len(train.images),
+        "val_frames": len(val.images),
+        "eval_min_height_px_at_640x360": args.eval_min_height,
+        "parameters": sum(v.numel() for v in ema.model.parameters()),
+        "evaluation": final,
+        "log": log,
+    }
+    atomic_write_json(out / "yolo-sim.json", meta)
+    print(json.dumps(final, indent=1))
+    print(f"wrote {weights} and {out / 'yolo-sim.json'}")
+    return meta
+
+
+def _to_bytes(obj: object) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
+if __name__ == "__main__":
+    main()

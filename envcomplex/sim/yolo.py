@@ -1,0 +1,327 @@
+"""A compact YOLOv3-style detector for the dashcam, and ``YoloDetector`` that runs it.
+
+The network (read top to bottom): a residual Darknet-like backbone (3x3 stride-2 convs, each
+followed by residual 1x1 -> 3x3 bottlenecks), a top-down path as in YOLOv3 (upsample, concat
+with the finer level), and one anchor head per scale (strides 8, 16, 32, three anchors each)
+predicting ``[tx, ty, tw, th, objectness, class logits]`` per anchor and cell.
+
+Decoding (YOLOv5's bounded form): centre ``(2 sigmoid(t) - 0.5 + cell) * stride``, size
+``(2 sigmoid(t))^2 * anchor``; score = objectness x class probability; class-aware NMS
+(OpenCV's ``NMSBoxesBatched``). Frames are letterboxed to the input size (640x360 -> 320x192:
+scale 0.5, 6 px of grey above and below) and the boxes mapped back.
+
+Shipped weights: ``envcomplex/weights/yolo-sim.safetensors`` with ``yolo-sim.json`` (config,
+the exact training command, seed and held-out mAP@0.5 per condition), made by
+``python -m envcomplex.sim.train_detector``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from envcomplex.detection.base import Detection
+
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+SHIPPED_WEIGHTS = WEIGHTS_DIR / "yolo-sim.safetensors"
+PAD_VALUE = 114  # letterbox grey
+
+
+@dataclass(frozen=True)
+class YoloConfig:
+    """Shape of the network; the only constructor argument of ``YoloNet``."""
+
+    classes: tuple[str, ...] = ("car", "obstacle")
+    input_width: int = 320  # [px], a multiple of 32
+    input_height: int = 192  # [px], a multiple of 32
+    widths: tuple[int, ...] = (16, 32, 64, 128, 192)  # channels at strides 2, 4, 8, 16, 32
+    blocks: tuple[int, ...] = (0, 1, 2, 2, 1)  # residual blocks after each downsampling
+    # anchors [px at input size], (w, h) per anchor, finest scale (stride 8) first
+    anchors: tuple[tuple[float, float], ...] = (
+        (4, 3),
+        (8, 6),
+        (14, 10),
+        (24, 16),
+        (40, 26),
+        (64, 40),
+        (100, 64),
+        (160, 100),
+        (260, 170),
+    )
+
+    def __post_init__(self) -> None:
+        if self.input_width % 32 or self.input_height % 32:
+            raise ValueError(
+                f"YoloConfig input size must be multiples of 32, got "
+                f"{self.input_width}x{self.input_height}"
+            )
+        if len(self.widths) != 5 or len(self.blocks) != 5:
+            raise ValueError("YoloConfig.widths and .blocks need 5 entries (strides 2..32)")
+        if len(self.anchors) != 9:
+            raise ValueError(f"YoloConfig.anchors needs 9 (w, h) pairs, got {len(self.anchors)}")
+        if not self.classes:
+            raise ValueError("YoloConfig.classes must not be empty")
+
+    @property
+    def strides(self) -> tuple[int, int, int]:
+        return (8, 16, 32)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> YoloConfig:
+        """Build from JSON; unknown keys raise ``ValueError`` naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown YoloConfig keys: {', '.join(unknown)}")
+        data = dict(data)
+        for key in ("classes", "widths", "blocks"):
+            if key in data:
+                data[key] = tuple(data[key])
+        if "anchors" in data:
+            data["anchors"] = tuple(tuple(float(v) for v in a) for a in data["anchors"])
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def conv(c_in: int, c_out: int, k: int = 3, s: int = 1) -> nn.Sequential:
+    """Conv -> BatchNorm -> LeakyReLU(0.1), Darknet's unit."""
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, k, s, k // 2, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.LeakyReLU(0.1, inplace=True),
+    )
+
+
+class Residual(nn.Module):
+    """Darknet's residual bottleneck: x + conv3x3(conv1x1(x))."""
+
+    def __init__(self, c: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(conv(c, c // 2, 1), conv(c // 2, c, 3))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.body(x)
+
+
+class YoloNet(nn.Module):
+    """Backbone, top-down path and three anchor heads."""
+
+    def __init__(self, config: YoloConfig) -> None:
+        super().__init__()
+        self.config = config
+        w, n_out = config.widths, 3 * (5 + len(config.classes))
+        stages, c_in = [], 3
+        for c, n in zip(w, config.blocks):
+            stages.append(nn.Sequential(conv(c_in, c, 3, 2), *[Residual(c) for _ in range(n)]))
+            c_in = c
+        self.stages = nn.ModuleList(stages)
+        self.neck5 = nn.Sequential(conv(w[4], w[4] // 2, 1), conv(w[4] // 2, w[4], 3))
+        self.lat5 = conv(w[4], w[3] // 2, 1)
+        self.neck4 = nn.Sequential(
+            conv(w[3] + w[3] // 2, w[3] // 2 * 1, 1), conv(w[3] // 2, w[3] + w[3] // 2, 3)
+        )
+        self.lat4 = conv(w[3] + w[3] // 2, w[2] // 2, 1)
+        self.neck3 = nn.Sequential(
+            conv(w[2] + w[2] // 2, w[2] // 2 * 1, 1), conv(w[2] // 2, w[2] + w[2] // 2, 3)
+        )
+        self.heads = nn.ModuleList(
+            [nn.Conv2d(c, n_out, 1) for c in (w[2] + w[2] // 2, w[3] + w[3] // 2, w[4])]
+        )
+        self.up = nn.Upsample(scale_factor=2, mode="nearest")
+        self.apply(self._init_weights)
+        for head in self.heads:  # start with low objectness: few positives per image
+            with torch.no_grad():
+                head.bias.view(3, -1)[:, 4] = -5.0
+
+    @staticmethod
+    def _init_weights(m: nn.Module) -> None:
+        if isinstance(m, nn.Conv2d):
+            nn.init.kaiming_normal_(m.weight, a=0.1, mode="fan_out", nonlinearity="leaky_relu")
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """Images ``(B, 3, H, W)`` in [0, 1] -> raw head outputs, finest first.
+
+        Each output is ``(B, 3, H / s, W / s, 5 + C)`` for stride ``s`` in (8, 16, 32).
+        """
+        feats = []
+        for stage in self.stages:
+            x = stage(x)
+            feats.append(x)
+        p3, p4, p5 = feats[2], feats[3], feats[4]  # (B, w2, H/8, W/8), (.. /16), (.. /32)
+        n5 = self.neck5(p5)  # (B, w4, H/32, W/32)
+        n4 = self.neck4(torch.cat([self.up(self.lat5(n5)), p4], 1))  # (B, 1.5 w3, H/16, W/16)
+        n3 = self.neck3(torch.cat([self.up(self.lat4(n4)), p3], 1))  # (B, 1.5 w2, H/8, W/8)
+        outs = []
+        for head, feat in zip(self.heads, (n3, n4, n5)):
+            y = head(feat)  # (B, 3 (5 + C), h, w)
+            b, _, h, w = y.shape
+            outs.append(y.view(b, 3, -1, h, w).permute(0, 1, 3, 4, 2).contiguous())
+        return outs
+
+
+def decode(outputs: list[torch.Tensor], config: YoloConfig) -> torch.Tensor:
+    """Raw head outputs -> ``(B, N, 5 + C)``: ``[cx, cy, w, h]`` [input px], objectness, classes.
+
+    Objectness and class values are probabilities (sigmoid applied).
+    """
+    anchors = torch.tensor(config.anchors, dtype=outputs[0].dtype).view(3, 3, 2)
+    decoded = []
+    for level, (y, stride) in enumerate(zip(outputs, config.strides)):
+        b, a, h, w, _ = y.shape
+        gy, gx = torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij")
+        grid = torch.stack([gx, gy], -1).to(y.dtype)  # (h, w, 2)
+        s = y.sigmoid()
+        xy = (s[..., :2] * 2 - 0.5 + grid) * stride  # (B, 3, h, w, 2)
+        wh = (s[..., 2:4] * 2) ** 2 * anchors[level].view(1, 3, 1, 1, 2)
+        decoded.append(torch.cat([xy, wh, s[..., 4:]], -1).view(b, -1, y.shape[-1]))
+    return torch.cat(decoded, 1)
+
+
+def letterbox(frame: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float, int, int]:
+    """Resize keeping the aspect ratio and pad with grey; returns image, scale, pad_x, pad_y."""
+    h0, w0 = frame.shape[:2]
+    scale = min(width / w0, height / h0)
+    nw, nh = int(round(w0 * scale)), int(round(h0 * scale))
+    pad_x, pad_y = (width - nw) // 2, (height - nh) // 2
+    out = np.full((height, width, 3), PAD_VALUE, dtype=np.uint8)
+    out[pad_y : pad_y + nh, pad_x : pad_x + nw] = cv2.resize(
+        frame, (nw, nh), interpolation=cv2.INTER_AREA
+    )
+    return out, scale, pad_x, pad_y
+
+
+def to_tensor(images: Sequence[np.ndarray]) -> torch.Tensor:
+    """Letterboxed BGR uint8 images -> ``(B, 3, H, W)`` float RGB in [0, 1]."""
+    arr = np.stack(images)[..., ::-1]  # (B, H, W, 3) RGB
+    return torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def postprocess(
+    decoded: torch.Tensor,
+    classes: Sequence[str],
+    conf_threshold: float,
+    iou_threshold: float,
+    max_boxes: int = 100,
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per image ``(boxes xyxy (N, 4), class ids (N,), scores (N,))`` in input px after NMS."""
+    results = []
+    for pred in decoded.numpy():
+        scores_all = pred[:, 4:5] * pred[:, 5:]  # (N, C)
+        cls = scores_all.argmax(1)
+        score = scores_all[np.arange(len(pred)), cls]
+        keep = score >= conf_threshold
+        pred, cls, score = pred[keep], cls[keep], score[keep]
+        if not len(pred):
+            results.append((np.zeros((0, 4), np.float32), np.zeros(0, np.int64), np.zeros(0)))
+            continue
+        xywh = np.concatenate([pred[:, :2] - pred[:, 2:4] / 2, pred[:, 2:4]], 1)
+        idx = cv2.dnn.NMSBoxesBatched(
+            xywh.tolist(), score.tolist(), cls.tolist(), conf_threshold, iou_threshold
+        )
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)[:max_boxes]
+        boxes = np.concatenate([xywh[idx, :2], xywh[idx, :2] + xywh[idx, 2:]], 1)
+        results.append((boxes.astype(np.float32), cls[idx], score[idx].astype(np.float32)))
+    return results
+
+
+def load_model(path: str | Path = SHIPPED_WEIGHTS) -> YoloNet:
+    """A ``YoloNet`` with the weights in ``path`` (and its config from the ``.json`` beside it)."""
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    meta_path = path.with_suffix(".json")
+    for p in (path, meta_path):
+        if not p.is_file():
+            raise FileNotFoundError(
+                f"YOLO weights file {p} not found; train them with "
+                "`python -m envcomplex.sim.train_detector --out DIR`"
+            )
+    meta = json.loads(meta_path.read_text())
+    if "config" not in meta:
+        raise ValueError(f"{meta_path} has no 'config' field")
+    model = YoloNet(YoloConfig.from_dict(meta["config"]))
+    model.load_state_dict(load_file(str(path)))
+    return model.eval()
+
+
+class YoloDetector:
+    """The compact YOLO on dashcam frames (BGR uint8, any size; letterboxed to the input).
+
+    Args:
+        weights: a ``.safetensors`` file with its ``.json`` beside it; the shipped ones if None.
+        conf_threshold: minimum objectness x class probability.
+        iou_threshold: NMS overlap.
+        threads: torch intra-op threads (None: leave torch's setting).
+
+    Example:
+        >>> det = YoloDetector()
+        >>> out = det.detect([np.zeros((360, 640, 3), np.uint8)])
+        >>> len(out), out[0].boxes.shape[1]
+        (1, 4)
+    """
+
+    needs_pixels = True
+
+    def __init__(
+        self,
+        weights: str | Path | None = None,
+        conf_threshold: float = 0.25,
+        iou_threshold: float = 0.45,
+        threads: int | None = None,
+    ) -> None:
+        if not 0.0 <= conf_threshold <= 1.0:
+            raise ValueError(f"conf_threshold must be in [0, 1], got {conf_threshold!r}")
+        if not 0.0 < iou_threshold <= 1.0:
+            raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold!r}")
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        self.model = load_model(SHIPPED_WEIGHTS if weights is None else weights)
+        self.config = self.model.config
+        self.conf_threshold = conf_threshold
+        self.iou_threshold = iou_threshold
+
+    def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
+        """One ``Detection`` per frame, boxes in the frame's own pixels."""
+        if not len(frames):
+            return []
+        cfg, boxed, geometry = self.config, [], []
+        for i, frame in enumerate(frames):
+            if not (isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.shape[2] == 3):
+                shape = getattr(frame, "shape", type(frame).__name__)
+                raise ValueError(f"frame {i} must be an (H, W, 3) BGR image, got {shape}")
+            img, scale, px, py = letterbox(frame, cfg.input_width, cfg.input_height)
+            boxed.append(img)
+            geometry.append((scale, px, py, frame.shape[1], frame.shape[0]))
+        with torch.inference_mode():
+            decoded = decode(self.model(to_tensor(boxed)), cfg)
+        out = []
+        for (boxes, cls, score), (scale, px, py, w, h) in zip(
+            postprocess(decoded, cfg.classes, self.conf_threshold, self.iou_threshold), geometry
+        ):
+            boxes = (boxes - np.array([px, py, px, py], np.float32)) / scale
+            boxes = np.clip(boxes, 0, [w, h, w, h]).astype(np.float32)
+            out.append(Detection(boxes, [cfg.classes[c] for c in cls], score))
+        return out
+
+
+__all__ = [
+    "SHIPPED_WEIGHTS",
+    "YoloConfig",
+    "YoloDetector",
+    "YoloNet",
+    "decode",
+    "letterbox",
+    "load_model",
+    "postprocess",
+    "to_tensor",
+]
