@@ -43,7 +43,9 @@ class CameraConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"CameraConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if not self.far_m > self.near_m:
-            raise ValueError(f"CameraConfig.far_m ({self.far_m}) must exceed near_m ({self.near_m})")
+            raise ValueError(
+                f"CameraConfig.far_m ({self.far_m}) must exceed near_m ({self.near_m})"
+            )
 
     @property
     def focal_px(self) -> float:
@@ -71,7 +73,9 @@ class Camera:
         c, s = math.cos(heading), math.sin(heading)
         self.forward = np.array([c, s])
         self.right = np.array([-s, c])  # +y side of the vehicle (its right)
-        self.origin = np.asarray(position, dtype=np.float64)[:2] + config.mount_forward_m * self.forward
+        self.origin = (
+            np.asarray(position, dtype=np.float64)[:2] + config.mount_forward_m * self.forward
+        )
 
     @classmethod
     def on_vehicle(cls, config: CameraConfig, vehicle: object) -> Camera:

@@ -113,7 +113,7 @@ def _build_geometry(network: object) -> _Geometry:
                     markings.append(
                         _strip(lane, ds, lat - _MARKING_WIDTH_M / 2, lat + _MARKING_WIDTH_M / 2)
                     )
-    cat = lambda parts: (np.concatenate(parts) if parts else np.zeros((0, 4, 2)))  # noqa: E731
+    cat = lambda parts: np.concatenate(parts) if parts else np.zeros((0, 4, 2))  # noqa: E731
     return _Geometry(surface=cat(surface), markings=cat(markings))
 
 
@@ -209,7 +209,9 @@ class DashcamRenderer:
         # Fog over the ground: a flat road at row v is f * h / (v - cy) metres away.
         v = np.arange(h, dtype=np.float64) + 0.5 - self.camera_config.horizon_v
         with np.errstate(divide="ignore"):
-            dist = np.where(v > 0, self.camera_config.focal_px * self.camera_config.mount_height_m / v, np.inf)
+            dist = np.where(
+                v > 0, self.camera_config.focal_px * self.camera_config.mount_height_m / v, np.inf
+            )
         if math.isinf(c.visibility_m):
             fog_k = np.zeros(h)
         else:
@@ -453,9 +455,7 @@ def _solid(frame: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
 def _face_patch(face: np.ndarray, a0: float, a1: float, b0: float, b1: float) -> np.ndarray:
     """The sub-rectangle ``[a0, a1] x [b0, b1]`` (across, up) of a face ``(4, 3)``."""
     o, across, up = face[0], face[1] - face[0], face[3] - face[0]
-    return np.array(
-        [o + a * across + b * up for a, b in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))]
-    )
+    return np.array([o + a * across + b * up for a, b in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))])
 
 
 def _fill(frame: np.ndarray, camera: Camera, polygon_cam: np.ndarray, colour: np.ndarray) -> None:

@@ -297,7 +297,9 @@ def main(argv: list[str] | None = None) -> dict:
     )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--train-episodes", type=int, default=240, help="training episodes (seeds 0..)")
-    p.add_argument("--val-episodes", type=int, default=60, help="held-out episodes (seeds 100000..)")
+    p.add_argument(
+        "--val-episodes", type=int, default=60, help="held-out episodes (seeds 100000..)"
+    )
     p.add_argument("--frames-per-episode", type=int, default=14, help="frames per episode")
     p.add_argument("--epochs", type=int, default=20, help="training epochs")
     p.add_argument("--batch", type=int, default=16, help="batch size")
@@ -305,7 +307,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument(
-        "--eval-min-height", type=float, default=10.0,
+        "--eval-min-height",
+        type=float,
+        default=10.0,
         help="ground-truth boxes lower than this [px at 640x360] are don't-care in map50_*",
     )
     args = p.parse_args(argv)
@@ -313,10 +317,16 @@ def main(argv: list[str] | None = None) -> dict:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     config = YoloConfig()
-    train = make_frames(range(args.train_episodes), args.frames_per_episode, config,
-                        out / "cache", "train")
-    val = make_frames(range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
-                      args.frames_per_episode, config, out / "cache", "val")
+    train = make_frames(
+        range(args.train_episodes), args.frames_per_episode, config, out / "cache", "train"
+    )
+    val = make_frames(
+        range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
+        args.frames_per_episode,
+        config,
+        out / "cache",
+        "val",
+    )
     rng = seed_everything(args.seed)
     model = YoloNet(config)
     ema = EMA(model)
@@ -343,8 +353,11 @@ def main(argv: list[str] | None = None) -> dict:
         losses = []
         for step in bar:
             g = epoch * steps_per_epoch + step
-            lr = args.lr * (g / warmup if g < warmup else
-                            0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * (g - warmup) / (total - warmup))))
+            lr = args.lr * (
+                g / warmup
+                if g < warmup
+                else 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * (g - warmup) / (total - warmup)))
+            )
             for group in opt.param_groups:
                 group["lr"] = lr
             x, t = _batch(train, order[step * args.batch : (step + 1) * args.batch], rng, True)
@@ -355,16 +368,31 @@ def main(argv: list[str] | None = None) -> dict:
             opt.step()
             ema.update(model)
             losses.append(float(loss))
-            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}", lr=f"{lr:.1e}", **{
-                k: f"{v:.3f}" for k, v in parts.items()})
-        entry = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": time.time() - t_start}
+            bar.set_postfix(
+                loss=f"{np.mean(losses[-50:]):.3f}",
+                lr=f"{lr:.1e}",
+                **{k: f"{v:.3f}" for k, v in parts.items()},
+            )
+        entry = {
+            "epoch": epoch + 1,
+            "loss": float(np.mean(losses)),
+            "seconds": time.time() - t_start,
+        }
         if (epoch + 1) % 5 == 0 or epoch + 1 == args.epochs:
             entry.update(evaluate(ema.model, val, args.eval_min_height * config.input_width / 640))
         log.append(entry)
         print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in entry.items()}))
-        buf = _to_bytes({"model": model.state_dict(), "ema": ema.model.state_dict(),
-                         "ema_updates": ema.updates, "opt": opt.state_dict(), "epoch": epoch + 1,
-                         "log": log, "rng": rng.bit_generator.state})
+        buf = _to_bytes(
+            {
+                "model": model.state_dict(),
+                "ema": ema.model.state_dict(),
+                "ema_updates": ema.updates,
+                "opt": opt.state_dict(),
+                "epoch": epoch + 1,
+                "log": log,
+                "rng": rng.bit_generator.state,
+            }
+        )
         atomic_write_bytes(ckpt, buf)
     final = evaluate(ema.model, val, args.eval_min_height * config.input_width / 640)
     from safetensors.torch import save_file

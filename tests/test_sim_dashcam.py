@@ -1,0 +1,151 @@
+"""DashcamRenderer and the oracle: frames, conditions, projected boxes, occlusion, curved roads."""
+
+from __future__ import annotations
+
+import types
+
+import gymnasium as gym
+import highway_env  # noqa: F401
+import numpy as np
+import pytest
+from highway_env.vehicle.kinematics import Vehicle
+from highway_env.vehicle.objects import Obstacle
+
+from envcomplex.detection import make_detector
+from envcomplex.sim import DashcamRenderer
+from envcomplex.sim.oracle import OracleDetector
+
+F, CY, H_CAM, FWD = 510.0, 180.0, 1.4, 0.5
+
+
+def _empty_highway():
+    env = gym.make("highway-fast-v0", config={"vehicles_count": 0, "lanes_count": 4})
+    env.reset(seed=0)
+    return env
+
+
+def _add(env, dx, dy, cls=Vehicle):
+    base = env.unwrapped
+    pos = base.vehicle.position + np.array([dx, dy])
+    obj = cls(base.road, pos, 0.0, 20.0) if cls is Vehicle else cls(base.road, pos, 0.0)
+    (base.road.vehicles if cls is Vehicle else base.road.objects).append(obj)
+    return obj
+
+
+def test_frame_shape_and_conditions_differ():
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=1)
+    frames = {
+        c: DashcamRenderer(320, 180, condition=c).render(env) for c in ("day", "night", "rain")
+    }
+    for f in frames.values():
+        assert f.shape == (180, 320, 3) and f.dtype == np.uint8
+    assert frames["night"].mean() < 0.4 * frames["day"].mean()
+    lower = slice(100, 180)  # the road: rain lowers its contrast
+    assert frames["rain"][lower].std() < frames["day"][lower].std()
+
+
+def test_box_of_a_vehicle_ahead_is_its_projection():
+    env = _empty_highway()
+    _add(env, 20.0, 0.0)
+    det = DashcamRenderer().visible_objects(env)
+    assert det.categories == ["car"] and det.scores.tolist() == [1.0]
+    z = 20.0 - 2.5 - FWD  # the rear face
+    expected = [
+        320 - F * 1.0 / z,
+        CY + F * (H_CAM - 1.5) / z,
+        320 + F * 1.0 / z,
+        CY + F * H_CAM / z,
+    ]
+    np.testing.assert_allclose(det.boxes[0], expected, atol=1.5)
+
+
+def test_vehicle_to_the_right_appears_right_and_obstacles_are_named():
+    env = _empty_highway()
+    _add(env, 30.0, 4.0)
+    _add(env, 40.0, -4.0, cls=Obstacle)
+    det = DashcamRenderer().visible_objects(env)
+    by_cat = dict(zip(det.categories, det.boxes))
+    assert set(by_cat) == {"car", "obstacle"}
+    assert by_cat["car"][0] > 320 and by_cat["obstacle"][2] < 320
+
+
+def test_occlusion_full_and_partial():
+    env = _empty_highway()
+    _add(env, 15.0, 0.0)  # near, in front
+    _add(env, 40.0, 0.0)  # straight behind it: hidden
+    _add(env, 40.0, 3.0)  # behind, shifted right: partly visible
+    det = DashcamRenderer().visible_objects(env)
+    assert len(det) == 2
+    near, partial = det.boxes[np.argsort(-(det.boxes[:, 3] - det.boxes[:, 1]))]
+    z = 40.0 - 2.5 - FWD
+    full_left = 320 + F * (3.0 - 1.0) / z
+    full_right = 320 + F * (3.0 + 1.0) / z
+    assert partial[2] == pytest.approx(full_right, abs=1.5)
+    assert partial[0] > full_left + 2  # its left part hides behind the near car
+    assert partial[0] == pytest.approx(near[2], abs=1.5)
+
+
+def test_objects_behind_or_outside_the_frame_are_not_reported():
+    env = _empty_highway()
+    _add(env, -20.0, 0.0)  # behind the ego
+    _add(env, 3.0, 12.0)  # beside, outside the field of view
+    assert len(DashcamRenderer().visible_objects(env)) == 0
+
+
+def test_min_box_px_drops_far_objects():
+    env = _empty_highway()
+    _add(env, 350.0, 0.0)
+    assert len(DashcamRenderer(min_box_px=1).visible_objects(env)) == 1
+    assert len(DashcamRenderer(min_box_px=4).visible_objects(env)) == 0
+
+
+def test_drawn_vehicle_covers_its_box():
+    env = _empty_highway()
+    _add(env, 20.0, 0.0)
+    r = DashcamRenderer(condition="day")
+    frame, det = r.render_with_objects(env)
+    x1, y1, x2, y2 = det.boxes[0].astype(int)
+    empty = DashcamRenderer(condition="day").render(_empty_highway())
+    inside = np.abs(
+        frame[y1 + 2 : y2 - 2, x1 + 2 : x2 - 2].astype(int)
+        - empty[y1 + 2 : y2 - 2, x1 + 2 : x2 - 2]
+    ).sum(2)
+    assert (inside > 30).mean() > 0.9  # the box is painted over the road and sky
+
+
+@pytest.mark.parametrize("env_id", ["merge-v0", "roundabout-v0"])
+def test_curved_roads_are_drawn(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    r = DashcamRenderer(condition="day")
+    frame = r.render(env)
+    ground = frame[200:]
+    road = np.all(np.abs(ground.astype(int) - 105) <= 8, axis=2)  # the asphalt grey
+    assert road.mean() > 0.2
+    det = r.visible_objects(env)
+    assert set(det.categories) <= {"car", "obstacle"}
+
+
+def test_oracle_reads_the_env_not_pixels():
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=4)
+    oracle = make_detector("oracle")
+    assert isinstance(oracle, OracleDetector) and oracle.needs_pixels is False
+    ref = DashcamRenderer().visible_objects(env)
+    got = oracle.detect_env(env)
+    np.testing.assert_array_equal(got.boxes, ref.boxes)
+    with pytest.raises(TypeError, match="detect_env"):
+        oracle.detect([np.zeros((360, 640, 3), np.uint8)])
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="fog"):
+        DashcamRenderer(condition="fog")
+    with pytest.raises(ValueError, match="min_box_px"):
+        DashcamRenderer(min_box_px=-1)
+    r = DashcamRenderer()
+    with pytest.raises(ValueError, match="snow"):
+        r.condition = "snow"
+    with pytest.raises(RuntimeError, match="reset"):
+        r.render(types.SimpleNamespace(road=None, vehicle=None))
