@@ -182,6 +182,9 @@ def yolo_loss(
                 ]
             )  # (5, P)
             k, p = use.nonzero(as_tuple=True)
+            if not len(p):  # no target fits this scale's anchors: only objectness is learnt
+                lobj = lobj + bce(out[..., 4], tobj) * _BALANCE[level]
+                continue
             t, ai = t[p], ai[p]
             cell = (t[:, 2:4] + _OFFSETS[k] * 0.5).floor()
             gi = cell[:, 0].clamp(0, w - 1).long()
@@ -367,7 +370,7 @@ def main(argv: list[str] | None = None) -> dict:
             nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
             ema.update(model)
-            losses.append(float(loss))
+            losses.append(loss.item())
             bar.set_postfix(
                 loss=f"{np.mean(losses[-50:]):.3f}",
                 lr=f"{lr:.1e}",

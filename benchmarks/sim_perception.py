@@ -1,0 +1,153 @@
+"""Simulator perception speed and quality: dashcam, oracle, heat map, YOLO, against env steps.
+
+All in one run on the same machine: highway-fast-v0's own step time (IDLE ego, the env's
+traffic), and at states along the same episodes the per-frame time of the 640x360 dashcam
+``render`` (each condition), the ``oracle``, the heat map of its boxes and the shipped
+``yolo`` at batch 1 and 12, and YOLO's mAP@0.5 per condition on frames from held-out seeds
+(200000.., seen neither in training nor in the training run's own evaluation).
+
+    python -m benchmarks.sim_perception --json runs/sim_perception.json
+
+Targets (2 cores): render + oracle + heat map <= 0.3 x one env step; yolo >= 50 frames/s;
+day mAP@0.5 >= 0.90.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import highway_env  # noqa: F401
+import torch
+
+from benchmarks._common import finish, parser, time_ms
+from envcomplex.heatmap import heat_map
+from envcomplex.sim.conditions import CONDITIONS
+from envcomplex.sim.dashcam import DashcamRenderer
+from envcomplex.sim.oracle import OracleDetector
+from envcomplex.sim.yolo import YoloDetector, load_model
+
+HELD_OUT_SEED_START = 200_000
+
+
+def _states(seed: int, n_states: int):
+    """Yield an env at ``n_states`` states of IDLE driving (a new episode when one ends)."""
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=seed)
+    for k in range(n_states):
+        _, _, terminated, truncated, _ = env.step(1)
+        if terminated or truncated:
+            env.reset(seed=seed + k + 1)
+        yield env
+
+
+def _env_step_ms(seed: int, steps: int) -> float:
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=seed)
+    times = []
+    for k in range(steps):
+        start = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(1)
+        times.append((time.perf_counter() - start) * 1e3)
+        if terminated or truncated:
+            env.reset(seed=seed + k + 1)
+    return statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--seed", type=int, default=0, help="seed of the timing episodes")
+    p.add_argument("--states", type=int, default=30, help="env states the timings run over")
+    p.add_argument("--episodes", type=int, default=45, help="held-out episodes for the mAP")
+    p.add_argument(
+        "--threads",
+        type=int,
+        nargs="+",
+        default=[1, 2],
+        help="torch thread counts tried for YOLO; the fastest is reported",
+    )
+    p.add_argument(
+        "--cache",
+        type=Path,
+        default=Path("runs/sim_perception_cache"),
+        help="where held-out frames are cached",
+    )
+    args = p.parse_args(argv)
+
+    env_step_ms = _env_step_ms(args.seed, 3 * args.states)
+    renderers = {c: DashcamRenderer(640, 360, condition=c, seed=args.seed) for c in CONDITIONS}
+    oracle = OracleDetector()
+    render = {c: [] for c in CONDITIONS}
+    oracle_ms, heat_ms, frames = [], [], []
+    for env in _states(args.seed, args.states):
+        for c, r in renderers.items():
+            render[c].append(time_ms(lambda r=r, env=env: r.render(env), number=3, repeat=3))
+        oracle_ms.append(time_ms(lambda env=env: oracle.detect_env(env), number=3, repeat=3))
+        det = oracle.detect_env(env)
+        heat_ms.append(
+            time_ms(lambda d=det: heat_map(d.boxes, d.categories, (640, 360)), number=5, repeat=3)
+        )
+        frames.append(renderers["day"].render(env))
+    env_step_ms = min(
+        env_step_ms, _env_step_ms(args.seed + 1, 3 * args.states)
+    )  # the faster of two runs, as for the others
+    figures: dict = {"env_step_ms": env_step_ms}
+    figures["render_ms"] = statistics.median(render["day"])
+    for c in CONDITIONS:
+        figures[f"render_ms_{c}"] = statistics.median(render[c])
+    figures["oracle_ms"] = statistics.median(oracle_ms)
+    figures["heatmap_ms"] = statistics.median(heat_ms)
+    perception = figures["render_ms"] + figures["oracle_ms"] + figures["heatmap_ms"]
+    figures["perception_over_step"] = perception / env_step_ms
+
+    yolo = YoloDetector()
+    best = None
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        yolo.detect(frames[:12])  # warm-up
+        b1 = statistics.median(
+            time_ms(lambda f=f: yolo.detect([f]), number=3, repeat=3) for f in frames[:12]
+        )
+        b12 = time_ms(lambda: yolo.detect(frames[:12]), number=2, repeat=3) / 12
+        figures[f"yolo_ms_threads{threads}"] = b1
+        figures[f"yolo_ms_batch12_threads{threads}"] = b12
+        if best is None or b1 < best[1]:
+            best = (threads, b1, b12)
+    figures["yolo_threads"], figures["yolo_ms"], figures["yolo_ms_batch12"] = best
+    figures["yolo_fps"] = 1e3 / best[1]
+    figures["yolo_fps_batch12"] = 1e3 / best[2]
+    torch.set_num_threads(best[0])
+
+    from envcomplex.sim.train_detector import evaluate, make_frames
+
+    model = load_model()
+    held_out = make_frames(
+        range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
+        14,
+        model.config,
+        args.cache,
+        "heldout",
+    )
+    quality = evaluate(model, held_out, 10.0 * model.config.input_width / 640)
+    for c in CONDITIONS:
+        figures[f"map50_{c}"] = quality.get(f"map50_{c}", float("nan"))
+        figures[f"map50_{c}_all_sizes"] = quality.get(f"map50_{c}_all_sizes", float("nan"))
+        figures[f"frames_{c}"] = quality.get(f"frames_{c}", 0)
+    figures["targets_met"] = bool(
+        figures["perception_over_step"] <= 0.3
+        and figures["yolo_fps"] >= 50
+        and figures["yolo_fps_batch12"] >= 50
+        and figures["map50_day"] >= 0.90
+    )
+    figures["night_and_rain_harder"] = bool(
+        figures["map50_night"] < figures["map50_day"]
+        and figures["map50_rain"] < figures["map50_day"]
+    )
+    finish(figures, args.json)
+    return figures
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""train_detector end to end on a tiny run: frames cached, weights and report written, resumable."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from envcomplex.sim import train_detector
+from envcomplex.sim.yolo import YoloConfig, YoloDetector
+
+
+def test_tiny_run_writes_weights_report_and_resumes(tmp_path, capsys):
+    argv = [
+        "--out",
+        str(tmp_path),
+        "--train-episodes",
+        "2",
+        "--val-episodes",
+        "1",
+        "--frames-per-episode",
+        "2",
+        "--epochs",
+        "1",
+        "--batch",
+        "2",
+    ]
+    meta = train_detector.main(argv)
+    assert (tmp_path / "yolo-sim.safetensors").is_file()
+    saved = json.loads((tmp_path / "yolo-sim.json").read_text())
+    assert saved["command"] == "python -m envcomplex.sim.train_detector " + " ".join(argv)
+    assert saved["seed"] == 0 and saved["val_seeds"][0] == train_detector.VAL_SEED_START
+    assert YoloConfig.from_dict(saved["config"]) == YoloConfig()
+    assert {"map50_all", "map50_all_all_sizes"} <= set(saved["evaluation"])
+    (cache,) = (tmp_path / "cache").glob("train-*.npz")
+    assert 1 <= meta["train_frames"] == len(np.load(cache)["images"]) <= 4
+    det = YoloDetector(tmp_path / "yolo-sim.safetensors")
+    assert len(det.detect([np.zeros((360, 640, 3), np.uint8)])) == 1
+    capsys.readouterr()
+    train_detector.main([*argv[:-4], "--epochs", "2", "--batch", "2"])  # one more epoch
+    assert "resuming" in capsys.readouterr().out
+    assert [e["epoch"] for e in json.loads((tmp_path / "yolo-sim.json").read_text())["log"]] == [
+        1,
+        2,
+    ]
+
+
+def test_cached_frames_are_reused(tmp_path):
+    cfg = YoloConfig()
+    a = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t")
+    files = list(tmp_path.glob("t-*.npz"))
+    assert len(files) == 1
+    b = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t")
+    np.testing.assert_array_equal(a.images, b.images)
+    assert a.images.shape[1:] == (192, 320, 3) and len(a.boxes) == len(a.images)
+    for boxes in a.boxes:  # oracle boxes in letterboxed input pixels
+        assert (boxes[:, 1] >= 6 - 1e-3).all() and (boxes[:, 3] <= 186 + 1e-3).all()

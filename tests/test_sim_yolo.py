@@ -1,0 +1,133 @@
+"""The compact YOLO: shapes, decoding, letterbox, NMS, loss, config and weights handling."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from envcomplex.sim.train_detector import yolo_loss
+from envcomplex.sim.yolo import (
+    SHIPPED_WEIGHTS,
+    YoloConfig,
+    YoloDetector,
+    YoloNet,
+    decode,
+    letterbox,
+    load_model,
+    postprocess,
+)
+
+TINY = YoloConfig(input_width=64, input_height=32, widths=(4, 8, 8, 16, 16), blocks=(0, 1, 1, 1, 1))
+
+
+def test_output_shapes_per_scale():
+    net = YoloNet(TINY)
+    outs = net(torch.zeros(2, 3, 32, 64))
+    assert [tuple(o.shape) for o in outs] == [(2, 3, 4, 8, 7), (2, 3, 2, 4, 7), (2, 3, 1, 2, 7)]
+
+
+def test_default_size_is_compact():
+    n = sum(p.numel() for p in YoloNet(YoloConfig()).parameters())
+    assert 300_000 <= n <= 2_000_000
+
+
+def test_decode_of_zero_logits():
+    outs = [torch.zeros(1, 3, 4, 8, 7), torch.zeros(1, 3, 2, 4, 7), torch.zeros(1, 3, 1, 2, 7)]
+    dec = decode(outs, TINY)
+    assert dec.shape == (1, 3 * (32 + 8 + 2), 7)
+    # sigmoid(0) = 0.5: centre at the middle of its cell, size exactly the anchor
+    np.testing.assert_allclose(dec[0, 0, :4].numpy(), [4.0, 4.0, *TINY.anchors[0]])
+    second_cell = dec[0, 1, :2].numpy()  # anchor 0, row 0, column 1
+    np.testing.assert_allclose(second_cell, [12.0, 4.0])
+    assert torch.all(dec[..., 4:] == 0.5)
+
+
+def test_letterbox_geometry():
+    frame = np.full((360, 640, 3), 200, np.uint8)
+    img, scale, px, py = letterbox(frame, 320, 192)
+    assert img.shape == (192, 320, 3) and scale == 0.5 and (px, py) == (0, 6)
+    assert (img[:6] == 114).all() and (img[6:186] == 200).all() and (img[186:] == 114).all()
+
+
+def test_postprocess_nms_is_class_aware():
+    # [cx, cy, w, h, obj, p_car, p_obstacle]
+    pred = torch.tensor(
+        [
+            [
+                [20, 20, 10, 10, 0.9, 0.9, 0.1],
+                [21, 20, 10, 10, 0.8, 0.9, 0.1],
+                [20, 20, 10, 10, 0.9, 0.1, 0.9],
+                [60, 20, 10, 10, 0.1, 0.5, 0.1],
+            ]
+        ]
+    )
+    boxes, cls, score = postprocess(pred, ("car", "obstacle"), 0.25, 0.45)[0]
+    assert sorted(cls.tolist()) == [0, 1]  # the overlapping car is suppressed, the obstacle kept
+    np.testing.assert_allclose(boxes[np.argmax(score)], [15, 15, 25, 25])
+
+
+def test_loss_falls_when_fitting_one_batch():
+    torch.manual_seed(0)
+    net = YoloNet(TINY)
+    x = torch.rand(2, 3, 32, 64)
+    targets = torch.tensor([[0, 0, 20.0, 16.0, 12.0, 8.0], [1, 1, 40.0, 10.0, 6.0, 4.0]])
+    opt = torch.optim.Adam(net.parameters(), 1e-2)
+    losses = []
+    for _ in range(40):
+        loss, parts = yolo_loss(net(x), targets, TINY)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert set(parts) == {"box", "obj", "cls"}
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_config_round_trip_and_unknown_keys():
+    cfg = YoloConfig()
+    assert YoloConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    with pytest.raises(ValueError, match="achors"):
+        YoloConfig.from_dict({"achors": []})
+    with pytest.raises(ValueError, match="multiples of 32"):
+        YoloConfig(input_width=100)
+
+
+def test_missing_weights_name_the_file_and_the_command(tmp_path):
+    with pytest.raises(FileNotFoundError, match="train_detector"):
+        load_model(tmp_path / "nope.safetensors")
+
+
+def test_detector_rejects_bad_frames_and_thresholds():
+    if not SHIPPED_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+    with pytest.raises(ValueError, match="conf_threshold"):
+        YoloDetector(conf_threshold=2.0)
+    det = YoloDetector()
+    with pytest.raises(ValueError, match="frame 0"):
+        det.detect([np.zeros((360, 640), np.uint8)])
+    assert det.detect([]) == []
+
+
+def test_shipped_weights_find_the_oracle_cars():
+    """On a day frame of a held-out seed, YOLO finds the large cars the oracle sees."""
+    if not SHIPPED_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+
+    from envcomplex.sim import DashcamRenderer
+    from envcomplex.sim.evaluate import box_iou
+
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=123_456)
+    env.step(1)
+    frame, truth = DashcamRenderer(condition="day").render_with_objects(env)
+    found = YoloDetector().detect([frame])[0]
+    big = truth.boxes[(truth.boxes[:, 3] - truth.boxes[:, 1]) >= 15]
+    assert len(big) > 0
+    iou = box_iou(big, found.boxes)
+    assert (iou.max(1) >= 0.5).mean() >= 0.8
+    assert found.boxes[:, 2].max() <= 640 and found.boxes[:, 3].max() <= 360
