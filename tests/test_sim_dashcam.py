@@ -149,3 +149,12 @@ def test_bad_arguments():
         r.condition = "snow"
     with pytest.raises(RuntimeError, match="reset"):
         r.render(types.SimpleNamespace(road=None, vehicle=None))
+
+
+def test_landmarks_are_not_traffic():
+    from highway_env.vehicle.objects import Landmark
+
+    env = _empty_highway()
+    base = env.unwrapped
+    base.road.objects.append(Landmark(base.road, base.vehicle.position + np.array([20.0, 0.0])))
+    assert len(DashcamRenderer().visible_objects(env)) == 0

@@ -65,7 +65,7 @@ class Camera:
         >>> cam = Camera(CameraConfig(), position=np.zeros(2), heading=0.0)
         >>> pts = cam.to_camera(np.array([[20.0, 0.0, 0.0]]))  # 20 m ahead, on the road
         >>> cam.project(pts).round(1).tolist()
-        [[320.0, 215.7]]
+        [[320.0, 216.6]]
     """
 
     def __init__(self, config: CameraConfig, position: np.ndarray, heading: float) -> None:
@@ -117,7 +117,7 @@ def clip_near(polygon: np.ndarray, near_m: float) -> np.ndarray:
     Example:
         >>> quad = np.array([[0, 0, -1], [1, 0, -1], [1, 0, 3], [0, 0, 3]], float)
         >>> clip_near(quad, 1.0)[:, 2].tolist()
-        [1.0, 1.0, 3.0, 3.0]
+        [1.0, 3.0, 3.0, 1.0]
     """
     polygon = np.asarray(polygon, dtype=np.float64)
     z = polygon[:, 2]

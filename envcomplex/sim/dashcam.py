@@ -55,13 +55,13 @@ def _vehicle_colour_bgr(vehicle: object) -> np.ndarray:
 
 
 def _category(obj: object) -> str | None:
+    from highway_env.vehicle.kinematics import Vehicle
     from highway_env.vehicle.objects import Obstacle
 
-    from_module = type(obj).__module__
+    if isinstance(obj, Vehicle):
+        return "car"
     if isinstance(obj, Obstacle):
         return "obstacle"
-    if from_module.startswith("highway_env.vehicle") and hasattr(obj, "speed"):
-        return "car"
     return None  # landmarks and other non-traffic objects are not drawn
 
 
@@ -148,7 +148,7 @@ class DashcamRenderer:
         camera: intrinsics and mounting; ``width``/``height`` override its size.
 
     Example:
-        >>> import gymnasium as gym
+        >>> import gymnasium as gym, highway_env
         >>> env = gym.make("highway-fast-v0")
         >>> _ = env.reset(seed=42)
         >>> cam = DashcamRenderer(640, 360, condition="night")
@@ -341,7 +341,7 @@ class DashcamRenderer:
     ) -> tuple[np.ndarray, Detection | None]:
         """``render`` and ``visible_objects`` of one state, sharing the scene between them."""
         scene = self._scene(env)
-        frame = self._draw(scene, self._road_geometry(env.unwrapped.road))
+        frame = self._draw(scene, self._road_geometry(getattr(env, "unwrapped", env).road))
         return frame, (self._visible(scene) if objects else None)
 
     def _draw(self, scene: _Scene, geometry: _Geometry) -> np.ndarray:

@@ -55,7 +55,7 @@ class DynamicsRecorder:
         on_sample: called with each new ``(4,)`` float32 sample and the time [s] since reset.
 
     Example:
-        >>> import gymnasium as gym
+        >>> import gymnasium as gym, highway_env
         >>> env = gym.make("highway-fast-v0")
         >>> rec = DynamicsRecorder(env)
         >>> _ = env.reset(seed=42); _ = env.step(1)

@@ -130,7 +130,7 @@ class SimulationStepHook:
     steps since the last reset (or since the hook was made).
 
     Example:
-        >>> import gymnasium as gym
+        >>> import gymnasium as gym, highway_env
         >>> env = gym.make("highway-fast-v0")  # 5 Hz simulation, 1 Hz policy
         >>> hook = SimulationStepHook(env, on_step=lambda env, dt: None)
         >>> _ = env.reset(seed=42); _ = env.step(1); _ = env.step(1)

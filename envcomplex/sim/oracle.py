@@ -26,7 +26,7 @@ class OracleDetector:
         camera: intrinsics and mounting (the renderer's defaults when omitted).
 
     Example:
-        >>> import gymnasium as gym
+        >>> import gymnasium as gym, highway_env
         >>> env = gym.make("highway-fast-v0")
         >>> _ = env.reset(seed=42)
         >>> det = OracleDetector().detect_env(env)

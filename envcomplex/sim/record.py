@@ -83,8 +83,11 @@ def dynamics_panel(history: np.ndarray, width: int, height: int, hz: float) -> n
 class Recorder:
     """Builds the mosaic frames of one env; ``frame()`` makes the current one."""
 
-    def __init__(self, env, renderer: DashcamRenderer, detector, hz: float) -> None:
+    def __init__(
+        self, env, renderer: DashcamRenderer, detector, hz: float, scale: float = 1.0
+    ) -> None:
         self.env, self.renderer, self.detector, self.hz = env, renderer, detector, hz
+        self.scale = scale
         self.dynamics = DynamicsRecorder(env, max_samples=int(10 * hz))
 
     def frame(self) -> np.ndarray:
@@ -127,6 +130,10 @@ class Recorder:
                 1,
                 cv2.LINE_AA,
             )
+        if self.scale != 1.0:
+            mosaic = cv2.resize(
+                mosaic, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA
+            )
         return mosaic
 
 
@@ -158,14 +165,17 @@ def main(argv: list[str] | None = None) -> Path:
     )
     p.add_argument("--width", type=int, default=640, help="dashcam width [px]")
     p.add_argument("--height", type=int, default=360, help="dashcam height [px]")
+    p.add_argument("--scale", type=float, default=1.0, help="scale of the written mosaic")
     args = p.parse_args(argv)
     if args.seconds <= 0:
         p.error(f"--seconds must be > 0, got {args.seconds}")
+    if not 0.1 <= args.scale <= 4:
+        p.error(f"--scale must be in [0.1, 4], got {args.scale}")
 
     env = gym.make(args.env, render_mode="rgb_array", config={"simulation_frequency": args.sim_hz})
     renderer = DashcamRenderer(args.width, args.height, condition=args.condition, seed=args.seed)
     detector = make_detector(args.detector)
-    rec = Recorder(env, renderer, detector, args.sim_hz)
+    rec = Recorder(env, renderer, detector, args.sim_hz, args.scale)
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     frames: list[np.ndarray] = []
@@ -183,7 +193,7 @@ def main(argv: list[str] | None = None) -> Path:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.png:
         out = args.out.with_suffix(".png")
-        ok, buf = cv2.imencode(".png", rec.frame())
+        ok, buf = cv2.imencode(".png", rec.frame(), [cv2.IMWRITE_PNG_COMPRESSION, 9])
         if not ok:
             raise RuntimeError("OpenCV could not encode the PNG")
         atomic_write_bytes(out, buf.tobytes())
