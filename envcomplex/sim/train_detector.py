@@ -2,7 +2,8 @@
 
     python -m envcomplex.sim.train_detector --out runs/yolo-sim
 
-1. Frames: episodes of highway-fast-v0 (random lane count and density), merge-v0 and
+1. Frames: episodes of highway-fast-v0 (random lane count and density; in 60 % of them 1-3
+   obstacles on the lanes ahead, since merge-v0's single obstacle alone is too rare), merge-v0 and
    roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
    episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Frames are cached
@@ -78,6 +79,8 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
     env = envs[env_id]
     env.unwrapped.configure(env_config)  # applied by the next reset
     env.reset(seed=seed)
+    if env_id.startswith("highway") and rng.random() < 0.6:
+        _place_obstacles(env.unwrapped, rng, int(rng.integers(1, 4)))
     env.action_space.seed(seed)
     renderer = DashcamRenderer(*FRAME_SIZE, condition=condition, seed=seed)
     out = []
@@ -93,12 +96,25 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
     return out
 
 
+def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None:
+    """Put ``count`` obstacles on random lanes 40..220 m ahead of the ego (highway only)."""
+    from highway_env.vehicle.objects import Obstacle
+
+    ego = base.vehicle
+    _from, _to, _ = ego.lane_index
+    n_lanes = len(base.road.network.graph[_from][_to])
+    for _ in range(count):
+        lane = base.road.network.get_lane((_from, _to, int(rng.integers(n_lanes))))
+        s = lane.local_coordinates(ego.position)[0] + rng.uniform(40.0, 220.0)
+        base.road.objects.append(Obstacle(base.road, lane.position(s, 0.0), lane.heading_at(s)))
+
+
 def make_frames(
     seeds: range, frames_per_episode: int, config: YoloConfig, cache: Path, desc: str
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``."""
     key = hashlib.sha1(
-        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 2]).encode()
+        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 3]).encode()
     ).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
