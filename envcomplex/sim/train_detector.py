@@ -2,7 +2,7 @@
 
     python -m envcomplex.sim.train_detector --out runs/yolo-sim
 
-1. Frames: episodes of highway-fast-v0 (random lane count and density; in 60 % of them 1-3
+1. Frames: episodes of highway-fast-v0 (random lane count and density; in 80 % of them 2-5
    obstacles on the lanes ahead, since merge-v0's single obstacle alone is too rare), merge-v0 and
    roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
@@ -79,8 +79,8 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
     env = envs[env_id]
     env.unwrapped.configure(env_config)  # applied by the next reset
     env.reset(seed=seed)
-    if env_id.startswith("highway") and rng.random() < 0.6:
-        _place_obstacles(env.unwrapped, rng, int(rng.integers(1, 4)))
+    if env_id.startswith("highway") and rng.random() < 0.8:
+        _place_obstacles(env.unwrapped, rng, int(rng.integers(2, 6)))
     env.action_space.seed(seed)
     renderer = DashcamRenderer(*FRAME_SIZE, condition=condition, seed=seed)
     out = []
@@ -97,7 +97,7 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
 
 
 def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None:
-    """Put ``count`` obstacles on random lanes 40..220 m ahead of the ego (highway only)."""
+    """Put ``count`` obstacles on random lanes 25..160 m ahead of the ego (highway only)."""
     from highway_env.vehicle.objects import Obstacle
 
     ego = base.vehicle
@@ -105,7 +105,7 @@ def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None
     n_lanes = len(base.road.network.graph[_from][_to])
     for _ in range(count):
         lane = base.road.network.get_lane((_from, _to, int(rng.integers(n_lanes))))
-        s = lane.local_coordinates(ego.position)[0] + rng.uniform(40.0, 220.0)
+        s = lane.local_coordinates(ego.position)[0] + rng.uniform(25.0, 160.0)
         base.road.objects.append(Obstacle(base.road, lane.position(s, 0.0), lane.heading_at(s)))
 
 
@@ -114,7 +114,7 @@ def make_frames(
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``."""
     key = hashlib.sha1(
-        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 3]).encode()
+        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 4]).encode()
     ).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
