@@ -131,3 +131,19 @@ def test_shipped_weights_find_the_oracle_cars():
     iou = box_iou(big, found.boxes)
     assert (iou.max(1) >= 0.5).mean() >= 0.8
     assert found.boxes[:, 2].max() <= 640 and found.boxes[:, 3].max() <= 360
+
+
+def test_fused_network_gives_the_same_outputs():
+    torch.manual_seed(1)
+    net = YoloNet(TINY)
+    net.train()
+    for _ in range(3):  # move the BatchNorm statistics away from their initial values
+        net(torch.rand(4, 3, 32, 64) * 2)
+    net.eval()
+    x = torch.rand(2, 3, 32, 64)
+    with torch.no_grad():
+        before = [o.clone() for o in net(x)]
+        after = net.fuse()(x)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
+    for a, b in zip(before, after):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)

@@ -143,6 +143,27 @@ class YoloNet(nn.Module):
             with torch.no_grad():
                 head.bias.view(3, -1)[:, 4] = -5.0
 
+    @torch.no_grad()
+    def fuse(self) -> YoloNet:
+        """Fold each BatchNorm into the conv before it (inference only; same outputs)."""
+        for module in self.modules():
+            if isinstance(module, nn.Sequential) and len(module) == 3:
+                c, bn = module[0], module[1]
+                if isinstance(c, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                    scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)  # (C_out,)
+                    fused = nn.Conv2d(
+                        c.in_channels,
+                        c.out_channels,
+                        c.kernel_size,
+                        c.stride,
+                        c.padding,
+                        bias=True,
+                    )
+                    fused.weight.copy_(c.weight * scale.view(-1, 1, 1, 1))
+                    fused.bias.copy_(bn.bias - bn.running_mean * scale)
+                    module[0], module[1] = fused, nn.Identity()
+        return self.eval()
+
     @staticmethod
     def _init_weights(m: nn.Module) -> None:
         if isinstance(m, nn.Conv2d):
@@ -285,7 +306,7 @@ class YoloDetector:
             raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold!r}")
         if threads is not None:
             torch.set_num_threads(int(threads))
-        self.model = load_model(SHIPPED_WEIGHTS if weights is None else weights)
+        self.model = load_model(SHIPPED_WEIGHTS if weights is None else weights).fuse()
         self.config = self.model.config
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
