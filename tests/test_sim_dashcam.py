@@ -11,7 +11,7 @@ import pytest
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from envcomplex.detection import make_detector
+from envcomplex.detection import NoneDetector, SceneDetector, make_detector
 from envcomplex.sim import DashcamRenderer
 from envcomplex.sim.oracle import OracleDetector
 
@@ -132,6 +132,7 @@ def test_oracle_reads_the_env_not_pixels():
     env.reset(seed=4)
     oracle = make_detector("oracle")
     assert isinstance(oracle, OracleDetector) and oracle.needs_pixels is False
+    assert isinstance(oracle, SceneDetector) and not isinstance(NoneDetector(), SceneDetector)
     ref = DashcamRenderer().visible_objects(env)
     got = oracle.detect_env(env)
     np.testing.assert_array_equal(got.boxes, ref.boxes)
