@@ -4,7 +4,9 @@ All in one run on the same machine: highway-fast-v0's own step time (IDLE ego, t
 traffic), and at states along the same episodes the per-frame time of the 640x360 dashcam
 ``render`` (each condition), the ``oracle``, the heat map of its boxes and the shipped
 ``yolo`` at batch 1 and 12, and YOLO's mAP@0.5 per condition on frames from held-out seeds
-(200000.., seen neither in training nor in the training run's own evaluation).
+(200000.., seen neither in training nor in the training run's own evaluation). ``map50_*``
+counts ground-truth boxes at least 10 px high (at 640x360) and treats smaller ones as
+don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px).
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -60,7 +62,7 @@ def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0, help="seed of the timing episodes")
     p.add_argument("--states", type=int, default=30, help="env states the timings run over")
-    p.add_argument("--episodes", type=int, default=45, help="held-out episodes for the mAP")
+    p.add_argument("--episodes", type=int, default=90, help="held-out episodes for the mAP")
     p.add_argument(
         "--threads",
         type=int,
@@ -134,17 +136,21 @@ def main(argv: list[str] | None = None) -> dict:
     for c in CONDITIONS:
         figures[f"map50_{c}"] = quality.get(f"map50_{c}", float("nan"))
         figures[f"map50_{c}_all_sizes"] = quality.get(f"map50_{c}_all_sizes", float("nan"))
+        for cls in model.config.classes:
+            figures[f"ap50_{c}_{cls}"] = quality.get(f"ap50_{c}_{cls}", float("nan"))
         figures[f"frames_{c}"] = quality.get(f"frames_{c}", 0)
+        figures[f"boxes_{c}"] = quality.get(f"boxes_{c}", 0)
     figures["targets_met"] = bool(
         figures["perception_over_step"] <= 0.3
         and figures["yolo_fps"] >= 50
         and figures["yolo_fps_batch12"] >= 50
         and figures["map50_day"] >= 0.90
     )
-    figures["night_and_rain_harder"] = bool(
-        figures["map50_night"] < figures["map50_day"]
-        and figures["map50_rain"] < figures["map50_day"]
-    )
+    for suffix in ("", "_all_sizes"):  # boxes >= 10 px high only, and all boxes
+        day = figures[f"map50_day{suffix}"]
+        figures[f"night_and_rain_harder{suffix}"] = bool(
+            figures[f"map50_night{suffix}"] < day and figures[f"map50_rain{suffix}"] < day
+        )
     finish(figures, args.json)
     return figures
 
