@@ -29,7 +29,7 @@ from envcomplex.sim.hooks import SimulationStepHook
 
 _BOX_COLOURS = {"car": (60, 220, 60), "obstacle": (40, 170, 255)}
 _UNITS = {"a_x": "m/s^2", "v": "m/s", "a_y": "m/s^2", "yaw_rate": "rad/s"}
-_TRACE_RANGE = {"a_x": 8.0, "v": 40.0, "a_y": 8.0, "yaw_rate": 0.5}  # full height of a trace
+_TRACE_RANGE = {"a_x": 8.0, "v": 40.0, "a_y": 8.0, "yaw_rate": 1.0}  # full height of a trace
 
 
 def draw_boxes(frame: np.ndarray, detection: Detection) -> np.ndarray:
