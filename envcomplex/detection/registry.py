@@ -17,6 +17,8 @@ _REGISTRY: dict[str, Callable[..., Detector] | str] = {
     "none": "envcomplex.detection.base:NoneDetector",
     "darknet": "envcomplex.detection.darknet:DarknetDetector",
     "labels": "envcomplex.detection.labels:LabelsDetector",
+    "oracle": "envcomplex.sim.oracle:OracleDetector",
+    "yolo": "envcomplex.sim.yolo:YoloDetector",
 }
 
 
