@@ -535,26 +535,17 @@ class IncrementalEncoder:
         )
 
     @torch.inference_mode()
-    def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:
-        """Add one keyframe ``(H, W)`` (or ``(B, H, W)``) with the latest dynamics window
-        ``(T, 4)`` (or ``(B, T, 4)``); returns probabilities ``(5,)`` / ``(B, 5)``, or None
-        while the window is not yet full."""
+    def add(self, heatmap: Any) -> None:
+        """Encode one new keyframe ``(H, W)`` (or ``(B, H, W)``) into the cache: the spatial
+        CNN runs on it alone, and the oldest of the ``n_keyframes`` tokens is dropped."""
         model, config = self.model, self.model.config
-        heat, dyn = _as_tensor(heatmap, "heatmap"), _as_tensor(dynamics, "dynamics")
-        single = heat.ndim == 2
-        if single:
-            heat, dyn = heat.unsqueeze(0), dyn.unsqueeze(0)
+        heat = _as_tensor(heatmap, "heatmap")
+        if heat.ndim == 2:
+            heat = heat.unsqueeze(0)
         if heat.ndim != 3 or tuple(heat.shape[1:]) != config.heatmap_size:
             raise ValueError(
                 f"heatmap must be {config.heatmap_size} or (B, *that), got {tuple(heatmap.shape)}"
             )
-        want_dyn = (heat.shape[0], config.dynamics_steps, config.dynamics_channels)
-        if tuple(dyn.shape) != want_dyn:
-            raise ValueError(
-                f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
-                f"heatmap's B, got {tuple(dynamics.shape)}"
-            )
-        camera = None
         if model.camera is not None:
             token = model.camera.frame_tokens(heat)  # (B, C)
             if self._tokens is None or self._tokens.shape[0] != token.shape[0]:
@@ -563,13 +554,37 @@ class IncrementalEncoder:
             else:
                 self._tokens = torch.cat([self._tokens[:, 1:], token.unsqueeze(1)], dim=1)
         self.n_seen += 1
+
+    @torch.inference_mode()
+    def classify(self, dynamics: Any) -> np.ndarray:
+        """Probabilities ``(5,)`` (or ``(B, 5)``) of the cached keyframes with the dynamics
+        window ``(T, 4)`` (or ``(B, T, 4)``); the transformers run, no CNN on keyframes."""
+        model, config = self.model, self.model.config
         if not self.ready:
-            return None
-        if model.camera is not None:
-            camera = model.camera.temporal(self._tokens)  # (B, branch_dim)
+            raise RuntimeError(
+                f"{self.n_seen} of {config.n_keyframes} keyframes added and padding is off"
+            )
+        dyn = _as_tensor(dynamics, "dynamics")
+        single = dyn.ndim == 2
+        if single:
+            dyn = dyn.unsqueeze(0)
+        batch = self._tokens.shape[0] if self._tokens is not None else dyn.shape[0]
+        want_dyn = (batch, config.dynamics_steps, config.dynamics_channels)
+        if tuple(dyn.shape) != want_dyn:
+            raise ValueError(
+                f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
+                f"heatmap's B, got {tuple(dynamics.shape)}"
+            )
+        camera = model.camera.temporal(self._tokens) if model.camera is not None else None
         dyn_out = model.dynamics(dyn) if model.dynamics else None
         probs = model.fuse(camera, dyn_out).softmax(dim=-1).numpy()  # (B, n_classes)
         return probs[0] if single else probs
+
+    def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:
+        """:meth:`add` a keyframe, then :meth:`classify` with the latest dynamics window;
+        None while the window is not yet full (and padding is off)."""
+        self.add(heatmap)
+        return self.classify(dynamics) if self.ready else None
 
 
 __all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "IncrementalEncoder"]

@@ -1,0 +1,236 @@
+"""``ComplexityObservation``: the predicted driving-environment complexity as an observation.
+
+The wrapper runs the paper's perception online inside a highway-env environment. After
+every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
+
+- records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
+- measures the scene for the rubric (:class:`SceneObserver`), the "simulated volunteer";
+- at ``keyframe_hz`` takes a dashcam keyframe: detection (the oracle reads the simulator and
+  renders no pixels; pixel detectors get a :class:`DashcamRenderer` frame), the heat map,
+  and the spatial CNN of the classifier on that keyframe only (the other 11 are cached).
+
+At every policy step the classifier's transformers run once on the cached keyframe tokens
+and the last ``window_s`` of dynamics, resampled to the model's rate.
+
+Keyframe timing: highway-fast-v0 simulates at only 5 Hz, so 3 Hz keyframes cannot fall on
+exact simulation steps; raising the simulation rate to 15 Hz would triple the cost of every
+step. Instead a keyframe is taken at the first simulation step at or after each tick of a
+``1 / keyframe_hz`` clock started at reset (keyframes 0.2 or 0.4 s apart, 1/3 s on average,
+never drifting). Where the simulation is slower than ``keyframe_hz`` a step takes one
+keyframe per tick it passed. Until the window is full the first keyframe is repeated and
+dynamics before the reset are held at their first value, as if the scene had been still.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from envcomplex.detection import Detection, make_detector
+from envcomplex.heatmap import heat_map
+from envcomplex.model import ComplexityNet, IncrementalEncoder
+from envcomplex.sim.dashcam import DashcamRenderer
+from envcomplex.sim.dynamics import DynamicsRecorder
+from envcomplex.sim.hooks import SimulationStepHook
+from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, SceneObserver, score_to_level, window_score
+
+FEATURES = ("probs", "level")
+N_LEVELS = 5
+
+
+class ComplexityObservation(gym.Wrapper):
+    """Attach the classifier's complexity to a highway-env observation.
+
+    Args:
+        env: a highway-env environment (possibly wrapped, e.g. by ScenarioRandomization,
+            whose scenario's ``condition`` the dashcam then uses).
+        classifier: a :class:`ComplexityNet`, a path to its ``.safetensors``, or the name of
+            shipped weights (``"sim"`` is ``envcomplex/weights/complexity-sim``).
+        detector: a registered detector name (``"oracle"``, ``"yolo"``, ...) or an instance.
+        feature: ``"probs"`` (the 5 class probabilities) or ``"level"`` (their arg-max as a
+            one-hot).
+        keyframe_hz: keyframes per second [Hz]; ``keyframe_hz * window_s`` must equal the
+            classifier's ``n_keyframes`` (12).
+        window_s: the classified window [s].
+        flatten: one flat ``Box`` (kinematics then complexity) for ``MlpPolicy`` instead of
+            the ``Dict``.
+        image_size: the dashcam's ``(width, height)`` [px].
+        rubric_thresholds: the rubric's level thresholds (``info["complexity_true"]``).
+        torch_threads: set torch's intra-op threads to this (process-wide) unless None. One
+            thread is several times faster for this batch-1 inference on a busy 2-core
+            machine (4 ms instead of 50 ms a step); SB3's small MLPs lose nothing either.
+
+    ``info["complexity"]`` is ``{"level": int, "probs": [5 floats], "expected": float}``
+    and ``info["complexity_true"]`` the rubric's level of the same window.
+
+    Example:
+        >>> import highway_env  # doctest: +SKIP
+        >>> env = ComplexityObservation(gym.make("highway-fast-v0"))  # doctest: +SKIP
+        >>> obs, info = env.reset(seed=42)  # doctest: +SKIP
+        >>> obs["kinematics"].shape, obs["complexity"].shape  # doctest: +SKIP
+        ((5, 5), (5,))
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        classifier: str | ComplexityNet = "sim",
+        detector: str | Any = "oracle",
+        feature: str = "probs",
+        keyframe_hz: float = 3.0,
+        window_s: float = 4.0,
+        flatten: bool = False,
+        image_size: tuple[int, int] = (640, 360),
+        rubric_thresholds: tuple[float, float, float, float] = DEFAULT_THRESHOLDS,
+        torch_threads: int | None = 1,
+    ) -> None:
+        super().__init__(env)
+        if torch_threads is not None:
+            import torch
+
+            torch.set_num_threads(int(torch_threads))
+        if feature not in FEATURES:
+            raise ValueError(f"feature must be one of {FEATURES}, got {feature!r}")
+        if keyframe_hz <= 0 or window_s <= 0:
+            raise ValueError(f"keyframe_hz and window_s must be > 0, got {keyframe_hz}, {window_s}")
+        base_space = env.observation_space
+        if not isinstance(base_space, gym.spaces.Box):
+            raise TypeError(f"ComplexityObservation needs a Box observation, got {base_space}")
+        if isinstance(classifier, ComplexityNet):
+            self.model = classifier.eval()
+        else:
+            name = "complexity-sim" if classifier == "sim" else classifier
+            self.model = ComplexityNet.from_pretrained(name)
+        config = self.model.config
+        n_keyframes = keyframe_hz * window_s
+        if not math.isclose(n_keyframes, config.n_keyframes):
+            raise ValueError(
+                f"keyframe_hz * window_s = {n_keyframes:g} keyframes, but the classifier "
+                f"takes {config.n_keyframes}"
+            )
+        self.detector = make_detector(detector) if isinstance(detector, str) else detector
+        self.feature, self.flatten = feature, flatten
+        self.keyframe_hz, self.window_s = float(keyframe_hz), float(window_s)
+        self.image_size = tuple(image_size)
+        self.rubric_thresholds = tuple(rubric_thresholds)
+        self._renderer = DashcamRenderer(*self.image_size) if self.detector.needs_pixels else None
+        self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
+        self._dyn_steps = config.dynamics_steps
+        self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
+
+        self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
+        n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
+        self.recorder = DynamicsRecorder(env, max_samples=n_sim)
+        self._hook = SimulationStepHook(env, self._after_simulation_step)
+        self._observer = SceneObserver()
+        self._scene: deque = deque(maxlen=n_sim - 1)
+        self._t_s = 0.0
+        self._next_keyframe_s = 0.0
+        self._initial_sample = np.zeros(4, np.float32)
+        self.last_detection: Detection = Detection.empty()
+        self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
+
+        complexity = gym.spaces.Box(0.0, 1.0, (N_LEVELS,), np.float32)
+        if flatten:
+            low = np.concatenate([base_space.low.ravel(), complexity.low]).astype(np.float32)
+            high = np.concatenate([base_space.high.ravel(), complexity.high]).astype(np.float32)
+            self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        else:
+            self.observation_space = gym.spaces.Dict(
+                {"kinematics": base_space, "complexity": complexity}
+            )
+
+    # -- what happens inside the simulation -------------------------------------------------
+
+    @property
+    def condition(self) -> str:
+        """The camera condition of the current scenario (``"day"`` without a scenario)."""
+        try:
+            scenario = self.env.get_wrapper_attr("scenario")
+        except AttributeError:
+            return "day"
+        return "day" if scenario is None else scenario.condition
+
+    def _after_simulation_step(self, env: Any, dt: float) -> None:
+        self._t_s += dt
+        self._scene.append(self._observer.observe(env, dt))
+        while self._t_s >= self._next_keyframe_s - 1e-9:
+            self._take_keyframe()
+
+    def _dynamics_window(self) -> np.ndarray:
+        """The last ``window_s`` of dynamics at the model's rate, ``(T, 4)`` float32."""
+        samples = np.concatenate([self._initial_sample[None], self.recorder.samples])
+        times = np.concatenate([[0.0], self.recorder.times_s])
+        t = (
+            self._t_s
+            - self.window_s
+            + np.arange(1, self._dyn_steps + 1) * (self.window_s / self._dyn_steps)
+        )
+        return np.stack([np.interp(t, times, samples[:, k]) for k in range(4)], axis=1).astype(
+            np.float32
+        )
+
+    def _take_keyframe(self) -> None:
+        if self.detector.needs_pixels:
+            frame = self._renderer.render(self.env)
+            detection = self.detector.detect([frame])[0]
+        else:
+            detection = self.detector.detect_env(self.env)
+        self.last_detection = detection
+        self.last_heatmap = heat_map(
+            detection.boxes, detection.categories, self.image_size, self._heat_size
+        )
+        self.encoder.add(self.last_heatmap)
+        self._next_keyframe_s += 1.0 / self.keyframe_hz
+
+    # -- gymnasium ----------------------------------------------------------------------------
+
+    def _complexity(self) -> tuple[np.ndarray, dict[str, Any], int]:
+        probs = self.encoder.classify(self._dynamics_window())
+        level = int(np.argmax(probs))
+        info = {
+            "level": level,
+            "probs": [float(p) for p in probs],
+            "expected": float(np.dot(probs, np.arange(N_LEVELS))),
+        }
+        true = score_to_level(
+            window_score(list(self._scene), self.condition), self.rubric_thresholds
+        )
+        feature = probs if self.feature == "probs" else np.eye(N_LEVELS)[level]
+        return np.asarray(feature, np.float32), info, true
+
+    def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
+        feature, info["complexity"], info["complexity_true"] = self._complexity()
+        if self.flatten:
+            return np.concatenate([np.asarray(obs, np.float32).ravel(), feature])
+        return {"kinematics": obs, "complexity": feature}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self.encoder.reset()
+        self._observer.reset()
+        self._scene.clear()
+        self._t_s, self._next_keyframe_s = 0.0, 0.0
+        obs, info = self.env.reset(seed=seed, options=options)
+        if self._renderer is not None:
+            self._renderer.condition = self.condition
+        ego = self.env.unwrapped.vehicle
+        self._initial_sample = np.array([0.0, ego.speed, 0.0, 0.0], np.float32)  # at rest: no a
+        self._scene.append(self._observer.observe(self.env, 1.0 / self.sim_hz))
+        self._take_keyframe()
+        return self._observation(obs, info), info
+
+    def step(self, action: Any):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._observation(obs, info), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self._hook.remove()
+        self.recorder.close()
+        super().close()
+
+
+__all__ = ["FEATURES", "ComplexityObservation"]
