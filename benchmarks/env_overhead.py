@@ -1,0 +1,117 @@
+"""What complexity perception costs an environment step: ComplexityHighway-v0 vs its base.
+
+In one run, on the same scenario seeds and the same action sequence, times a policy step of
+
+- ``base``: highway-fast-v0 with the same per-episode scenario randomisation (so that both
+  simulate the same traffic and only perception differs),
+- ``oracle``: ComplexityHighway-v0 with the oracle detector (no pixels rendered),
+- ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
+
+and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time).
+Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``.
+
+    python -m benchmarks.env_overhead --json runs/env_overhead.json
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from benchmarks._common import finish, parser
+
+
+def _classifier(path: str | None):
+    """The classifier to time: the given weights, the shipped ones, or a random network
+    of the default config (timing does not depend on the weights)."""
+    from envcomplex.model import WEIGHTS_DIR, ComplexityConfig, ComplexityNet
+
+    if path is not None:
+        return ComplexityNet.from_pretrained(path), path
+    shipped = WEIGHTS_DIR / "complexity-sim.safetensors"
+    if shipped.is_file():
+        return ComplexityNet.from_pretrained(shipped), "sim"
+    return ComplexityNet(ComplexityConfig()).eval(), "random-init (not shipped yet; timing only)"
+
+
+def time_steps(env: gym.Env, seeds: list[int], steps: int, actions: np.ndarray) -> list[float]:
+    """Seconds of each policy step over ``steps`` steps, resetting with the next seed."""
+    times, k, s = [], 0, 0
+    env.reset(seed=seeds[0])
+    while k < steps:
+        start = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(int(actions[k]))
+        times.append(time.perf_counter() - start)
+        k += 1
+        if terminated or truncated:
+            s += 1
+            env.reset(seed=seeds[s % len(seeds)])
+    return times
+
+
+def main(argv: list[str] | None = None) -> dict:
+    import highway_env  # noqa: F401
+    import torch
+
+    import envs  # noqa: F401
+    from envcomplex.sim.scenario import ScenarioRandomization
+
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=150, help="policy steps timed per variant")
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median is kept)")
+    p.add_argument("--classifier", default=None, help="ComplexityNet weights (default: shipped)")
+    p.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+
+    model, classifier = _classifier(args.classifier)
+    seeds = list(range(args.seed, args.seed + 50))
+    actions = np.random.default_rng(args.seed).choice(
+        5, size=args.steps, p=[0.1, 0.5, 0.1, 0.2, 0.1]
+    )
+    variants = {"base": lambda: ScenarioRandomization(gym.make("highway-fast-v0"))}
+    variants["oracle"] = lambda: gym.make(
+        "ComplexityHighway-v0", classifier=model, detector="oracle"
+    )
+    yolo_weights = (
+        Path(__file__).resolve().parents[1] / "envcomplex" / "weights" / "yolo-sim.safetensors"
+    )
+    if yolo_weights.is_file():
+        variants["yolo"] = lambda: gym.make(
+            "ComplexityHighway-v0", classifier=model, detector="yolo"
+        )
+    envs_ = {name: make() for name, make in variants.items()}
+    per_round: dict[str, list[float]] = {name: [] for name in envs_}
+    for _ in range(args.rounds):  # interleaved, so that load changes hit every variant alike
+        for name, env in envs_.items():
+            per_round[name].append(statistics.mean(time_steps(env, seeds, args.steps, actions)))
+    ms = {name: 1e3 * statistics.median(v) for name, v in per_round.items()}
+    figures = {
+        "classifier": classifier,
+        "steps_per_round": args.steps,
+        "base_step_ms": ms["base"],
+        "oracle_step_ms": ms["oracle"],
+        "ratio_oracle": ms["oracle"] / ms["base"],
+        "base_steps_per_s": 1e3 / ms["base"],
+        "oracle_steps_per_s": 1e3 / ms["oracle"],
+    }
+    if "yolo" in ms:
+        figures.update(
+            {
+                "yolo_step_ms": ms["yolo"],
+                "ratio_yolo": ms["yolo"] / ms["base"],
+                "yolo_steps_per_s": 1e3 / ms["yolo"],
+            }
+        )
+    else:
+        figures["ratio_yolo"] = "not measured: no shipped YOLO weights"
+    finish(figures, args.json)
+    return figures
+
+
+if __name__ == "__main__":
+    main()
