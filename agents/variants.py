@@ -51,7 +51,10 @@ class VariantObservation(gym.Wrapper):
             kinematics, self._has_complexity = space, False
         else:
             raise TypeError(f"VariantObservation needs a Box or Dict observation, got {space}")
-        if variant in ("complexity", "oracle") and not self._has_complexity:
+        provides_truth = isinstance(space, gym.spaces.Dict)  # ComplexityObservation's info
+        if (variant == "complexity" and not self._has_complexity) or (
+            variant == "oracle" and not provides_truth
+        ):
             raise ValueError(
                 f"variant {variant!r} needs an environment that predicts complexity "
                 f"(ComplexityHighway-v0 and friends); {env.spec.id if env.spec else env} "
@@ -72,6 +75,11 @@ class VariantObservation(gym.Wrapper):
         if self.variant == "complexity":
             out["complexity"] = np.asarray(obs["complexity"], dtype=np.float32)
         elif self.variant == "oracle":
+            if "complexity_true" not in info:
+                raise ValueError(
+                    "variant 'oracle' needs info['complexity_true'] (the rubric's level) "
+                    "from ComplexityObservation; this env's info has none"
+                )
             level = int(info["complexity_true"])
             out["complexity"] = np.eye(N_LEVELS, dtype=np.float32)[level]
         elif self.variant == "noise":
@@ -92,13 +100,18 @@ def make_variant_env(
 ) -> gym.Env:
     """``gym.make(env_id, **env_kwargs)`` wrapped for ``variant``.
 
-    ``envs`` is imported first so that the ``Complexity*`` ids are registered.
+    ``envs`` is imported first so that the ``Complexity*`` ids are registered. On those,
+    every variant but ``complexity`` runs without perception (``classifier=None``): the
+    rubric's truth, which ``oracle`` needs, comes without it, and the others need neither.
     """
     import highway_env  # noqa: F401  (registers highway-env's ids)
 
     import envs  # noqa: F401  (registers ours)
 
-    env = gym.make(env_id, **(env_kwargs or {}))
+    kwargs = dict(env_kwargs or {})
+    if env_id in envs.ENV_IDS and variant != "complexity":
+        kwargs["classifier"] = None  # only the complexity agent needs perception
+    env = gym.make(env_id, **kwargs)
     return VariantObservation(env, variant, seed=seed)
 
 

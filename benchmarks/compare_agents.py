@@ -54,6 +54,10 @@ class Args:
     detector: str = field(
         default="oracle", metadata={"help": "detector of the Complexity* envs (oracle, yolo)"}
     )
+    classifier: str = field(
+        default="sim",
+        metadata={"help": "ComplexityNet weights of the complexity variant (name or path)"},
+    )
     workers: int = field(default=1, metadata={"help": "runs trained in parallel processes"})
     out: Path | None = field(
         default=None, metadata={"help": "output folder (default runs/compare-<timestamp>)"}
@@ -141,7 +145,11 @@ class RunSpec:
 def plan_runs(args: Args) -> list[RunSpec]:
     from agents import AgentConfig
 
-    env_kwargs = {"detector": args.detector} if args.env.startswith("Complexity") else {}
+    env_kwargs = (
+        {"detector": args.detector, "classifier": args.classifier}
+        if args.env.startswith("Complexity")
+        else {}
+    )
     agent = AgentConfig.for_algo(args.algo).to_dict()
     return [
         RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)

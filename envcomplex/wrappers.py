@@ -49,7 +49,10 @@ class ComplexityObservation(gym.Wrapper):
         env: a highway-env environment (possibly wrapped, e.g. by ScenarioRandomization,
             whose scenario's ``condition`` the dashcam then uses).
         classifier: a :class:`ComplexityNet`, a path to its ``.safetensors``, or the name of
-            shipped weights (``"sim"`` is ``envcomplex/weights/complexity-sim``).
+            shipped weights (``"sim"`` is ``envcomplex/weights/complexity-sim``). None runs
+            no perception at all: the observation is ``{"kinematics"}`` only and ``info``
+            carries just the rubric's ``complexity_true`` (what the ``baseline``,
+            ``oracle`` and ``noise`` agents of ``benchmarks.compare_agents`` need).
         detector: a registered detector name (``"oracle"``, ``"yolo"``, ...) or an instance.
         feature: ``"probs"`` (the 5 class probabilities) or ``"level"`` (their arg-max as a
             one-hot).
@@ -78,7 +81,7 @@ class ComplexityObservation(gym.Wrapper):
     def __init__(
         self,
         env: gym.Env,
-        classifier: str | ComplexityNet = "sim",
+        classifier: str | ComplexityNet | None = "sim",
         detector: str | Any = "oracle",
         feature: str = "probs",
         keyframe_hz: float = 3.0,
@@ -100,27 +103,34 @@ class ComplexityObservation(gym.Wrapper):
         base_space = env.observation_space
         if not isinstance(base_space, gym.spaces.Box):
             raise TypeError(f"ComplexityObservation needs a Box observation, got {base_space}")
-        if isinstance(classifier, ComplexityNet):
-            self.model = classifier.eval()
-        else:
-            name = "complexity-sim" if classifier == "sim" else classifier
-            self.model = ComplexityNet.from_pretrained(name)
-        config = self.model.config
-        n_keyframes = keyframe_hz * window_s
-        if not math.isclose(n_keyframes, config.n_keyframes):
-            raise ValueError(
-                f"keyframe_hz * window_s = {n_keyframes:g} keyframes, but the classifier "
-                f"takes {config.n_keyframes}"
-            )
-        self.detector = make_detector(detector) if isinstance(detector, str) else detector
         self.feature, self.flatten = feature, flatten
         self.keyframe_hz, self.window_s = float(keyframe_hz), float(window_s)
         self.image_size = tuple(image_size)
         self.rubric_thresholds = tuple(rubric_thresholds)
-        self._renderer = DashcamRenderer(*self.image_size) if self.detector.needs_pixels else None
-        self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
-        self._dyn_steps = config.dynamics_steps
-        self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
+        self.perceives = classifier is not None
+        self.model: ComplexityNet | None = None
+        self.encoder: IncrementalEncoder | None = None
+        self._renderer: DashcamRenderer | None = None
+        if self.perceives:
+            if isinstance(classifier, ComplexityNet):
+                self.model = classifier.eval()
+            else:
+                name = "complexity-sim" if classifier == "sim" else classifier
+                self.model = ComplexityNet.from_pretrained(name)
+            config = self.model.config
+            n_keyframes = keyframe_hz * window_s
+            if not math.isclose(n_keyframes, config.n_keyframes):
+                raise ValueError(
+                    f"keyframe_hz * window_s = {n_keyframes:g} keyframes, but the classifier "
+                    f"takes {config.n_keyframes}"
+                )
+            self.detector = make_detector(detector) if isinstance(detector, str) else detector
+            if self.detector.needs_pixels:
+                self._renderer = DashcamRenderer(*self.image_size)
+            self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
+            self._dyn_steps = config.dynamics_steps
+            self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
+            self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
@@ -132,17 +142,17 @@ class ComplexityObservation(gym.Wrapper):
         self._next_keyframe_s = 0.0
         self._initial_sample = np.zeros(4, np.float32)
         self.last_detection: Detection = Detection.empty()
-        self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
         complexity = gym.spaces.Box(0.0, 1.0, (N_LEVELS,), np.float32)
+        spaces = {"kinematics": base_space}
+        if self.perceives:
+            spaces["complexity"] = complexity
         if flatten:
-            low = np.concatenate([base_space.low.ravel(), complexity.low]).astype(np.float32)
-            high = np.concatenate([base_space.high.ravel(), complexity.high]).astype(np.float32)
+            low = np.concatenate([sp.low.ravel() for sp in spaces.values()]).astype(np.float32)
+            high = np.concatenate([sp.high.ravel() for sp in spaces.values()]).astype(np.float32)
             self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         else:
-            self.observation_space = gym.spaces.Dict(
-                {"kinematics": base_space, "complexity": complexity}
-            )
+            self.observation_space = gym.spaces.Dict(spaces)
 
     # -- what happens inside the simulation -------------------------------------------------
 
@@ -158,7 +168,7 @@ class ComplexityObservation(gym.Wrapper):
     def _after_simulation_step(self, env: Any, dt: float) -> None:
         self._t_s += dt
         self._scene.append(self._observer.observe(env, dt))
-        while self._t_s >= self._next_keyframe_s - 1e-9:
+        while self.perceives and self._t_s >= self._next_keyframe_s - 1e-9:
             self._take_keyframe()
 
     def _dynamics_window(self) -> np.ndarray:
@@ -189,7 +199,8 @@ class ComplexityObservation(gym.Wrapper):
 
     # -- gymnasium ----------------------------------------------------------------------------
 
-    def _complexity(self) -> tuple[np.ndarray, dict[str, Any], int]:
+    def _predicted(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """The classifier's feature and its ``info["complexity"]``."""
         probs = self.encoder.classify(self._dynamics_window())
         level = int(np.argmax(probs))
         info = {
@@ -197,20 +208,23 @@ class ComplexityObservation(gym.Wrapper):
             "probs": [float(p) for p in probs],
             "expected": float(np.dot(probs, np.arange(N_LEVELS))),
         }
-        true = score_to_level(
-            window_score(list(self._scene), self.condition), self.rubric_thresholds
-        )
         feature = probs if self.feature == "probs" else np.eye(N_LEVELS)[level]
-        return np.asarray(feature, np.float32), info, true
+        return np.asarray(feature, np.float32), info
 
     def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
-        feature, info["complexity"], info["complexity_true"] = self._complexity()
+        info["complexity_true"] = score_to_level(
+            window_score(list(self._scene), self.condition), self.rubric_thresholds
+        )
+        out = {"kinematics": obs}
+        if self.perceives:
+            out["complexity"], info["complexity"] = self._predicted()
         if self.flatten:
-            return np.concatenate([np.asarray(obs, np.float32).ravel(), feature])
-        return {"kinematics": obs, "complexity": feature}
+            return np.concatenate([np.asarray(v, np.float32).ravel() for v in out.values()])
+        return out
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        self.encoder.reset()
+        if self.encoder is not None:
+            self.encoder.reset()
         self._observer.reset()
         self._scene.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0
@@ -220,7 +234,8 @@ class ComplexityObservation(gym.Wrapper):
         ego = self.env.unwrapped.vehicle
         self._initial_sample = np.array([0.0, ego.speed, 0.0, 0.0], np.float32)  # at rest: no a
         self._scene.append(self._observer.observe(self.env, 1.0 / self.sim_hz))
-        self._take_keyframe()
+        if self.perceives:
+            self._take_keyframe()
         return self._observation(obs, info), info
 
     def step(self, action: Any):

@@ -96,3 +96,31 @@ def test_presets_fill_what_is_not_given() -> None:
     assert (quick.seeds, quick.timesteps) == (2, 3000)
     assert (full.seeds, full.timesteps) == (7, 20_000)
     assert str(quick.out).startswith("runs/compare-")
+
+
+def test_complexity_env_variants_without_shipped_weights(tmp_path) -> None:
+    # baseline, oracle and noise run without perception; complexity needs the classifier.
+    from envcomplex.model import ComplexityConfig, ComplexityNet
+
+    weights = tmp_path / "w.safetensors"
+    ComplexityNet(ComplexityConfig()).save_pretrained(weights)
+    argv = [
+        "--env",
+        "ComplexityHighway-v0",
+        "--seeds",
+        "1",
+        "--timesteps",
+        "20",
+        "--eval-episodes",
+        "1",
+        "--classifier",
+        str(weights),
+        "--out",
+        str(tmp_path / "c"),
+    ]
+    summary = compare.main(argv)
+    assert summary["runs_failed"] == [] and summary["runs_finished"] == 4
+    rows = json.loads((tmp_path / "c" / "results.json").read_text())
+    by_variant = {r["variant"]: r for r in rows}
+    assert by_variant["complexity"]["mean_complexity_predicted"] >= 0
+    assert all(0 <= r["mean_complexity_true"] <= 4 for r in rows)

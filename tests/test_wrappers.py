@@ -160,3 +160,18 @@ def test_merge_and_roundabout(weights, env_id) -> None:
 def test_envs_prefix_works_without_import(weights) -> None:
     env = gym.make("envs:ComplexityHighway-v0", classifier=weights)
     assert isinstance(env.observation_space, gym.spaces.Dict)
+
+
+def test_no_classifier_means_no_perception_but_the_rubric(monkeypatch) -> None:
+    def no_model(*_args, **_kwargs):
+        raise AssertionError("no classifier may be loaded")
+
+    monkeypatch.setattr(ComplexityNet, "from_pretrained", no_model)
+    env = gym.make("ComplexityHighway-v0", classifier=None)
+    assert set(env.observation_space.spaces) == {"kinematics"}
+    obs, info = env.reset(seed=0)
+    obs, *_, info = env.step(1)
+    assert obs in env.observation_space and "complexity" not in info
+    assert info["complexity_true"] in range(5)
+    flat = gym.make("ComplexityHighway-v0", classifier=None, flatten=True)
+    assert flat.observation_space.shape == (25,)
