@@ -1,0 +1,283 @@
+"""One simulated drive for the dataset: a randomised scenario, an ego driver, the ego's track.
+
+:func:`drive` resets a highway-env environment under :class:`ScenarioRandomization` (the
+scenario from the seed), puts one of three drivers at the wheel and simulates ``seconds``,
+calling ``on_state(env, k)`` at the reset (``k = 0``) and after every simulation step ``k``:
+
+- ``idm``: highway-env's IDM + MOBIL model drives the ego like the other traffic;
+- ``random``: a meta-action every second (mostly IDLE; lane changes, faster, slower);
+- ``scripted``: every 4..9 s an event: a lane change left or right, a hard braking
+  (-4..-7 m/s² for 1..2.5 s, then back to speed at 2 m/s²) or a stop (-3 m/s² to
+  standstill, 4..10 s still, then away at 2 m/s²), so that the dataset has manoeuvres,
+  hard braking and standing cars (``driving = 0``) whatever the traffic does.
+
+A crash ends the ego's drive: the clip is cut at the end of the 4 s segment that holds the
+crash plus ``crash_aftermath_s`` (so the crash is seen, and labelled), which leaves a
+shorter clip, as BDD100K has its 20 s clips. An ego that leaves the road (merge and
+roundabout roads end) ends the clip at the last whole segment before. A drive shorter than
+one segment raises :class:`DriveError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from envcomplex.sim.dynamics import DynamicsRecorder
+from envcomplex.sim.hooks import SimulationStepHook
+from envcomplex.sim.phone import Track
+from envcomplex.sim.rubric import SceneFrame, SceneObserver, window_score
+from envcomplex.sim.scenario import ScenarioRandomization
+
+EGO_KINDS = ("idm", "random", "scripted")
+STANDSTILL_MPS = 0.5  # a segment whose median ego speed is lower is "stop" (driving 0)
+_IDLE, _LEFT, _RIGHT = 1, 0, 2  # highway-env's DiscreteMetaAction indices
+_RANDOM_ACTION_P = (0.08, 0.64, 0.08, 0.1, 0.1)  # LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER
+_SCRIPT_EVENTS = ("lane_left", "lane_right", "hard_brake", "stop")
+_SCRIPT_EVENT_P = (0.3, 0.3, 0.28, 0.12)
+_RESUME_MS2 = 2.0  # acceleration back to cruising speed [m/s²]
+
+
+class DriveError(RuntimeError):
+    """A drive that gives no usable clip (e.g. it crashed or left the road too soon)."""
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """One drive: where, how long, who drives, at which simulation rate."""
+
+    env_id: str = "highway-fast-v0"
+    seconds: float = 40.0  # [s]
+    sim_hz: int = 15  # simulation steps per second [Hz]
+    ego: str = "idm"
+    seed: int = 0
+    segment_s: float = 4.0  # [s]
+    crash_aftermath_s: float = 1.0  # [s]
+
+    def __post_init__(self) -> None:
+        if self.ego not in EGO_KINDS:
+            raise ValueError(f"ego must be one of {EGO_KINDS}, got {self.ego!r}")
+        if not self.seconds >= self.segment_s > 0:
+            raise ValueError(
+                f"need seconds >= segment_s > 0, got {self.seconds} and {self.segment_s}"
+            )
+        if isinstance(self.sim_hz, bool) or not isinstance(self.sim_hz, int) or self.sim_hz < 1:
+            raise ValueError(f"sim_hz must be a positive int, got {self.sim_hz!r}")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One segment of a drive: its rubric score and whether the ego moved."""
+
+    start_s: float
+    end_s: float
+    score: float
+    driving: int
+
+
+@dataclass
+class Drive:
+    """What a drive gave: the track, the rubric's per-step scenes and how it ended."""
+
+    config: DriveConfig
+    scenario: dict[str, Any]
+    track: Track
+    scenes: list[SceneFrame]  # one per simulation step of the clip
+    duration_s: float  # the clip's length [s]
+    end_reason: str  # "complete", "crash" or "off road"
+    crash_s: float | None
+    events: list[tuple[float, str]] = field(default_factory=list)  # the scripted events
+
+    def segments(self) -> list[Segment]:
+        """The rubric's score and the driving flag of every whole segment of the clip."""
+        per = int(round(self.config.segment_s * self.config.sim_hz))
+        out = []
+        for j in range(int(round(self.duration_s / self.config.segment_s))):
+            frames = self.scenes[j * per : (j + 1) * per]
+            speeds = self.track.speed_mps[j * per + 1 : (j + 1) * per + 1]
+            out.append(
+                Segment(
+                    j * self.config.segment_s,
+                    (j + 1) * self.config.segment_s,
+                    window_score(frames, self.scenario["condition"]),
+                    int(float(np.median(speeds)) >= STANDSTILL_MPS),
+                )
+            )
+        return out
+
+
+class _Script:
+    """The scripted driver: meta-actions for lane changes, target speeds for braking."""
+
+    def __init__(self, rng: np.random.Generator, seconds: float) -> None:
+        self.events: list[tuple[float, str, float, float]] = []  # (t, kind, a, duration)
+        t = rng.uniform(2.0, 5.0)
+        while t < seconds:
+            kind = str(rng.choice(_SCRIPT_EVENTS, p=_SCRIPT_EVENT_P))
+            if kind == "hard_brake":
+                self.events.append((t, kind, rng.uniform(-7.0, -4.0), rng.uniform(1.0, 2.5)))
+            elif kind == "stop":
+                self.events.append((t, kind, -3.0, rng.uniform(4.0, 10.0)))
+            else:
+                self.events.append((t, kind, 0.0, 0.0))
+            t += rng.uniform(4.0, 9.0) + (12.0 if kind == "stop" else 0.0)
+        self._next = 0
+        self.mode, self._until, self._accel, self._cruise = "cruise", 0.0, 0.0, 0.0
+        self._hold = 0.0
+
+    def action(self, t: float, ego: Any) -> int:
+        """The meta-action at policy time ``t``; starts braking events."""
+        action = _IDLE
+        while self._next < len(self.events) and self.events[self._next][0] <= t + 1e-9:
+            _, kind, accel, duration = self.events[self._next]
+            self._next += 1
+            if self.mode != "cruise":
+                continue  # one manoeuvre at a time
+            if kind == "lane_left":
+                action = _LEFT
+            elif kind == "lane_right":
+                action = _RIGHT
+            else:
+                self._cruise = float(ego.target_speed)
+                self.mode, self._accel = ("brake" if kind == "hard_brake" else "stop"), accel
+                self._until, self._hold = t + duration, duration
+        return action
+
+    def after_step(self, t: float, ego: Any) -> None:
+        """Set the ego's target speed for the next simulation step."""
+        gain = float(ego.KP_A)  # the speed controller: a = KP_A (target - speed)
+        speed = float(ego.speed)
+        if self.mode == "brake":
+            if t >= self._until:
+                self.mode = "resume"
+            else:
+                ego.target_speed = max(speed + self._accel / gain, 0.0)
+        elif self.mode == "stop":
+            ego.target_speed = max(speed + self._accel / gain, 0.0)
+            if speed <= 0.05:
+                self.mode, self._until = "hold", t + self._hold
+        elif self.mode == "hold":
+            ego.target_speed = 0.0
+            if t >= self._until:
+                self.mode = "resume"
+        if self.mode == "resume":
+            if speed >= self._cruise - 0.1:
+                ego.target_speed, self.mode = self._cruise, "cruise"
+            else:
+                ego.target_speed = min(self._cruise, speed + _RESUME_MS2 / gain)
+
+
+def make_env(env_id: str, sim_hz: int, seconds: float) -> ScenarioRandomization:
+    """``env_id`` at ``sim_hz``, a 1 Hz policy, long enough for ``seconds``, randomised."""
+    import highway_env  # noqa: F401  (registers the ids)
+
+    config = {"simulation_frequency": sim_hz, "policy_frequency": 1, "duration": seconds + 10}
+    return ScenarioRandomization(gym.make(env_id, config=config))
+
+
+def _make_idm_ego(env: gym.Env) -> Any:
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    base = env.unwrapped
+    ego = IDMVehicle.create_from(base.vehicle)
+    base.road.vehicles[base.road.vehicles.index(base.vehicle)] = ego
+    base.controlled_vehicles[0] = ego  # road.act() then drives it like every other vehicle
+    return ego
+
+
+def drive(
+    config: DriveConfig,
+    on_state: Callable[[gym.Env, int], None] | None = None,
+    env: ScenarioRandomization | None = None,
+) -> Drive:
+    """Simulate one drive (see the module docstring); ``env`` may be reused between drives.
+
+    Raises:
+        DriveError: the clip would be shorter than one segment.
+    """
+    own_env = env is None
+    env = env or make_env(config.env_id, config.sim_hz, config.seconds)
+    rng = np.random.default_rng([config.seed, 0xD21E])
+    try:
+        _, info = env.reset(seed=config.seed)
+        base = env.unwrapped
+        if config.ego == "idm":
+            _make_idm_ego(env)
+        script = _Script(rng, config.seconds) if config.ego == "scripted" else None
+        dt = 1.0 / config.sim_hz
+        recorder = DynamicsRecorder(env)
+        observer = SceneObserver()
+        ego = base.vehicle
+        states = [(0.0, *map(float, ego.position), float(ego.heading), float(ego.speed))]
+        scenes: list[SceneFrame] = []
+        status = {"end_s": config.seconds, "reason": "complete", "crash_s": None, "stop": False}
+
+        def after_step(sim_env: Any, step_dt: float) -> None:
+            k = len(states)
+            t = k * dt
+            v = sim_env.vehicle
+            states.append((t, *map(float, v.position), float(v.heading), float(v.speed)))
+            scenes.append(observer.observe(sim_env, step_dt))
+            if script is not None:
+                script.after_step(t, v)
+            if v.crashed and status["crash_s"] is None:
+                status["crash_s"], status["reason"] = t, "crash"
+                seg = config.segment_s
+                cut = seg * math.ceil((t + config.crash_aftermath_s) / seg - 1e-9)
+                status["end_s"] = min(status["end_s"], cut)
+            if not v.on_road and not status["stop"]:
+                status["reason"], status["stop"] = "off road", True
+                status["end_s"] = min(
+                    status["end_s"], config.segment_s * math.floor(t / config.segment_s)
+                )
+            if on_state is not None and t < status["end_s"] - 1e-9 and not status["stop"]:
+                on_state(env, k)
+
+        hook = SimulationStepHook(env, after_step)
+        if on_state is not None:
+            on_state(env, 0)
+        try:
+            while len(states) - 1 < round(status["end_s"] * config.sim_hz) and not status["stop"]:
+                t = (len(states) - 1) * dt
+                if config.ego == "random":
+                    action = int(rng.choice(5, p=_RANDOM_ACTION_P))
+                elif script is not None:
+                    action = script.action(t, base.vehicle)
+                else:
+                    action = _IDLE
+                env.step(action)
+        finally:
+            hook.remove()
+            recorder.close()
+        duration_s = float(status["end_s"])
+        if duration_s < config.segment_s - 1e-9:
+            raise DriveError(
+                f"the drive ended ({status['reason']}) at {len(states) * dt:.1f} s, before one "
+                f"{config.segment_s:g} s segment"
+            )
+        k_end = int(round(duration_s * config.sim_hz))
+        arr = np.array(states[: k_end + 1])
+        track = Track(
+            arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], recorder.samples[:k_end]
+        )
+        return Drive(
+            config=config,
+            scenario=dict(info["scenario"]),
+            track=track,
+            scenes=scenes[:k_end],
+            duration_s=duration_s,
+            end_reason=status["reason"],
+            crash_s=status["crash_s"],
+            events=[(e[0], e[1]) for e in script.events] if script else [],
+        )
+    finally:
+        if own_env:
+            env.close()
+
+
+__all__ = ["EGO_KINDS", "Drive", "DriveConfig", "DriveError", "Segment", "drive", "make_env"]

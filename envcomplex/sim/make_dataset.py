@@ -1,0 +1,481 @@
+"""``python -m envcomplex.sim.make_dataset``: a BDD100K-format dataset made by the simulator.
+
+    python -m envcomplex.sim.make_dataset --videos 800 --out DIR [--workers N]
+
+Video ``k`` is one drive (:mod:`envcomplex.sim.drive`) with seed ``--seed + k``: a
+randomised scenario on one of ``--envs``, an ego driver drawn from ``--ego-mix`` (IDM,
+random meta-actions, scripted manoeuvres), ``--seconds`` long unless it crashes. It is
+written as BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads it::
+
+    DIR/videos/train/<name>.mov   the dashcam (DashcamRenderer), --fps, cv2 'mp4v'
+    DIR/info/train/<name>.json    GPS/IMU of a phone on the dashboard (envcomplex.sim.phone)
+    DIR/boxes/<name>.json         the oracle's boxes of every frame (prepare --detector labels)
+    DIR/scores/<name>.json        the drive: scenario, ego, end, rubric score per segment
+    DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
+    DIR/rubric.json               the thresholds, level frequencies and score statistics
+    DIR/failed.csv                videos that gave no clip, with the reason
+    DIR/dataset.json              the settings (a rerun with other settings is refused)
+
+Names are ``sim{seed:05d}-{k:08x}``. Frames and simulation steps: highway-env is
+simulated at ``--sim-hz`` (15 by default: the simulation, not the drawing, is the cost, and
+it scales with the rate; highway-env's own highway-v0 runs at 15 Hz) and each state is
+drawn once and shown until the next, so at 30 fps every state fills two frames (frame ``i``
+shows the state at ``floor(i * sim_hz / fps) / sim_hz`` s).
+
+Labels are the rubric's (:mod:`envcomplex.sim.rubric`), "the simulated volunteer": every
+4 s segment gets its window score, and the thresholds are calibrated on the scores of
+*all* videos so that the level frequencies follow the paper's Table II. Because of that,
+``labels.csv`` and ``rubric.json`` are rewritten from the per-video score files at the end of
+every run (fewer than 20 segments: the rubric's provisional thresholds are used, and
+``rubric.json`` says so). ``driving`` is 0 where the ego's median speed in the segment is
+under 0.5 m/s.
+
+Resumable: a video whose score file exists is done (it is written last, every file
+atomically) and a rerun skips it; a failed video is listed in ``failed.csv`` and retried
+by the next run. ``--videos`` may grow between runs, the other settings may not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import logging
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+import traceback
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.sim.drive import EGO_KINDS, DriveConfig, DriveError, drive, make_env
+from envcomplex.sim.phone import BASE_EPOCH_MS, PhoneModel, phone_info
+from envcomplex.sim.rubric import (
+    DEFAULT_THRESHOLDS,
+    TABLE_II_FREQUENCIES,
+    calibrate_thresholds,
+    score_to_level,
+)
+
+log = logging.getLogger(__name__)
+
+FAILED_COLUMNS = ("index", "video", "reason", "detail")
+MIN_CALIBRATION_SEGMENTS = 20
+_SALT_CHOICE, _SALT_PHONE = 0xC401CE, 0xF0E
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What every video of a dataset is made with (``videos`` may grow between runs)."""
+
+    seconds: float = 40.0  # clip length [s]
+    fps: int = 30  # video frame rate [Hz]
+    width: int = 640  # [px]
+    height: int = 360  # [px]
+    sim_hz: int = 15  # simulation rate [Hz]
+    envs: tuple[str, ...] = ("highway-fast-v0",)
+    ego_mix: tuple[float, float, float] = (0.4, 0.3, 0.3)  # idm, random, scripted
+    seed: int = 0
+    split: str = "train"
+    segment_s: float = 4.0  # [s]
+
+    def __post_init__(self) -> None:
+        for name in ("fps", "width", "height", "sim_hz"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if min(self.width, self.height) < 16:
+            raise ValueError(f"the frame must be at least 16x16 px, got {self.width}x{self.height}")
+        if not self.seconds >= self.segment_s > 0:
+            raise ValueError(f"seconds must be >= {self.segment_s:g}, got {self.seconds}")
+        p = np.asarray(self.ego_mix, dtype=float)
+        if p.shape != (len(EGO_KINDS),) or (p < 0).any() or not math.isclose(p.sum(), 1.0):
+            raise ValueError(
+                f"ego_mix must be {len(EGO_KINDS)} shares for {EGO_KINDS} summing to 1, "
+                f"got {self.ego_mix}"
+            )
+        if not self.envs:
+            raise ValueError("envs must name at least one highway-env id")
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> DatasetConfig:
+        """From ``dataset.json``; an unknown key raises ``TypeError`` naming it."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise TypeError(f"unknown dataset setting(s): {', '.join(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+def video_name(seed: int, k: int) -> str:
+    """The BDD-like stem of video ``k`` of a dataset made with ``seed``."""
+    return f"sim{seed:05d}-{k:08x}"
+
+
+def video_plan(config: DatasetConfig, k: int) -> DriveConfig:
+    """The drive of video ``k``: its env and ego drawn from its seed."""
+    seed = config.seed + k
+    rng = np.random.default_rng([seed, _SALT_CHOICE])
+    env_id = str(config.envs[int(rng.integers(len(config.envs)))])
+    ego = str(rng.choice(EGO_KINDS, p=np.asarray(config.ego_mix, float)))
+    return DriveConfig(env_id, config.seconds, config.sim_hz, ego, seed, config.segment_s)
+
+
+def frames_of_state(k: int, sim_hz: int, fps: int) -> range:
+    """Frame indices that show simulation state ``k`` (``floor(i * sim_hz / fps) == k``)."""
+    return range(-(-k * fps // sim_hz), -(-(k + 1) * fps // sim_hz))
+
+
+def _box_labels(detection: Any) -> list[dict[str, Any]]:
+    return [
+        {
+            "category": category,
+            "box2d": dict(zip(("x1", "y1", "x2", "y2"), (round(float(v), 2) for v in box))),
+            "score": 1.0,
+        }
+        for box, category in zip(detection.boxes, detection.categories)
+    ]
+
+
+def _truncate_video(path: Path, n_frames: int, fps: int, size: tuple[int, int]) -> None:
+    """Keep the first ``n_frames`` of ``path`` (re-encoded in place)."""
+    cap = cv2.VideoCapture(str(path))
+    out_path = path.with_name(f"cut-{path.name}")
+    writer = cv2.VideoWriter(str(out_path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+    try:
+        for _ in range(n_frames):
+            ok, frame = cap.read()
+            if not ok:
+                break
+            writer.write(frame)
+    finally:
+        cap.release()
+        writer.release()
+    os.replace(out_path, path)
+
+
+_ENVS: dict[tuple[str, int, float], Any] = {}  # one env per id in each process, reused
+
+
+def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | None = None) -> dict:
+    """Drive, draw and write video ``k`` under ``out``; returns its score record.
+
+    Raises:
+        DriveError: the drive gave no whole segment.
+    """
+    from envcomplex.sim.dashcam import DashcamRenderer
+
+    name = video_name(config.seed, k)
+    plan = video_plan(config, k)
+    key = (plan.env_id, config.sim_hz, config.seconds)
+    if key not in _ENVS:
+        _ENVS[key] = make_env(*key)
+    tmp_dir = out / ".tmp"
+    tmp_dir.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f"{name}.", suffix=".mov", dir=tmp_dir)
+    os.close(fd)
+    tmp_video = Path(tmp_name)
+    size = (config.width, config.height)
+    max_frames = int(round(config.seconds * config.fps))
+    writer = cv2.VideoWriter(str(tmp_video), cv2.VideoWriter_fourcc(*"mp4v"), config.fps, size)
+    if not writer.isOpened():
+        raise OSError(f"OpenCV cannot write {tmp_video} with the 'mp4v' codec")
+    boxes: list[list[dict[str, Any]]] = []
+    renderer: list[DashcamRenderer] = []
+
+    def on_state(env: Any, state: int) -> None:
+        indices = [i for i in frames_of_state(state, config.sim_hz, config.fps) if i < max_frames]
+        if not indices:
+            return
+        if not renderer:
+            condition = env.get_wrapper_attr("scenario").condition
+            renderer.append(DashcamRenderer(*size, condition=condition, seed=plan.seed))
+        frame, detection = renderer[0].render_with_objects(env)
+        labels = _box_labels(detection)
+        for _ in indices:
+            writer.write(frame)
+            boxes.append(labels)
+
+    tick = time.perf_counter()
+    try:
+        result = drive(plan, on_state, env=_ENVS[key])
+    finally:
+        writer.release()
+    try:
+        n_frames = int(round(result.duration_s * config.fps))
+        if n_frames < len(boxes):  # it left the road: the clip ends at the last segment
+            _truncate_video(tmp_video, n_frames, config.fps, size)
+        rng = np.random.default_rng([plan.seed, _SALT_PHONE])
+        start_ms = BASE_EPOCH_MS + k * 3_600_000 + int(rng.integers(0, 3_000_000))
+        info, truth = phone_info(result.track, result.duration_s, rng, name, start_ms, phone)
+        box_file = {
+            "name": name,
+            "frames": [{"index": i, "labels": b} for i, b in enumerate(boxes[:n_frames])],
+        }
+        os.replace(tmp_video, out / "videos" / config.split / f"{name}.mov")
+    finally:
+        tmp_video.unlink(missing_ok=True)
+    atomic_write_text(out / "boxes" / f"{name}.json", json.dumps(box_file, separators=(",", ":")))
+    atomic_write_text(out / "info" / config.split / f"{name}.json", json.dumps(info))
+    record = {
+        "video": name,
+        "index": k,
+        "seed": plan.seed,
+        "env_id": plan.env_id,
+        "ego": plan.ego,
+        "scenario": result.scenario,
+        "duration_s": result.duration_s,
+        "end_reason": result.end_reason,
+        "crash_s": result.crash_s,
+        "scripted_events": result.events,
+        "phone": truth,
+        "segments": [asdict(s) for s in result.segments()],
+        "seconds": time.perf_counter() - tick,
+    }
+    atomic_write_json(out / "scores" / f"{name}.json", record)
+    return record
+
+
+def _work(task: tuple[DatasetConfig, int, str]) -> dict[str, Any]:
+    """One video in a worker; never raises (a failure is returned with its reason)."""
+    config, k, out = task
+    name = video_name(config.seed, k)
+    try:
+        make_video(config, k, Path(out))
+        return {"index": k, "video": name, "reason": "", "detail": ""}
+    except DriveError as e:
+        return {"index": k, "video": name, "reason": "too short", "detail": str(e)}
+    except Exception as e:  # a bug or a broken scene must not lose the other videos
+        log.error("%s failed:\n%s", name, traceback.format_exc())
+        return {"index": k, "video": name, "reason": "error", "detail": f"{type(e).__name__}: {e}"}
+
+
+def read_records(out: Path, config: DatasetConfig, videos: int) -> list[dict[str, Any]]:
+    """The score records of videos ``0..videos-1`` that are done, in index order."""
+    records = []
+    for k in range(videos):
+        path = out / "scores" / f"{video_name(config.seed, k)}.json"
+        if path.is_file():
+            records.append(json.loads(path.read_text(encoding="utf-8")))
+    return records
+
+
+def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
+    scores = np.array([s["score"] for r in records for s in r["segments"]], dtype=float)
+    calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
+    thresholds = calibrate_thresholds(scores) if calibrated else DEFAULT_THRESHOLDS
+    buffer = io.StringIO()
+    w = csv.writer(buffer, lineterminator="\n")
+    w.writerow(("video", "start_s", "end_s", "complexity", "driving"))
+    levels = []
+    for r in records:
+        for s in r["segments"]:
+            level = score_to_level(s["score"], thresholds)
+            levels.append(level)
+            w.writerow((r["video"], f"{s['start_s']:g}", f"{s['end_s']:g}", level, s["driving"]))
+    atomic_write_text(out / "labels.csv", buffer.getvalue())
+    counts = np.bincount(levels, minlength=5) if levels else np.zeros(5, int)
+    stats = {}
+    if len(scores):
+        q = np.quantile(scores, [0.05, 0.25, 0.5, 0.75, 0.95])
+        stats = {
+            "min": scores.min(),
+            "max": scores.max(),
+            "mean": scores.mean(),
+            "std": scores.std(),
+        }
+        stats.update({f"p{p}": v for p, v in zip((5, 25, 50, 75, 95), q)})
+    summary = {
+        "thresholds": list(thresholds),
+        "calibrated": calibrated,
+        "note": "calibrated on this dataset's segment scores to the paper's Table II"
+        if calibrated
+        else f"fewer than {MIN_CALIBRATION_SEGMENTS} segments: the rubric's provisional "
+        "thresholds (envcomplex.sim.rubric.DEFAULT_THRESHOLDS)",
+        "target_frequencies": list(TABLE_II_FREQUENCIES),
+        "frequencies": (counts / max(counts.sum(), 1)).tolist(),
+        "counts": counts.tolist(),
+        "videos": len(records),
+        "segments": int(len(scores)),
+        "driving_0_segments": sum(s["driving"] == 0 for r in records for s in r["segments"]),
+        "score_stats": stats,
+        "end_reasons": {
+            reason: sum(r["end_reason"] == reason for r in records)
+            for reason in sorted({r["end_reason"] for r in records})
+        },
+    }
+    atomic_write_json(out / "rubric.json", summary)
+    return summary
+
+
+def _write_failed(path: Path, rows: list[dict[str, Any]]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, FAILED_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(sorted(rows, key=lambda r: int(r["index"])))
+    atomic_write_text(path, buffer.getvalue())
+
+
+def _size(text: str) -> tuple[int, int]:
+    w, sep, h = text.lower().partition("x")
+    try:
+        return int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WxH, like 640x360, got {text!r}") from None
+
+
+def _mix(text: str) -> tuple[float, float, float]:
+    shares = dict.fromkeys(EGO_KINDS, 0.0)
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        if not sep or key.strip() not in shares:
+            raise argparse.ArgumentTypeError(
+                f"ego mix items are KIND=SHARE with KIND in {EGO_KINDS}, got {item!r}"
+            )
+        shares[key.strip()] = float(value)
+    return tuple(shares[k] for k in EGO_KINDS)  # type: ignore[return-value]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m envcomplex.sim.make_dataset",
+        description="Drive simulated episodes and write them as a BDD100K-format dataset "
+        "(videos, info, boxes) with rubric labels.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    d = DatasetConfig()
+    p.add_argument("--videos", type=int, required=True, help="videos 0..N-1 to have in DIR")
+    p.add_argument("--out", type=Path, required=True, help="the dataset folder (made or resumed)")
+    p.add_argument("--seconds", type=float, default=d.seconds, help="clip length [s]")
+    p.add_argument("--fps", type=int, default=d.fps, help="video frame rate [Hz]")
+    p.add_argument("--size", type=_size, default=(d.width, d.height), help="frame size WxH [px]")
+    p.add_argument("--sim-hz", type=int, default=d.sim_hz, help="simulation rate [Hz]")
+    p.add_argument(
+        "--envs",
+        default=",".join(d.envs),
+        help="comma-separated highway-env ids, one drawn per video (e.g. "
+        "highway-fast-v0,merge-v1,roundabout-v1)",
+    )
+    p.add_argument(
+        "--ego-mix",
+        type=_mix,
+        default=d.ego_mix,
+        help="shares of ego drivers, e.g. idm=0.4,random=0.3,scripted=0.3",
+    )
+    p.add_argument("--seed", type=int, default=d.seed, help="video k uses seed SEED + k")
+    p.add_argument("--split", default=d.split, help="the BDD split folder to write")
+    p.add_argument("--workers", type=int, default=1, help="processes making videos")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    if args.videos < 1 or args.workers < 1:
+        print("error: --videos and --workers must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        config = DatasetConfig(
+            seconds=args.seconds,
+            fps=args.fps,
+            width=args.size[0],
+            height=args.size[1],
+            sim_hz=args.sim_hz,
+            envs=tuple(e.strip() for e in args.envs.split(",") if e.strip()),
+            ego_mix=args.ego_mix,
+            seed=args.seed,
+            split=args.split,
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out: Path = args.out
+    settings_path = out / "dataset.json"
+    if settings_path.is_file():
+        try:
+            old = DatasetConfig.from_dict(json.loads(settings_path.read_text())["config"])
+        except (ValueError, TypeError, KeyError) as e:
+            print(f"error: {settings_path} is unreadable: {e}", file=sys.stderr)
+            return 2
+        if old != config:
+            changed = [
+                f.name for f in fields(config) if getattr(old, f.name) != getattr(config, f.name)
+            ]
+            print(
+                f"error: {out} was made with other settings ({', '.join(changed)}); "
+                "use another --out",
+                file=sys.stderr,
+            )
+            return 2
+    for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
+        sub.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(settings_path, {"config": asdict(config), "videos": args.videos})
+
+    done = {r["index"] for r in read_records(out, config, args.videos)}
+    pending = [k for k in range(args.videos) if k not in done]
+    failed_path = out / "failed.csv"
+    failed: list[dict[str, Any]] = []
+    if failed_path.is_file():
+        with open(failed_path, newline="", encoding="utf-8") as f:
+            failed = [r for r in csv.DictReader(f) if int(r["index"]) not in pending]
+    tasks = [(config, k, str(out)) for k in pending]
+
+    from tqdm import tqdm
+
+    start = time.perf_counter()
+    bar = tqdm(total=len(tasks), unit="video", disable=args.no_progress, desc="make_dataset")
+    pool = None
+    try:
+        if args.workers == 1 or len(tasks) <= 1:
+            results = map(_work, tasks)
+        else:
+            pool = multiprocessing.get_context("spawn").Pool(args.workers)
+            results = pool.imap_unordered(_work, tasks, chunksize=1)
+        for result in results:
+            if result["reason"]:
+                failed.append(result)
+                _write_failed(failed_path, failed)
+            bar.update(1)
+            bar.set_postfix(failed=len(failed))
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        _write_failed(failed_path, failed)
+    records = read_records(out, config, args.videos)
+    summary = write_labels(out, records)
+    wall = time.perf_counter() - start
+    print(
+        f"{len(tasks) - sum(1 for r in failed if int(r['index']) in set(pending))} videos made "
+        f"in {wall:.1f} s, {len(done)} already done, {len(failed)} failed (failed.csv); "
+        f"{summary['segments']} labelled segments, levels {summary['counts']}"
+    )
+    print(f"wrote {out}")
+    return 0 if records else 1
+
+
+__all__ = [
+    "DatasetConfig",
+    "frames_of_state",
+    "main",
+    "make_video",
+    "read_records",
+    "video_name",
+    "video_plan",
+    "write_labels",
+]
+
+if __name__ == "__main__":
+    raise SystemExit(main())
