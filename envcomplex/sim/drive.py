@@ -7,9 +7,12 @@ calling ``on_state(env, k)`` at the reset (``k = 0``) and after every simulation
 - ``idm``: highway-env's IDM + MOBIL model drives the ego like the other traffic;
 - ``random``: a meta-action every second (mostly IDLE; lane changes, faster, slower);
 - ``scripted``: every 4..9 s an event: a lane change left or right, a hard braking
-  (-4..-7 m/s² for 1..2.5 s, then back to speed at 2 m/s²) or a stop (-3 m/s² to
+  (-4..-6 m/s² for 1..2.5 s, then back to speed at 2 m/s²) or a stop (-3 m/s² to
   standstill, 4..10 s still, then away at 2 m/s²), so that the dataset has manoeuvres,
   hard braking and standing cars (``driving = 0``) whatever the traffic does.
+
+The random and scripted drivers change lanes only into free gaps and keep a 1.2 s headway
+to the vehicle ahead (highway-env's MDP ego, left alone, drives into slower traffic).
 
 A crash ends the ego's drive: the clip is cut at the end of the 4 s segment that holds the
 crash plus ``crash_aftermath_s`` (so the crash is seen, and labelled), which leaves a
@@ -41,6 +44,8 @@ _RANDOM_ACTION_P = (0.08, 0.64, 0.08, 0.1, 0.1)  # LANE_LEFT, IDLE, LANE_RIGHT, 
 _SCRIPT_EVENTS = ("lane_left", "lane_right", "hard_brake", "stop")
 _SCRIPT_EVENT_P = (0.3, 0.3, 0.28, 0.12)
 _RESUME_MS2 = 2.0  # acceleration back to cruising speed [m/s²]
+_BRAKE_MS2 = -3.0  # deceleration to a lower cruising speed [m/s²]
+_HEADWAY_S = 1.2  # time gap the random and scripted drivers keep to the leader [s]
 
 
 class DriveError(RuntimeError):
@@ -111,65 +116,105 @@ class Drive:
         return out
 
 
-class _Script:
-    """The scripted driver: meta-actions for lane changes, target speeds for braking."""
+class _Driver:
+    """The random and scripted drivers: meta-actions for lane changes, a speed profile.
 
-    def __init__(self, rng: np.random.Generator, seconds: float) -> None:
+    Both drive like careful people where highway-env's MDP ego would not: a lane change is
+    made only into a free gap, and the target speed is capped to keep a headway of
+    ``_HEADWAY_S`` to the vehicle ahead (highway-env's MDP ego otherwise runs into slower
+    traffic). Crashes then mostly come from other vehicles' manoeuvres and hard braking.
+    """
+
+    def __init__(self, kind: str, rng: np.random.Generator, seconds: float, ego: Any) -> None:
+        self.kind, self.rng = kind, rng
+        self.speeds = np.asarray(getattr(ego, "target_speeds", [ego.target_speed]), float)
+        self.cruise = float(ego.target_speed)
         self.events: list[tuple[float, str, float, float]] = []  # (t, kind, a, duration)
         t = rng.uniform(2.0, 5.0)
-        while t < seconds:
-            kind = str(rng.choice(_SCRIPT_EVENTS, p=_SCRIPT_EVENT_P))
-            if kind == "hard_brake":
-                self.events.append((t, kind, rng.uniform(-7.0, -4.0), rng.uniform(1.0, 2.5)))
-            elif kind == "stop":
-                self.events.append((t, kind, -3.0, rng.uniform(4.0, 10.0)))
+        while kind == "scripted" and t < seconds:
+            event = str(rng.choice(_SCRIPT_EVENTS, p=_SCRIPT_EVENT_P))
+            if event == "hard_brake":
+                self.events.append((t, event, rng.uniform(-6.0, -4.0), rng.uniform(1.0, 2.5)))
+            elif event == "stop":
+                self.events.append((t, event, -3.0, rng.uniform(4.0, 10.0)))
             else:
-                self.events.append((t, kind, 0.0, 0.0))
-            t += rng.uniform(4.0, 9.0) + (12.0 if kind == "stop" else 0.0)
+                self.events.append((t, event, 0.0, 0.0))
+            t += rng.uniform(4.0, 9.0) + (12.0 if event == "stop" else 0.0)
         self._next = 0
-        self.mode, self._until, self._accel, self._cruise = "cruise", 0.0, 0.0, 0.0
-        self._hold = 0.0
+        self.mode, self._until, self._accel, self._hold = "cruise", 0.0, 0.0, 0.0
+
+    def _wish(self, t: float) -> str:
+        if self.kind == "random":
+            names = ("lane_left", "idle", "lane_right", "faster", "slower")
+            return names[int(self.rng.choice(5, p=_RANDOM_ACTION_P))]
+        wish = "idle"
+        while self._next < len(self.events) and self.events[self._next][0] <= t + 1e-9:
+            _, wish, self._accel, duration = self.events[self._next]
+            self._next += 1
+            self._until, self._hold = t + duration, duration
+        return wish
 
     def action(self, t: float, ego: Any) -> int:
-        """The meta-action at policy time ``t``; starts braking events."""
-        action = _IDLE
-        while self._next < len(self.events) and self.events[self._next][0] <= t + 1e-9:
-            _, kind, accel, duration = self.events[self._next]
-            self._next += 1
-            if self.mode != "cruise":
-                continue  # one manoeuvre at a time
-            if kind == "lane_left":
-                action = _LEFT
-            elif kind == "lane_right":
-                action = _RIGHT
-            else:
-                self._cruise = float(ego.target_speed)
-                self.mode, self._accel = ("brake" if kind == "hard_brake" else "stop"), accel
-                self._until, self._hold = t + duration, duration
-        return action
+        """The meta-action for the env at policy time ``t`` (IDLE, LANE_LEFT or LANE_RIGHT)."""
+        wish = self._wish(t)
+        if self.mode != "cruise":
+            return _IDLE  # one manoeuvre at a time
+        if wish in ("faster", "slower"):
+            k = int(np.argmin(np.abs(self.speeds - self.cruise))) + (1 if wish == "faster" else -1)
+            self.cruise = float(self.speeds[int(np.clip(k, 0, len(self.speeds) - 1))])
+        elif wish in ("hard_brake", "stop"):
+            self.mode = "brake" if wish == "hard_brake" else "stop"
+        elif wish in ("lane_left", "lane_right"):
+            _, _, lane = ego.lane_index
+            side = -1 if wish == "lane_left" else 1  # highway-env numbers lanes left to right
+            target = (ego.lane_index[0], ego.lane_index[1], lane + side)
+            lanes = len(ego.road.network.graph[target[0]][target[1]])
+            if 0 <= lane + side < lanes and _gap_is_free(ego, target):
+                return _LEFT if side < 0 else _RIGHT
+        return _IDLE
 
     def after_step(self, t: float, ego: Any) -> None:
         """Set the ego's target speed for the next simulation step."""
         gain = float(ego.KP_A)  # the speed controller: a = KP_A (target - speed)
         speed = float(ego.speed)
+        accel = float(np.clip(gain * (self.cruise - speed), _BRAKE_MS2, _RESUME_MS2))
         if self.mode == "brake":
+            accel = self._accel
             if t >= self._until:
                 self.mode = "resume"
-            else:
-                ego.target_speed = max(speed + self._accel / gain, 0.0)
         elif self.mode == "stop":
-            ego.target_speed = max(speed + self._accel / gain, 0.0)
+            accel = self._accel
             if speed <= 0.05:
                 self.mode, self._until = "hold", t + self._hold
         elif self.mode == "hold":
-            ego.target_speed = 0.0
+            accel = -gain * speed
             if t >= self._until:
                 self.mode = "resume"
         if self.mode == "resume":
-            if speed >= self._cruise - 0.1:
-                ego.target_speed, self.mode = self._cruise, "cruise"
-            else:
-                ego.target_speed = min(self._cruise, speed + _RESUME_MS2 / gain)
+            accel = min(_RESUME_MS2, gain * (self.cruise - speed))
+            if speed >= self.cruise - 0.1:
+                self.mode = "cruise"
+        front, _ = ego.road.neighbour_vehicles(ego, ego.lane_index)
+        if front is not None:  # IDM's interaction term: keep the headway, brake at most 6 m/s²
+            gap = max(ego.lane_distance_to(front) - (ego.LENGTH + front.LENGTH) / 2, 0.5)
+            closing = speed - float(front.speed)
+            wanted = 5.0 + _HEADWAY_S * speed + speed * closing / (2 * math.sqrt(3.0 * 5.0))
+            if wanted > 0:
+                accel = min(accel, max(_RESUME_MS2 * (1 - (wanted / gap) ** 2), -6.0))
+        ego.target_speed = max(speed + accel / gain, 0.0)
+
+
+def _gap_is_free(ego: Any, lane_index: tuple) -> bool:
+    """No vehicle within a safe distance ahead or behind in ``lane_index``."""
+    front, rear = ego.road.neighbour_vehicles(ego, lane_index)
+    for other, ahead in ((front, True), (rear, False)):
+        if other is None:
+            continue
+        gap = abs(ego.lane_distance_to(other)) - (ego.LENGTH + other.LENGTH) / 2
+        closing = (ego.speed - other.speed) if ahead else (other.speed - ego.speed)
+        if gap < 8.0 + max(closing, 0.0) * 2.0:
+            return False
+    return True
 
 
 def make_env(env_id: str, sim_hz: int, seconds: float) -> ScenarioRandomization:
@@ -208,7 +253,9 @@ def drive(
         base = env.unwrapped
         if config.ego == "idm":
             _make_idm_ego(env)
-        script = _Script(rng, config.seconds) if config.ego == "scripted" else None
+        script = (
+            None if config.ego == "idm" else _Driver(config.ego, rng, config.seconds, base.vehicle)
+        )
         dt = 1.0 / config.sim_hz
         recorder = DynamicsRecorder(env)
         observer = SceneObserver()
@@ -244,12 +291,7 @@ def drive(
         try:
             while len(states) - 1 < round(status["end_s"] * config.sim_hz) and not status["stop"]:
                 t = (len(states) - 1) * dt
-                if config.ego == "random":
-                    action = int(rng.choice(5, p=_RANDOM_ACTION_P))
-                elif script is not None:
-                    action = script.action(t, base.vehicle)
-                else:
-                    action = _IDLE
+                action = _IDLE if script is None else script.action(t, base.vehicle)
                 env.step(action)
         finally:
             hook.remove()

@@ -1,0 +1,342 @@
+"""Tests of envcomplex.sim.make_dataset (and its drive and phone parts) on tiny datasets."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envcomplex.data import bdd
+from envcomplex.data.keyframes import probe_video
+from envcomplex.data.labels import read_labels
+from envcomplex.data.samples import SampleStore
+from envcomplex.sim import make_dataset as md
+from envcomplex.sim.drive import DriveConfig, drive
+from envcomplex.sim.oracle import OracleDetector
+from envcomplex.sim.phone import PhoneModel, Track, phone_info
+from envcomplex.sim.rubric import TABLE_II_FREQUENCIES, score_to_level
+
+TINY = ["--videos", "3", "--seconds", "8", "--size", "160x90", "--no-progress"]
+NAMES = [md.video_name(0, k) for k in range(3)]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sim") / "ds"
+    assert md.main([*TINY, "--out", str(out)]) == 0
+    return out
+
+
+def _records(out: Path) -> list[dict]:
+    return [json.loads((out / "scores" / f"{n}.json").read_text()) for n in NAMES]
+
+
+def _ref_10hz(track: Track, n: int) -> np.ndarray:
+    """The recorder's step dynamics averaged over 0.1 s bins, in ISO signs (left positive)."""
+    t = (np.arange(n * 50) + 0.5) / 500
+    k = np.clip(np.searchsorted(track.t_s, t, "left") - 1, 0, len(track.dynamics) - 1)
+    ref = track.dynamics[k].reshape(n, 50, 4).mean(1)
+    ref[:, 2:] *= -1
+    return ref
+
+
+def test_layout_and_field_names(tiny: Path) -> None:
+    for name in NAMES:
+        video = probe_video(tiny / "videos" / "train" / f"{name}.mov")
+        assert (video.fps, video.width, video.height) == (30.0, 160, 90)
+        info = json.loads((tiny / "info" / "train" / f"{name}.json").read_text())
+        assert set(info) == {
+            "startTime",
+            "endTime",
+            "rideID",
+            "filename",
+            "timelapse",
+            "locations",
+            "accelerometer",
+            "gyro",
+        }
+        assert info["timelapse"] is False and info["filename"] == f"{name}.mov"
+        duration_s = (info["endTime"] - info["startTime"]) / 1000
+        assert video.n_frames == round(duration_s * 30)
+        assert set(info["locations"][0]) == {
+            "timestamp",
+            "latitude",
+            "longitude",
+            "speed",
+            "course",
+            "accuracy",
+        }
+        assert set(info["accelerometer"][0]) == set(info["gyro"][0]) == {"timestamp", "x", "y", "z"}
+        assert abs(len(info["locations"]) - duration_s) <= 1.5  # 1 Hz
+        imu_dt = np.diff([a["timestamp"] for a in info["accelerometer"]])
+        assert abs(np.median(imu_dt) - 20) <= 1  # ~50 Hz
+        accel = np.array([[a["x"], a["y"], a["z"]] for a in info["accelerometer"]])
+        record = json.loads((tiny / "scores" / f"{name}.json").read_text())
+        up_in_phone = np.array(record["phone"]["mount"])[:, 2]
+        # gravity included, BDD's sign: about -1 g along the phone's upward axis
+        assert accel.mean(0) @ up_in_phone == pytest.approx(-1.0, abs=0.05)
+        assert (tiny / "boxes" / f"{name}.json").is_file()
+    assert not list((tiny / "videos" / "train").glob(".*"))  # no temporary files left
+
+
+def test_read_info_accepts_every_info_file(tiny: Path) -> None:
+    videos = bdd.find_videos(tiny)
+    assert [v.name for v in videos] == NAMES
+    for v in videos:
+        info = bdd.read_info(v.info_path)
+        assert info.duration_s == pytest.approx(8.0)
+        assert bdd.estimate_frame(info).gravity_g == pytest.approx(1.0, abs=0.05)
+
+
+def test_dynamics_recovers_the_simulator(tmp_path: Path) -> None:
+    """A 40 s random drive (seed 2: lane changes, speed changes): bdd.dynamics() from the
+    info file, with the frame estimated as for BDD, follows what the simulator recorded."""
+    out = tmp_path / "ds"
+    args = ["--videos", "1", "--seconds", "40", "--size", "64x36", "--seed", "2"]
+    assert md.main([*args, "--ego-mix", "random=1", "--out", str(out), "--no-progress"]) == 0
+    config = md.DatasetConfig(seconds=40, width=64, height=36, seed=2, ego_mix=(0, 1, 0))
+    truth = drive(md.video_plan(config, 0))  # the same drive again (deterministic)
+    assert truth.end_reason == "complete"
+    info = bdd.read_info(out / "info" / "train" / f"{md.video_name(2, 0)}.json")
+    frame = bdd.estimate_frame(info)
+    got = bdd.dynamics(info, 0.0, 40.0, 10.0, frame)  # (400, 4)
+    ref = _ref_10hz(truth.track, len(got))
+    assert ref[:, 0].std() > 1.0 and ref[:, 3].std() > 0.05  # there is something to recover
+    speed_rmse = np.sqrt(np.mean((got[:, 1] - ref[:, 1]) ** 2))
+    ax_rmse = np.sqrt(np.mean((got[:, 0] - ref[:, 0]) ** 2))
+    assert speed_rmse < 1.0  # [m/s] GPS at 1 Hz, noise 0.1 m/s
+    assert ax_rmse < 0.5 * ref[:, 0].std()
+    turning = np.abs(ref[:, 3]) > 0.05  # [rad/s] lane changes
+    assert turning.sum() >= 5
+    assert np.mean(np.sign(got[turning, 3]) == np.sign(ref[turning, 3])) > 0.9
+    assert np.corrcoef(got[:, 3], ref[:, 3])[0, 1] > 0.8
+
+
+def test_boxes_match_the_oracle(tiny: Path) -> None:
+    config = md.DatasetConfig(seconds=8, width=160, height=90)
+    oracle = OracleDetector(160, 90)
+    seen: dict[int, object] = {}
+    states = (0, 7, 60, 119)
+
+    def on_state(env: object, k: int) -> None:
+        if k in states:
+            seen[k] = oracle.detect_env(env)
+
+    drive(md.video_plan(config, 0), on_state)
+    frames = json.loads((tiny / "boxes" / f"{NAMES[0]}.json").read_text())["frames"]
+    assert [f["index"] for f in frames] == list(range(240))
+    n_boxes = 0
+    for k in states:
+        for i in md.frames_of_state(k, 15, 30):
+            labels = frames[i]["labels"]
+            assert [lab["category"] for lab in labels] == seen[k].categories
+            got = np.array([[lab["box2d"][c] for c in ("x1", "y1", "x2", "y2")] for lab in labels])
+            np.testing.assert_allclose(got.reshape(-1, 4), seen[k].boxes, atol=0.006)
+            n_boxes += len(labels)
+    assert n_boxes > 0
+
+
+def test_labels_pass_the_reader_and_prepare_makes_a_store(tiny: Path, tmp_path: Path) -> None:
+    from envcomplex import prepare
+
+    rows = read_labels(tiny / "labels.csv", set(NAMES))
+    records = _records(tiny)
+    n_segments = sum(len(r["segments"]) for r in records)
+    assert len(rows) == n_segments == 6
+    rubric = json.loads((tiny / "rubric.json").read_text())
+    assert rubric["calibrated"] is False  # 6 segments: the provisional thresholds
+    levels = {
+        (r["video"], s["start_s"]): score_to_level(s["score"], rubric["thresholds"])
+        for r in records
+        for s in r["segments"]
+    }
+    assert all(levels[(row.video, row.start_s)] == row.complexity for row in rows)
+    assert all(row.driving == 1 for row in rows)  # these egos never stand still
+    store = tmp_path / "store"
+    argv = ["--bdd-root", str(tiny), "--labels", str(tiny / "labels.csv"), "--detector", "labels"]
+    assert prepare.main([*argv, "--out", str(store), "--no-progress", "--previews", "0"]) == 0
+    samples = SampleStore(store)
+    assert len(samples) == 6
+    assert sorted(set(samples.groups)) == NAMES
+    # the heat maps saw the oracle's boxes
+    assert sum(sum(samples.meta(i)["n_boxes"]) for i in range(len(samples))) > 0
+
+
+def test_rerun_skips_finished_videos(tiny: Path, capsys: pytest.CaptureFixture) -> None:
+    before = {p: p.stat().st_mtime_ns for p in (tiny / "videos" / "train").iterdir()}
+    assert md.main([*TINY, "--out", str(tiny)]) == 0
+    assert "0 videos made" in capsys.readouterr().out
+    assert {p: p.stat().st_mtime_ns for p in (tiny / "videos" / "train").iterdir()} == before
+
+
+def test_changed_settings_are_refused(tiny: Path) -> None:
+    assert md.main([*TINY, "--fps", "15", "--out", str(tiny)]) == 2
+
+
+def test_same_seed_gives_identical_files_with_two_workers(tiny: Path, tmp_path: Path) -> None:
+    other = tmp_path / "again"
+    assert md.main([*TINY, "--workers", "2", "--out", str(other)]) == 0
+    for name in NAMES:
+        for sub in ("info/train", "boxes"):
+            a = (tiny / sub / f"{name}.json").read_bytes()
+            assert a == (other / sub / f"{name}.json").read_bytes(), f"{sub}/{name}"
+    assert (tiny / "labels.csv").read_bytes() == (other / "labels.csv").read_bytes()
+
+
+def test_a_failed_video_is_listed_and_retried(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "ds"
+    real = md.make_video
+    argv = ["--videos", "2", "--seconds", "4", "--size", "64x36", "--no-progress"]
+
+    def broken(config: md.DatasetConfig, k: int, out: Path, phone=None) -> dict:
+        if k == 1:
+            raise RuntimeError("renderer exploded")
+        return real(config, k, out, phone)
+
+    monkeypatch.setattr(md, "make_video", broken)
+    assert md.main([*argv, "--out", str(out)]) == 0
+    with open(out / "failed.csv", newline="") as f:
+        failed = list(csv.DictReader(f))
+    assert [(r["video"], r["reason"]) for r in failed] == [(md.video_name(0, 1), "error")]
+    assert "renderer exploded" in failed[0]["detail"]
+    assert [r.video for r in read_labels(out / "labels.csv")] == [md.video_name(0, 0)]
+    monkeypatch.setattr(md, "make_video", real)
+    assert md.main([*argv, "--out", str(out)]) == 0
+    assert (out / "failed.csv").read_text().strip() == "index,video,reason,detail"
+    assert {r.video for r in read_labels(out / "labels.csv")} == {
+        md.video_name(0, k) for k in (0, 1)
+    }
+
+
+def test_calibration_on_the_whole_dataset_follows_table_ii(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    records = [
+        {
+            "video": f"v{k:03d}",
+            "end_reason": "complete",
+            "segments": [
+                {"start_s": 4.0 * j, "end_s": 4.0 * j + 4, "score": float(s), "driving": 1}
+                for j, s in enumerate(rng.gamma(2.0, 1.0, 10))
+            ],
+        }
+        for k in range(300)
+    ]
+    summary = md.write_labels(tmp_path, records)
+    assert summary["calibrated"] is True and summary["segments"] == 3000
+    np.testing.assert_allclose(summary["frequencies"], TABLE_II_FREQUENCIES, atol=0.002)
+    written = json.loads((tmp_path / "rubric.json").read_text())
+    assert written["thresholds"] == summary["thresholds"]
+    rows = read_labels(tmp_path / "labels.csv")
+    counts = np.bincount([r.complexity for r in rows], minlength=5)
+    assert counts.tolist() == summary["counts"]
+
+
+@pytest.mark.parametrize(("sim_hz", "fps"), [(15, 30), (10, 30), (30, 30), (20, 10), (7, 30)])
+def test_every_frame_shows_exactly_one_state(sim_hz: int, fps: int) -> None:
+    seen = [i for k in range(3 * sim_hz) for i in md.frames_of_state(k, sim_hz, fps)]
+    assert seen == list(range(3 * fps))
+    for k in range(3 * sim_hz):
+        for i in md.frames_of_state(k, sim_hz, fps):
+            assert math.floor(i * sim_hz / fps) == k  # the latest state at the frame's time
+
+
+def test_another_frame_rate(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    argv = ["--videos", "1", "--seconds", "4", "--size", "64x36", "--fps", "20", "--sim-hz", "10"]
+    assert md.main([*argv, "--out", str(out), "--no-progress"]) == 0
+    video = probe_video(out / "videos" / "train" / f"{md.video_name(0, 0)}.mov")
+    assert (video.fps, video.n_frames) == (20.0, 80)
+    frames = json.loads((out / "boxes" / f"{md.video_name(0, 0)}.json").read_text())["frames"]
+    assert len(frames) == 80
+
+
+def test_crash_cuts_the_clip_at_a_segment_end() -> None:
+    """A crash ends the drive; the clip ends at the first segment end 1 s after it."""
+    config = DriveConfig(seconds=40, ego="random", seed=0)
+    result = drive(config, env=_crashing_env(config))
+    assert result.end_reason == "crash"
+    assert result.duration_s == 4 * math.ceil((result.crash_s + 1.0) / 4)
+    assert result.duration_s < 40
+    assert len(result.track.t_s) == round(result.duration_s * 15) + 1
+    assert len(result.segments()) == round(result.duration_s / 4)
+
+
+def _crashing_env(config: DriveConfig):
+    """highway-fast-v0 with a stopped obstacle 15 m ahead of the ego: too close to stop."""
+    from envcomplex.sim.drive import make_env
+
+    env = make_env(config.env_id, config.sim_hz, config.seconds)
+    original = env.env.reset
+
+    def reset(**kwargs):
+        from highway_env.vehicle.objects import Obstacle
+
+        obs, info = original(**kwargs)
+        base = env.unwrapped
+        ego = base.vehicle
+        lane = base.road.network.get_lane(ego.lane_index)
+        s, _ = lane.local_coordinates(ego.position)
+        base.road.objects.append(Obstacle(base.road, lane.position(s + 15.0, 0.0)))
+        return obs, info
+
+    env.env.reset = reset
+    return env
+
+
+def test_bad_input_is_refused() -> None:
+    with pytest.raises(ValueError, match="ego_mix"):
+        md.DatasetConfig(ego_mix=(0.5, 0.5, 0.5))
+    with pytest.raises(ValueError, match="seconds"):
+        md.DatasetConfig(seconds=2)
+    with pytest.raises(TypeError, match="vehicle_count"):
+        md.DatasetConfig.from_dict({"vehicle_count": 3})
+    with pytest.raises(ValueError, match="ego"):
+        DriveConfig(ego="robot")
+    with pytest.raises(ValueError, match="accel_bias_g"):
+        PhoneModel(accel_bias_g=-1)
+    with pytest.raises(SystemExit):
+        md.main(["--videos", "1", "--out", "x", "--size", "big"])
+    with pytest.raises(SystemExit):
+        md.main(["--videos", "1", "--out", "x", "--ego-mix", "robot=1"])
+
+
+def test_help_names_every_flag(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as e:
+        md.main(["--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    for flag in (
+        "--videos",
+        "--out",
+        "--seconds",
+        "--fps",
+        "--size",
+        "--sim-hz",
+        "--envs",
+        "--ego-mix",
+        "--seed",
+        "--split",
+        "--workers",
+        "--no-progress",
+    ):
+        assert flag in text
+
+
+def test_phone_info_is_seeded_and_consistent() -> None:
+    t = np.arange(0, 121) / 15
+    track = Track(t, 25 * t, 0 * t, 0 * t, 0 * t + 25.0, np.tile([0.0, 25.0, 0.0, 0.0], (120, 1)))
+    a, _ = phone_info(track, 8.0, np.random.default_rng(1), "x", 0)
+    b, _ = phone_info(track, 8.0, np.random.default_rng(1), "x", 0)
+    assert a == b
+    speeds = [f["speed"] for f in a["locations"] if f["speed"] >= 0]
+    assert np.mean(speeds) == pytest.approx(25.0, abs=0.1)
+    courses = [f["course"] for f in a["locations"] if f["course"] >= 0]
+    assert np.median(courses) == pytest.approx(90.0, abs=3)  # along +x: east
+    with pytest.raises(ValueError, match="duration_s"):
+        phone_info(track, 9.0, np.random.default_rng(1), "x", 0)
