@@ -108,7 +108,7 @@ def test_dynamics_recovers_the_simulator(tmp_path: Path) -> None:
     assert ref[:, 0].std() > 1.0 and ref[:, 3].std() > 0.05  # there is something to recover
     speed_rmse = np.sqrt(np.mean((got[:, 1] - ref[:, 1]) ** 2))
     ax_rmse = np.sqrt(np.mean((got[:, 0] - ref[:, 0]) ** 2))
-    assert speed_rmse < 1.0  # [m/s] GPS at 1 Hz, noise 0.1 m/s
+    assert speed_rmse < 0.3  # [m/s] GPS at 1 Hz, noise 0.1 m/s
     assert ax_rmse < 0.5 * ref[:, 0].std()
     turning = np.abs(ref[:, 3]) > 0.05  # [rad/s] lane changes
     assert turning.sum() >= 5
