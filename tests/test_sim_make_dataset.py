@@ -340,3 +340,23 @@ def test_phone_info_is_seeded_and_consistent() -> None:
     assert np.median(courses) == pytest.approx(90.0, abs=3)  # along +x: east
     with pytest.raises(ValueError, match="duration_s"):
         phone_info(track, 9.0, np.random.default_rng(1), "x", 0)
+
+
+def test_a_scripted_stop_gives_standing_segments() -> None:
+    """Seed 26 scripts a stop at 2.4 s (acted on at 3 s) held for 8.1 s: the car brakes at
+    -3 m/s², stands for the hold, and the segments it stands through are ``driving = 0``."""
+    result = drive(DriveConfig(seconds=24, ego="scripted", seed=26))
+    assert result.events[0][1] == "stop"
+    t, v = result.track.t_s, result.track.speed_mps
+    still = t[v < 0.05]
+    assert still[-1] - still[0] == pytest.approx(8.1, abs=0.3)  # the hold [s]
+    moving = (t[1:] > 3.2) & (t[1:] < still[0] - 0.2)
+    assert np.median(result.track.dynamics[moving, 0]) == pytest.approx(-3.0, abs=0.3)  # m/s²
+    for seg in result.segments():
+        inside = still[0] <= seg.start_s and seg.end_s <= still[-1]
+        outside = seg.end_s <= still[0] - 2 or seg.start_s >= still[-1] + 2
+        if inside:
+            assert seg.driving == 0, seg
+        elif outside:
+            assert seg.driving == 1, seg
+    assert any(seg.driving == 0 for seg in result.segments())

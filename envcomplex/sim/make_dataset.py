@@ -38,6 +38,7 @@ by the next run. ``--videos`` may grow between runs, the other settings may not.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import json
@@ -454,6 +455,8 @@ def main(argv: list[str] | None = None) -> int:
             pool.terminate()
             pool.join()
         _write_failed(failed_path, failed)
+        with contextlib.suppress(OSError):  # only when empty: nothing half-made is lost
+            (out / ".tmp").rmdir()
     records = read_records(out, config, args.videos)
     summary = write_labels(out, records)
     wall = time.perf_counter() - start
