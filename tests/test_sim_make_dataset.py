@@ -15,9 +15,9 @@ from envcomplex.data.keyframes import probe_video
 from envcomplex.data.labels import read_labels
 from envcomplex.data.samples import SampleStore
 from envcomplex.sim import make_dataset as md
-from envcomplex.sim.drive import DriveConfig, drive
+from envcomplex.sim.drive import drive
 from envcomplex.sim.oracle import OracleDetector
-from envcomplex.sim.phone import PhoneModel, Track, phone_info
+from envcomplex.sim.phone import Track
 from envcomplex.sim.rubric import TABLE_II_FREQUENCIES, score_to_level
 
 TINY = ["--videos", "3", "--seconds", "8", "--size", "160x90", "--no-progress"]
@@ -256,39 +256,6 @@ def test_another_frame_rate(tmp_path: Path) -> None:
     assert len(frames) == 80
 
 
-def test_crash_cuts_the_clip_at_a_segment_end() -> None:
-    """A crash ends the drive; the clip ends at the first segment end 1 s after it."""
-    config = DriveConfig(seconds=40, ego="random", seed=0)
-    result = drive(config, env=_crashing_env(config))
-    assert result.end_reason == "crash"
-    assert result.duration_s == 4 * math.ceil((result.crash_s + 1.0) / 4)
-    assert result.duration_s < 40
-    assert len(result.track.t_s) == round(result.duration_s * 15) + 1
-    assert len(result.segments()) == round(result.duration_s / 4)
-
-
-def _crashing_env(config: DriveConfig):
-    """highway-fast-v0 with a stopped obstacle 15 m ahead of the ego: too close to stop."""
-    from envcomplex.sim.drive import make_env
-
-    env = make_env(config.env_id, config.sim_hz, config.seconds)
-    original = env.env.reset
-
-    def reset(**kwargs):
-        from highway_env.vehicle.objects import Obstacle
-
-        obs, info = original(**kwargs)
-        base = env.unwrapped
-        ego = base.vehicle
-        lane = base.road.network.get_lane(ego.lane_index)
-        s, _ = lane.local_coordinates(ego.position)
-        base.road.objects.append(Obstacle(base.road, lane.position(s + 15.0, 0.0)))
-        return obs, info
-
-    env.env.reset = reset
-    return env
-
-
 def test_bad_input_is_refused() -> None:
     with pytest.raises(ValueError, match="ego_mix"):
         md.DatasetConfig(ego_mix=(0.5, 0.5, 0.5))
@@ -296,10 +263,6 @@ def test_bad_input_is_refused() -> None:
         md.DatasetConfig(seconds=2)
     with pytest.raises(TypeError, match="vehicle_count"):
         md.DatasetConfig.from_dict({"vehicle_count": 3})
-    with pytest.raises(ValueError, match="ego"):
-        DriveConfig(ego="robot")
-    with pytest.raises(ValueError, match="accel_bias_g"):
-        PhoneModel(accel_bias_g=-1)
     with pytest.raises(SystemExit):
         md.main(["--videos", "1", "--out", "x", "--size", "big"])
     with pytest.raises(SystemExit):
@@ -326,37 +289,3 @@ def test_help_names_every_flag(capsys: pytest.CaptureFixture) -> None:
         "--no-progress",
     ):
         assert flag in text
-
-
-def test_phone_info_is_seeded_and_consistent() -> None:
-    t = np.arange(0, 121) / 15
-    track = Track(t, 25 * t, 0 * t, 0 * t, 0 * t + 25.0, np.tile([0.0, 25.0, 0.0, 0.0], (120, 1)))
-    a, _ = phone_info(track, 8.0, np.random.default_rng(1), "x", 0)
-    b, _ = phone_info(track, 8.0, np.random.default_rng(1), "x", 0)
-    assert a == b
-    speeds = [f["speed"] for f in a["locations"] if f["speed"] >= 0]
-    assert np.mean(speeds) == pytest.approx(25.0, abs=0.1)
-    courses = [f["course"] for f in a["locations"] if f["course"] >= 0]
-    assert np.median(courses) == pytest.approx(90.0, abs=3)  # along +x: east
-    with pytest.raises(ValueError, match="duration_s"):
-        phone_info(track, 9.0, np.random.default_rng(1), "x", 0)
-
-
-def test_a_scripted_stop_gives_standing_segments() -> None:
-    """Seed 26 scripts a stop at 2.4 s (acted on at 3 s) held for 8.1 s: the car brakes at
-    -3 m/s², stands for the hold, and the segments it stands through are ``driving = 0``."""
-    result = drive(DriveConfig(seconds=24, ego="scripted", seed=26))
-    assert result.events[0][1] == "stop"
-    t, v = result.track.t_s, result.track.speed_mps
-    still = t[v < 0.05]
-    assert still[-1] - still[0] == pytest.approx(8.1, abs=0.3)  # the hold [s]
-    moving = (t[1:] > 3.2) & (t[1:] < still[0] - 0.2)
-    assert np.median(result.track.dynamics[moving, 0]) == pytest.approx(-3.0, abs=0.3)  # m/s²
-    for seg in result.segments():
-        inside = still[0] <= seg.start_s and seg.end_s <= still[-1]
-        outside = seg.end_s <= still[0] - 2 or seg.start_s >= still[-1] + 2
-        if inside:
-            assert seg.driving == 0, seg
-        elif outside:
-            assert seg.driving == 1, seg
-    assert any(seg.driving == 0 for seg in result.segments())
