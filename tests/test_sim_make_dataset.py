@@ -205,6 +205,7 @@ def test_a_failed_video_is_listed_and_retried(
         failed = list(csv.DictReader(f))
     assert [(r["video"], r["reason"]) for r in failed] == [(md.video_name(0, 1), "error")]
     assert "renderer exploded" in failed[0]["detail"]
+    assert not (out / ".tmp").exists()  # no half-made video left behind
     assert [r.video for r in read_labels(out / "labels.csv")] == [md.video_name(0, 0)]
     monkeypatch.setattr(md, "make_video", real)
     assert md.main([*argv, "--out", str(out)]) == 0
@@ -263,6 +264,7 @@ def test_bad_input_is_refused() -> None:
         md.DatasetConfig(seconds=2)
     with pytest.raises(TypeError, match="vehicle_count"):
         md.DatasetConfig.from_dict({"vehicle_count": 3})
+    assert md.main(["--videos", "1", "--out", "x", "--envs", "highway-slow-v9"]) == 2
     with pytest.raises(SystemExit):
         md.main(["--videos", "1", "--out", "x", "--size", "big"])
     with pytest.raises(SystemExit):
@@ -289,3 +291,21 @@ def test_help_names_every_flag(capsys: pytest.CaptureFixture) -> None:
         "--no-progress",
     ):
         assert flag in text
+
+
+def test_a_drive_too_short_is_listed_and_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from envcomplex.sim.drive import DriveError
+
+    def short(*args, **kwargs):
+        raise DriveError("the drive ended (crash) at 2.0 s, before one 4 s segment")
+
+    monkeypatch.setattr(md, "drive", short)
+    out = tmp_path / "ds"
+    argv = ["--videos", "1", "--seconds", "4", "--size", "64x36", "--no-progress"]
+    assert md.main([*argv, "--out", str(out)]) == 1  # no video: a non-zero exit
+    with open(out / "failed.csv", newline="") as f:
+        assert [r["reason"] for r in csv.DictReader(f)] == ["too short"]
+    assert not (out / ".tmp").exists()  # the temporary video was removed
+    assert not list((out / "videos" / "train").iterdir())

@@ -209,8 +209,11 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
     tick = time.perf_counter()
     try:
         result = drive(plan, on_state, env=_ENVS[key])
-    finally:
+    except BaseException:
         writer.release()
+        tmp_video.unlink(missing_ok=True)
+        raise
+    writer.release()
     try:
         n_frames = int(round(result.duration_s * config.fps))
         if n_frames < len(boxes):  # it left the road: the clip ends at the last segment
@@ -400,6 +403,13 @@ def main(argv: list[str] | None = None) -> int:
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the ids)
+
+    unknown = [e for e in config.envs if e not in gym.registry]
+    if unknown:
+        print(f"error: unknown highway-env id(s) in --envs: {', '.join(unknown)}", file=sys.stderr)
         return 2
     out: Path = args.out
     settings_path = out / "dataset.json"
