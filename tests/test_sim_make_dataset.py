@@ -231,6 +231,7 @@ def test_calibration_on_the_whole_dataset_follows_table_ii(tmp_path: Path) -> No
     summary = md.write_labels(tmp_path, records)
     assert summary["calibrated"] is True and summary["segments"] == 3000
     np.testing.assert_allclose(summary["frequencies"], TABLE_II_FREQUENCIES, atol=0.002)
+    assert (tmp_path / "rubric.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     written = json.loads((tmp_path / "rubric.json").read_text())
     assert written["thresholds"] == summary["thresholds"]
     rows = read_labels(tmp_path / "labels.csv")

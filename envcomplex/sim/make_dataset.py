@@ -13,6 +13,7 @@ written as BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads i
     DIR/scores/<name>.json        the drive: scenario, ego, end, rubric score per segment
     DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
     DIR/rubric.json               the thresholds, level frequencies and score statistics
+    DIR/rubric.png                the scores' histogram with the thresholds; levels vs Table II
     DIR/failed.csv                videos that gave no clip, with the reason
     DIR/dataset.json              the settings (a rerun with other settings is refused)
 
@@ -319,7 +320,40 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
         },
     }
     atomic_write_json(out / "rubric.json", summary)
+    if len(scores):
+        plot_scores(out / "rubric.png", scores, thresholds, counts)
     return summary
+
+
+def plot_scores(path: Path, scores: np.ndarray, thresholds: tuple, counts: np.ndarray) -> Path:
+    """A PNG of the segment scores with the thresholds, and the level shares vs Table II."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envcomplex.io import atomic_write_bytes
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110)
+    left.hist(scores, bins=max(10, min(80, len(scores) // 10)), color="0.45")
+    for k, t in enumerate(thresholds):
+        left.axvline(t, color="tab:red", lw=1)
+        left.text(t, left.get_ylim()[1] * 0.95, f" {k}|{k + 1}", color="tab:red", va="top")
+    left.set_xlabel("rubric score of a 4 s segment")
+    left.set_ylabel("segments")
+    left.set_title(f"{len(scores)} segments")
+    x = np.arange(5)
+    right.bar(x - 0.2, 100 * np.asarray(TABLE_II_FREQUENCIES), 0.4, label="Table II")
+    right.bar(x + 0.2, 100 * counts / max(counts.sum(), 1), 0.4, label="this dataset")
+    right.set_xticks(x)
+    right.set_xlabel("complexity level")
+    right.set_ylabel("% of segments")
+    right.legend()
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def _write_failed(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -484,6 +518,7 @@ __all__ = [
     "frames_of_state",
     "main",
     "make_video",
+    "plot_scores",
     "read_records",
     "video_name",
     "video_plan",
