@@ -172,7 +172,8 @@ class ComplexityObservation(gym.Wrapper):
             self._take_keyframe()
 
     def _dynamics_window(self) -> np.ndarray:
-        """The last ``window_s`` of dynamics at the model's rate, ``(T, 4)`` float32."""
+        """The last ``window_s`` of dynamics at the model's rate, ``(T, 4)`` float32
+        ``[a_x, v, a_y, yaw_rate]`` in the sample stores' frame (y and yaw to the left)."""
         samples = np.concatenate([self._initial_sample[None], self.recorder.samples])
         times = np.concatenate([[0.0], self.recorder.times_s])
         t = (
@@ -180,9 +181,11 @@ class ComplexityObservation(gym.Wrapper):
             - self.window_s
             + np.arange(1, self._dyn_steps + 1) * (self.window_s / self._dyn_steps)
         )
-        return np.stack([np.interp(t, times, samples[:, k]) for k in range(4)], axis=1).astype(
-            np.float32
-        )
+        window = np.stack([np.interp(t, times, samples[:, k]) for k in range(4)], axis=1)
+        # DynamicsRecorder follows highway-env's frame (a_y and yaw rate positive to the
+        # right); sample stores follow BDD's ISO 8855 frame (positive to the left).
+        window[:, 2:] *= -1.0
+        return window.astype(np.float32)
 
     def _take_keyframe(self) -> None:
         if self.detector.needs_pixels:

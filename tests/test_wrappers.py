@@ -175,3 +175,19 @@ def test_no_classifier_means_no_perception_but_the_rubric(monkeypatch) -> None:
     assert info["complexity_true"] in range(5)
     flat = gym.make("ComplexityHighway-v0", classifier=None, flatten=True)
     assert flat.observation_space.shape == (25,)
+
+
+def test_dynamics_window_uses_the_stores_left_positive_frame(weights) -> None:
+    # Regression: highway-env's yaw is positive to the right, BDD's (and the stores') to the
+    # left; a lane change to the left must show a positive yaw rate to the classifier.
+    base = gym.make("highway-fast-v0", config={"lanes_count": 3, "initial_lane_id": 2})
+    wrapper = ComplexityObservation(base, classifier=weights)
+    wrapper.reset(seed=0)
+    lane_before = wrapper.unwrapped.vehicle.lane_index[2]
+    wrapper.step(0)  # LANE_LEFT
+    assert wrapper.unwrapped.vehicle.target_lane_index[2] == lane_before - 1
+    # The sharpest yaw of a lane change is its first turn, into the new lane.
+    yaw = wrapper._dynamics_window()[:, 3]
+    assert yaw[np.argmax(np.abs(yaw))] > 0.5
+    raw = wrapper.recorder.samples[:, 3]  # the recorder's own frame: to the right
+    assert raw[np.argmax(np.abs(raw))] < -0.5
