@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
+
+from envcomplex.config import reject_unknown_keys
 
 ALGOS = ("dqn", "ppo")
 
@@ -48,10 +50,7 @@ class AgentConfig:
     @classmethod
     def for_algo(cls, algo: str, **overrides: Any) -> AgentConfig:
         """The defaults for ``algo`` with ``overrides``; an unknown key raises, naming it."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(overrides) - known)
-        if unknown:
-            raise TypeError(f"unknown AgentConfig field(s): {', '.join(unknown)}")
+        reject_unknown_keys(cls, overrides, "AgentConfig field")
         base = cls(algo=algo)
         if algo == "ppo":
             base = replace(base, learning_rate=3e-4, batch_size=64, gamma=0.8)

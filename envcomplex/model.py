@@ -62,6 +62,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from envcomplex.config import reject_unknown_keys
+
 BRANCHES = ("both", "camera", "dynamics")
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 
@@ -128,10 +130,7 @@ class ComplexityConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ComplexityConfig:
         """Build a config from a mapping; unknown keys are rejected by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown ComplexityConfig key(s): {', '.join(unknown)}")
+        reject_unknown_keys(cls, data, "ComplexityConfig key", ValueError)
         data = dict(data)
         if "heatmap_size" in data:
             data["heatmap_size"] = tuple(data["heatmap_size"])

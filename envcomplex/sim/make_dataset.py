@@ -58,6 +58,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from envcomplex.config import reject_unknown_keys
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.sim.drive import EGO_KINDS, DriveConfig, DriveError, drive, make_env
 from envcomplex.sim.phone import BASE_EPOCH_MS, PhoneModel, phone_info
@@ -111,10 +112,7 @@ class DatasetConfig:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> DatasetConfig:
         """From ``dataset.json``; an unknown key raises ``TypeError`` naming it."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise TypeError(f"unknown dataset setting(s): {', '.join(unknown)}")
+        reject_unknown_keys(cls, values, "dataset setting")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 

@@ -10,11 +10,13 @@ the dashcam renderer uses.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from envcomplex.config import reject_unknown_keys
 
 CONDITIONS = ("day", "night", "rain")
 _SALT = 0x5CE7  # keeps the scenario stream apart from the env's own use of the seed
@@ -56,12 +58,7 @@ class ScenarioRanges:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ScenarioRanges:
         """Build from a dict; an unknown key raises ``TypeError`` naming it."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise TypeError(
-                f"unknown scenario range(s): {', '.join(unknown)}; known: {sorted(known)}"
-            )
+        reject_unknown_keys(cls, values, "scenario range")
         return cls(**{k: tuple(v) for k, v in values.items()})
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from envcomplex.config import reject_unknown_keys
 from envcomplex.detection.base import Detection
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
@@ -77,10 +78,7 @@ class YoloConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> YoloConfig:
         """Build from JSON; unknown keys raise ``ValueError`` naming them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown YoloConfig keys: {', '.join(unknown)}")
+        reject_unknown_keys(cls, data, "YoloConfig key", ValueError)
         data = dict(data)
         for key in ("classes", "widths", "blocks"):
             if key in data:
