@@ -21,6 +21,7 @@ import datetime as dt
 import hashlib
 import json
 import multiprocessing as mp
+import os
 import shlex
 import sys
 import time
@@ -58,7 +59,10 @@ class Args:
         default="sim",
         metadata={"help": "ComplexityNet weights of the complexity variant (name or path)"},
     )
-    workers: int = field(default=1, metadata={"help": "runs trained in parallel processes"})
+    workers: int = field(
+        default=min(2, os.cpu_count() or 1),
+        metadata={"help": "runs trained in parallel processes (one torch thread each)"},
+    )
     out: Path | None = field(
         default=None, metadata={"help": "output folder (default runs/compare-<timestamp>)"}
     )

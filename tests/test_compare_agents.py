@@ -8,7 +8,18 @@ import pytest
 
 import benchmarks.compare_agents as compare
 
-TINY = ["--env", "highway-fast-v0", "--seeds", "1", "--timesteps", "40", "--eval-episodes", "2"]
+TINY = [
+    "--env",
+    "highway-fast-v0",
+    "--seeds",
+    "1",
+    "--timesteps",
+    "40",
+    "--eval-episodes",
+    "2",
+    "--workers",
+    "1",
+]
 
 
 def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
@@ -60,7 +71,7 @@ def test_other_settings_in_the_same_folder_are_refused(tmp_path) -> None:
     out = str(tmp_path / "cmp")
     compare.main([*TINY, "--variants", "baseline", "--out", out])
     with pytest.raises(ValueError, match="other settings"):
-        compare.main([*TINY[:-1], "3", "--variants", "baseline", "--out", out])
+        compare.main([*TINY, "--eval-episodes", "3", "--variants", "baseline", "--out", out])
 
 
 def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
@@ -96,6 +107,7 @@ def test_presets_fill_what_is_not_given() -> None:
     assert (quick.seeds, quick.timesteps) == (2, 3000)
     assert (full.seeds, full.timesteps) == (7, 20_000)
     assert str(quick.out).startswith("runs/compare-")
+    assert quick.workers >= 1
 
 
 def test_complexity_env_variants_without_shipped_weights(tmp_path) -> None:
@@ -115,6 +127,8 @@ def test_complexity_env_variants_without_shipped_weights(tmp_path) -> None:
         "1",
         "--classifier",
         str(weights),
+        "--workers",
+        "1",
         "--out",
         str(tmp_path / "c"),
     ]
