@@ -14,7 +14,6 @@ finished or interrupted runs.
 from __future__ import annotations
 
 import argparse
-import logging
 import statistics
 import time
 from dataclasses import asdict, replace
@@ -34,6 +33,7 @@ from envcomplex.train import (
     class_weights,
     configs_from_args,
     fit,
+    parse_with_store,
     predict_indices,
 )
 
@@ -209,11 +209,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     p.add_argument("--resume", action="store_true", help="reuse the folds' runs in --out")
     add_train_arguments(p)
-    args = p.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    logging.basicConfig(level=logging.WARNING)
-    store = SampleStore(args.data)
+    args, store = parse_with_store(p, argv)
     store.verify()
     report = evaluate(store, args, args.out)
     if report["box_counts_estimated_from_heat"]:

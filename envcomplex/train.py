@@ -442,6 +442,17 @@ def write_report(report, out_dir: Path, stem: str, title: str) -> None:
     plot_confusion(report, out_dir / f"{stem}_confusion.png", title=title)
 
 
+def parse_with_store(
+    parser: argparse.ArgumentParser, argv: list[str] | None
+) -> tuple[argparse.Namespace, SampleStore]:
+    """Parse a command's arguments, apply ``--threads`` and open ``--data``."""
+    args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    logging.basicConfig(level=logging.WARNING)
+    return args, SampleStore(args.data)
+
+
 def main(argv: list[str] | None = None) -> FitResult:
     p = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
@@ -450,11 +461,7 @@ def main(argv: list[str] | None = None) -> FitResult:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
     add_train_arguments(p)
-    args = p.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    logging.basicConfig(level=logging.WARNING)
-    store = SampleStore(args.data)
+    args, store = parse_with_store(p, argv)
     model_config, tc = configs_from_args(args, store)
     train_idx, val_idx = grouped_holdout(store.labels, store.groups, tc.val_fraction, tc.seed)
     print(

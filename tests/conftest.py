@@ -1,4 +1,4 @@
-"""Shared fixtures: where the real BDD100K info files are."""
+"""Shared fixtures: where the real BDD100K info files are; one torch thread."""
 
 from __future__ import annotations
 
@@ -28,3 +28,14 @@ def bdd_info_dir() -> Path:
             "real BDD100K info files not found; looked in " + ", ".join(str(c) for c in _CANDIDATES)
         )
     return folder
+
+
+@pytest.fixture
+def one_thread():
+    """Tiny tensors run fastest, and steadiest on a shared machine, on one thread."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

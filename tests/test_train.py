@@ -34,13 +34,7 @@ SMALL = dict(
 SPEC = StoreSpec(heatmap_shape=(12, 16, 32))
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny tensors run fastest, and steadiest on a shared machine, on one thread."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")
