@@ -310,3 +310,21 @@ def test_a_drive_too_short_is_listed_and_leaves_nothing(
         assert [r["reason"] for r in csv.DictReader(f)] == ["too short"]
     assert not (out / ".tmp").exists()  # the temporary video was removed
     assert not list((out / "videos" / "train").iterdir())
+
+
+def test_stored_features_are_rescored_by_the_current_rubric() -> None:
+    from envcomplex.sim.rubric import features_score
+
+    features = {
+        "n_in_view": 4.0,
+        "min_gap_m": 10.0,
+        "min_ttc_s": 100.0,
+        "rel_speed": 2.0,
+        "lane_changes": 1.0,
+        "hard_brakes": 0.0,
+        "crashed": 0.0,
+    }
+    record = {"scenario": {"condition": "night"}}
+    stale = {"score": 123.0, "features": features}  # written by an older rubric
+    assert md.segment_score(stale, record) == pytest.approx(features_score(features, "night"))
+    assert md.segment_score({"score": 2.5}, record) == 2.5  # no features: its own score

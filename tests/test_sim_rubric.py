@@ -11,11 +11,16 @@ import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
 from envcomplex.sim.rubric import (
+    FEATURE_NAMES,
+    MAX_TTC_S,
     TABLE_II_FREQUENCIES,
+    VIEW_RANGE_M,
     SceneFrame,
     SceneObserver,
     calibrate_thresholds,
+    features_score,
     score_to_level,
+    window_features,
     window_score,
 )
 
@@ -39,6 +44,19 @@ def test_score_terms_by_hand() -> None:
     # means over the window for counts and speeds, worst case for gaps and TTC
     assert window_score([frame(n_in_view=8), QUIET]) == pytest.approx(0.5)
     assert window_score([frame(min_gap_m=0.0), QUIET]) == pytest.approx(1.0)
+
+
+def test_window_features_are_finite_and_score_like_the_frames() -> None:
+    frames = [frame(n_in_view=3, min_gap_m=12.0, lane_changes=1), QUIET, frame(crashed=True)]
+    f = window_features(frames)
+    assert tuple(f) == FEATURE_NAMES
+    assert f["n_in_view"] == pytest.approx(1.0) and f["min_gap_m"] == 12.0
+    assert f["min_ttc_s"] == MAX_TTC_S and f["crashed"] == 1.0  # capped: JSON-safe
+    assert window_features([QUIET])["min_gap_m"] == VIEW_RANGE_M
+    for condition in ("day", "rain", "night"):
+        assert features_score(f, condition) == pytest.approx(window_score(frames, condition))
+    with pytest.raises(ValueError, match="miss"):
+        features_score({"n_in_view": 1.0})
 
 
 def test_score_rejects_bad_input() -> None:
@@ -112,6 +130,20 @@ def test_observer_measures_gap_ttc_and_view(scene) -> None:
     assert f.min_ttc_s == pytest.approx(15.0 / 5.0)
     assert f.rel_speed == pytest.approx(5.0)  # the 40 m neighbourhood: only the one ahead
     assert (f.lane_changes, f.hard_brakes, f.crashed) == (0, 0, False)
+
+
+def test_observer_judges_only_what_the_dashcam_shows(scene) -> None:
+    env, ego, place = scene
+    lane = ego.lane_index[2]
+    place(-12.0, lane, 35.0)  # right behind, closing in fast: the camera does not see it
+    lanes = env.unwrapped.config["lanes_count"]
+    v = place(2.0, (lane + 1) % lanes, 25.0)  # beside, outside the field of view
+    f = SceneObserver().observe(env, dt=0.2)
+    assert (f.n_in_view, f.min_gap_m, f.min_ttc_s, f.rel_speed) == (0, math.inf, math.inf, 0.0)
+    observer = SceneObserver()
+    observer.observe(env, dt=0.2)
+    v.speed -= 1.0  # it brakes hard, out of view
+    assert observer.observe(env, dt=0.2).hard_brakes == 0
 
 
 def test_observer_counts_lane_changes_and_hard_braking(scene) -> None:

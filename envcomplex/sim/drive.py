@@ -34,7 +34,7 @@ import numpy as np
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook
 from envcomplex.sim.phone import Track
-from envcomplex.sim.rubric import SceneFrame, SceneObserver, window_score
+from envcomplex.sim.rubric import SceneFrame, SceneObserver, features_score, window_features
 from envcomplex.sim.scenario import ScenarioRandomization
 
 EGO_KINDS = ("idm", "random", "scripted")
@@ -77,12 +77,14 @@ class DriveConfig:
 
 @dataclass(frozen=True)
 class Segment:
-    """One segment of a drive: its rubric score and whether the ego moved."""
+    """One segment of a drive: its rubric score, the features it is made of, and whether the
+    ego moved."""
 
     start_s: float
     end_s: float
     score: float
     driving: int
+    features: dict[str, float] = field(default_factory=dict)  # rubric.window_features
 
 
 @dataclass
@@ -105,12 +107,14 @@ class Drive:
         for j in range(int(round(self.duration_s / self.config.segment_s))):
             frames = self.scenes[j * per : (j + 1) * per]
             speeds = self.track.speed_mps[j * per + 1 : (j + 1) * per + 1]
+            features = window_features(frames)
             out.append(
                 Segment(
                     j * self.config.segment_s,
                     (j + 1) * self.config.segment_s,
-                    window_score(frames, self.scenario["condition"]),
+                    features_score(features, self.scenario["condition"]),
                     int(float(np.median(speeds)) >= STANDSTILL_MPS),
+                    features,
                 )
             )
         return out

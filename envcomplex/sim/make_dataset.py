@@ -66,6 +66,7 @@ from envcomplex.sim.rubric import (
     DEFAULT_THRESHOLDS,
     TABLE_II_FREQUENCIES,
     calibrate_thresholds,
+    features_score,
     score_to_level,
 )
 
@@ -272,9 +273,21 @@ def read_records(out: Path, config: DatasetConfig, videos: int) -> list[dict[str
     return records
 
 
+def segment_score(segment: dict[str, Any], record: dict[str, Any]) -> float:
+    """A stored segment's rubric score, recomputed from its features by the rubric of this
+    version (files without features keep the score they were written with)."""
+    features = segment.get("features")
+    if not features:
+        return float(segment["score"])
+    return features_score(features, record["scenario"]["condition"])
+
+
 def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
-    scores = np.array([s["score"] for r in records for s in r["segments"]], dtype=float)
+    scores = np.array(
+        [segment_score(s, r) for r in records for s in r["segments"]],
+        dtype=float,
+    )
     calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
     thresholds = calibrate_thresholds(scores) if calibrated else DEFAULT_THRESHOLDS
     buffer = io.StringIO()
@@ -283,7 +296,7 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     levels = []
     for r in records:
         for s in r["segments"]:
-            level = score_to_level(s["score"], thresholds)
+            level = score_to_level(segment_score(s, r), thresholds)
             levels.append(level)
             w.writerow((r["video"], f"{s['start_s']:g}", f"{s['end_s']:g}", level, s["driving"]))
     atomic_write_text(out / "labels.csv", buffer.getvalue())

@@ -2,20 +2,26 @@
 
 BDD100K's labels came from people watching the videos (the paper's Table III); in the
 simulator a documented rubric stands in for them, computed from the simulator's ground
-truth rather than from pixels. At every simulation step :class:`SceneObserver` measures,
-in the ego's frame:
+truth rather than from pixels. The volunteers watched the dashcam, so the rubric judges
+what the dashcam shows: every measurement is of the vehicles *in the camera's view*
+(ahead, inside the field of view, half-angle 32° as a 1020 px focal length on a 1280 px
+image, and within 80 m), plus the ego's own hard braking and crash, which the video's
+motion shows. At every simulation step :class:`SceneObserver` measures, in the ego's frame:
 
-- ``n_in_view``: vehicles ahead inside the camera's field of view (half-angle 32°, as a
-  1020 px focal length on a 1280 px image) and range (80 m);
-- ``min_gap_m``: the bumper-to-bumper gap to the nearest vehicle in the ego's corridor
-  (``|lateral offset| < 2.5 m``), ahead or behind;
+- ``n_in_view``: vehicles in view;
+- ``min_gap_m``: the bumper-to-bumper gap to the nearest vehicle in view in the ego's
+  corridor (``|lateral offset| < 2.5 m``);
 - ``min_ttc_s``: the smallest time-to-collision in that corridor (vehicles closing in);
-- ``rel_speed``: the mean |longitudinal speed difference| of vehicles within 40 m;
+- ``rel_speed``: the mean |longitudinal speed difference| of vehicles in view within 40 m;
 - ``lane_changes``, ``hard_brakes``: lane changes and decelerations below -3 m/s² of
-  vehicles within 50 m since the previous step (the ego's own hard braking included);
+  vehicles in view within 50 m since the previous step (the ego's own hard braking
+  included);
 - ``crashed``: the ego has collided.
 
-:func:`window_score` turns a window of steps into one score,
+:func:`window_features` reduces a window of steps to these seven numbers (means of counts
+and speeds, worst cases of gaps and TTC, sums of events; the dataset maker stores them per
+segment, so a dataset can be relabelled without driving again), and :func:`window_score`
+turns them into one score,
 
     score =  mean(n_in_view) / 8
            + max(clip((20 m - gap) / 20 m, 0, 1))
@@ -38,7 +44,7 @@ works, which highway-env does not simulate.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import gymnasium as gym
@@ -57,6 +63,7 @@ CORRIDOR_HALF_WIDTH_M = 2.5
 NEAR_M = 40.0
 EVENT_RANGE_M = 50.0
 HARD_BRAKE_MS2 = -3.0
+MAX_TTC_S = 100.0  # what window_features reports when nothing closes in
 
 
 @dataclass(frozen=True)
@@ -111,18 +118,19 @@ class SceneObserver:
         in_view = (
             (dx > 0) & (dx <= VIEW_RANGE_M) & (np.abs(dy) <= dx * math.tan(VIEW_HALF_ANGLE_RAD) + 1)
         )
-        corridor = np.abs(dy) < CORRIDOR_HALF_WIDTH_M
+        corridor = in_view & (np.abs(dy) < CORRIDOR_HALF_WIDTH_M)
         lengths = np.array([v.LENGTH for v in others])
-        gap = np.abs(dx) - (lengths + ego.LENGTH) / 2
-        closing = np.where(dx > 0, ego.speed - v_long, v_long - ego.speed)  # [m/s]
+        gap = dx - (lengths + ego.LENGTH) / 2
+        closing = ego.speed - v_long  # [m/s], positive when the ego closes in
         ttc = np.where(
             corridor & (closing > 0.1), np.maximum(gap, 0) / np.maximum(closing, 0.1), np.inf
         )
-        near = distance < NEAR_M
-        for v, d in zip(others, distance.tolist()):
+        near = in_view & (distance < NEAR_M)
+        seen = (in_view & (distance < EVENT_RANGE_M)).tolist()
+        for v, watched in zip(others, seen):
             lane, speed = tuple(v.lane_index), float(v.speed)
             previous = self._last.get(id(v))
-            if previous is not None and d < EVENT_RANGE_M:
+            if previous is not None and watched:
                 before = previous[0]
                 lane_changes += int(before[:2] == lane[:2] and before[2] != lane[2])
                 hard_brakes += int((speed - previous[1]) / dt < HARD_BRAKE_MS2)
@@ -139,28 +147,55 @@ class SceneObserver:
         )
 
 
+def window_features(frames: Sequence[SceneFrame]) -> dict[str, float]:
+    """The seven numbers a window of frames is scored by (see the module docstring); all
+    finite (no vehicle in the corridor: the gap is the view's range and the TTC 100 s),
+    so they can be stored as JSON."""
+    if not frames:
+        raise ValueError("window_features needs at least one frame")
+    return {
+        "n_in_view": float(np.mean([f.n_in_view for f in frames])),
+        "min_gap_m": float(min(min(f.min_gap_m for f in frames), VIEW_RANGE_M)),
+        "min_ttc_s": float(min(min(f.min_ttc_s for f in frames), MAX_TTC_S)),
+        "rel_speed": float(np.mean([f.rel_speed for f in frames])),
+        "lane_changes": float(sum(f.lane_changes for f in frames)),
+        "hard_brakes": float(sum(f.hard_brakes for f in frames)),
+        "crashed": float(any(f.crashed for f in frames)),
+    }
+
+
+FEATURE_NAMES = tuple(window_features([SceneFrame(0, 0.0, 0.0, 0.0, 0, 0, False)]))
+
+
+def features_score(features: Mapping[str, float], condition: str = "day") -> float:
+    """The rubric's score of a window's :func:`window_features`.
+
+    Raises:
+        ValueError: a feature is missing or the condition is unknown.
+    """
+    missing = [k for k in FEATURE_NAMES if k not in features]
+    if missing:
+        raise ValueError(f"rubric features miss {missing}")
+    if condition not in CONDITION_WEIGHT:
+        raise ValueError(f"condition must be one of {sorted(CONDITION_WEIGHT)}, got {condition!r}")
+    f = features
+    return float(
+        f["n_in_view"] / 8
+        + np.clip((20.0 - f["min_gap_m"]) / 20.0, 0, 1)
+        + np.clip((5.0 - f["min_ttc_s"]) / 5.0, 0, 1)
+        + 0.5 * f["rel_speed"] / 10.0
+        + 0.5 * min(f["lane_changes"], 4) / 2
+        + 0.5 * min(f["hard_brakes"], 4) / 2
+        + CONDITION_WEIGHT[condition]
+        + 2.0 * bool(f["crashed"])
+    )
+
+
 def window_score(frames: Sequence[SceneFrame], condition: str = "day") -> float:
     """The rubric's score of a window of frames (see the module docstring)."""
     if not frames:
         raise ValueError("window_score needs at least one frame")
-    if condition not in CONDITION_WEIGHT:
-        raise ValueError(f"condition must be one of {sorted(CONDITION_WEIGHT)}, got {condition!r}")
-    n_view = np.mean([f.n_in_view for f in frames])
-    gap = min(f.min_gap_m for f in frames)
-    ttc = min(f.min_ttc_s for f in frames)
-    rel = np.mean([f.rel_speed for f in frames])
-    changes = sum(f.lane_changes for f in frames)
-    brakes = sum(f.hard_brakes for f in frames)
-    return float(
-        n_view / 8
-        + np.clip((20.0 - gap) / 20.0, 0, 1)
-        + np.clip((5.0 - ttc) / 5.0, 0, 1)
-        + 0.5 * rel / 10.0
-        + 0.5 * min(changes, 4) / 2
-        + 0.5 * min(brakes, 4) / 2
-        + CONDITION_WEIGHT[condition]
-        + 2.0 * any(f.crashed for f in frames)
-    )
+    return features_score(window_features(frames), condition)
 
 
 def score_to_level(score: float, thresholds: Sequence[float] = DEFAULT_THRESHOLDS) -> int:
@@ -262,12 +297,15 @@ def main(argv: list[str] | None = None) -> None:
 __all__ = [
     "CONDITION_WEIGHT",
     "DEFAULT_THRESHOLDS",
+    "FEATURE_NAMES",
     "TABLE_II_FREQUENCIES",
     "SceneFrame",
     "SceneObserver",
     "calibrate_thresholds",
+    "features_score",
     "score_to_level",
     "simulate_window_scores",
+    "window_features",
     "window_score",
 ]
 
