@@ -587,6 +587,26 @@ class IncrementalEncoder:
         probs = model.fuse(camera, dyn_out).softmax(dim=-1).numpy()  # (B, n_classes)
         return probs[0] if single else probs
 
+    @torch.inference_mode()
+    def extend(self, heatmaps: Any) -> None:
+        """Encode ``K`` consecutive keyframes ``(K, H, W)`` of one stream, oldest first: the
+        same cache as ``K`` calls of :meth:`add`, with the CNN run once on a batch of ``K``."""
+        model, config = self.model, self.model.config
+        heat = _as_tensor(heatmaps, "heatmaps")
+        if heat.ndim != 3 or tuple(heat.shape[1:]) != config.heatmap_size:
+            raise ValueError(
+                f"heatmaps must be (K, *{config.heatmap_size}), got {tuple(heat.shape)}"
+            )
+        if len(heat) == 0:
+            return
+        if model.camera is not None:
+            tokens = model.camera.frame_tokens(heat).unsqueeze(0)  # (1, K, C)
+            if self._tokens is None or self._tokens.shape[0] != 1:
+                self._tokens = tokens[:, :1].repeat(1, config.n_keyframes, 1)
+                self.n_seen = 0
+            self._tokens = torch.cat([self._tokens, tokens], dim=1)[:, -config.n_keyframes :]
+        self.n_seen += len(heat)
+
     def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:
         """:meth:`add` a keyframe, then :meth:`classify` with the latest dynamics window;
         None while the window is not yet full (and padding is off)."""

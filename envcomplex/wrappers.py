@@ -5,12 +5,16 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 
 - records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
 - measures the scene for the rubric (:class:`SceneObserver`), the "simulated volunteer";
-- at ``keyframe_hz`` takes a dashcam keyframe: detection (the oracle reads the simulator and
-  renders no pixels; pixel detectors get a :class:`DashcamRenderer` frame), the heat map,
-  and the spatial CNN of the classifier on that keyframe only (the other 11 are cached).
+- at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
+  (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn,
+  at the detector's own input size when it has one (``frame_size``; the shipped YOLO's is
+  320x180, so nothing is drawn only to be shrunk).
 
-At every policy step the classifier's transformers run once on the cached keyframe tokens
-and the last ``window_s`` of dynamics, resampled to the model's rate.
+At the end of every policy step the keyframes it took (2 or 3) are finished together:
+one batched detection of their frames, their heat maps, and one batched run of the
+classifier's spatial CNN on them only (the tokens of older keyframes are cached); then the
+transformers run once on the 12 cached tokens and the last ``window_s`` of dynamics,
+resampled to the model's rate. Batching gives the same result as one keyframe at a time.
 
 Keyframe timing: highway-fast-v0 simulates at only 5 Hz, so 3 Hz keyframes cannot fall on
 exact simulation steps; raising the simulation rate to 15 Hz would triple the cost of every
@@ -39,6 +43,7 @@ from envcomplex.sim.hooks import SimulationStepHook
 from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, SceneObserver, score_to_level, window_score
 
 FEATURES = ("probs", "level")
+DEFAULT_IMAGE_SIZE = (640, 360)
 N_LEVELS = 5
 
 
@@ -61,7 +66,8 @@ class ComplexityObservation(gym.Wrapper):
         window_s: the classified window [s].
         flatten: one flat ``Box`` (kinematics then complexity) for ``MlpPolicy`` instead of
             the ``Dict``.
-        image_size: the dashcam's ``(width, height)`` [px].
+        image_size: the dashcam's ``(width, height)`` [px]; None: the detector's
+            ``frame_size`` if it has one, else 640x360.
         rubric_thresholds: the rubric's level thresholds (``info["complexity_true"]``).
         torch_threads: set torch's intra-op threads to this (process-wide) unless None. One
             thread is several times faster for this batch-1 inference on a busy 2-core
@@ -87,7 +93,7 @@ class ComplexityObservation(gym.Wrapper):
         keyframe_hz: float = 3.0,
         window_s: float = 4.0,
         flatten: bool = False,
-        image_size: tuple[int, int] = (640, 360),
+        image_size: tuple[int, int] | None = None,
         rubric_thresholds: tuple[float, float, float, float] = DEFAULT_THRESHOLDS,
         torch_threads: int | None = 1,
     ) -> None:
@@ -105,7 +111,6 @@ class ComplexityObservation(gym.Wrapper):
             raise TypeError(f"ComplexityObservation needs a Box observation, got {base_space}")
         self.feature, self.flatten = feature, flatten
         self.keyframe_hz, self.window_s = float(keyframe_hz), float(window_s)
-        self.image_size = tuple(image_size)
         self.rubric_thresholds = tuple(rubric_thresholds)
         self.perceives = classifier is not None
         self.model: ComplexityNet | None = None
@@ -125,6 +130,9 @@ class ComplexityObservation(gym.Wrapper):
                     f"takes {config.n_keyframes}"
                 )
             self.detector = make_detector(detector) if isinstance(detector, str) else detector
+            if image_size is None:
+                image_size = getattr(self.detector, "frame_size", None) or DEFAULT_IMAGE_SIZE
+            self.image_size = tuple(image_size)
             if self.detector.needs_pixels:
                 self._renderer = DashcamRenderer(*self.image_size)
             self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
@@ -132,6 +140,9 @@ class ComplexityObservation(gym.Wrapper):
             self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
             self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
+        if not self.perceives:
+            self.image_size = tuple(image_size or DEFAULT_IMAGE_SIZE)
+        self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
         self.recorder = DynamicsRecorder(env, max_samples=n_sim)
@@ -188,22 +199,31 @@ class ComplexityObservation(gym.Wrapper):
         return window.astype(np.float32)
 
     def _take_keyframe(self) -> None:
+        """What must be taken now, while the simulation is in this state: the frame for a
+        pixel detector, the boxes for one that reads the simulator."""
         if self.detector.needs_pixels:
-            frame = self._renderer.render(self.env)
-            detection = self.detector.detect([frame])[0]
+            self._pending.append(self._renderer.render(self.env))
         else:
-            detection = self.detector.detect_env(self.env)
-        self.last_detection = detection
-        self.last_heatmap = heat_map(
-            detection.boxes, detection.categories, self.image_size, self._heat_size
-        )
-        self.encoder.add(self.last_heatmap)
+            self._pending.append(self.detector.detect_env(self.env))
         self._next_keyframe_s += 1.0 / self.keyframe_hz
+
+    def _finish_keyframes(self) -> None:
+        """Detect, heat-map and encode the keyframes taken since the last call, batched."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, []
+        detections = self.detector.detect(pending) if self.detector.needs_pixels else pending
+        heat = np.stack(
+            [heat_map(d.boxes, d.categories, self.image_size, self._heat_size) for d in detections]
+        )
+        self.encoder.extend(heat)
+        self.last_detection, self.last_heatmap = detections[-1], heat[-1]
 
     # -- gymnasium ----------------------------------------------------------------------------
 
     def _predicted(self) -> tuple[np.ndarray, dict[str, Any]]:
         """The classifier's feature and its ``info["complexity"]``."""
+        self._finish_keyframes()
         probs = self.encoder.classify(self._dynamics_window())
         level = int(np.argmax(probs))
         info = {
@@ -228,6 +248,7 @@ class ComplexityObservation(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if self.encoder is not None:
             self.encoder.reset()
+        self._pending.clear()
         self._observer.reset()
         self._scene.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0

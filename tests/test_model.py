@@ -219,6 +219,25 @@ def test_incremental_encoder_equals_the_full_window(branches) -> None:
     assert encoder.push(frames[0], dyn[0]) is None
 
 
+@pytest.mark.parametrize("pad", [False, True])
+def test_extend_equals_one_add_per_keyframe(pad) -> None:
+    net = make_net(seed=3)
+    heat, dyn = inputs(1, seed=9)
+    frames = torch.cat([heat[0], 5 * torch.rand(6, 16, 32)]).numpy()  # 18 keyframes
+    one, batched = IncrementalEncoder(net, pad), IncrementalEncoder(net, pad)
+    for start, stop in [(0, 1), (1, 3), (3, 6), (6, 20)]:  # chunks as policy steps give them
+        for frame in frames[start:stop]:
+            one.add(frame)
+        batched.extend(frames[start:stop])
+        assert batched.n_seen == one.n_seen and batched.ready == one.ready
+        if one.ready:
+            np.testing.assert_allclose(
+                batched.classify(dyn[0]), one.classify(dyn[0]), rtol=1e-5, atol=1e-6
+            )
+    with pytest.raises(ValueError, match="heatmaps must be"):
+        batched.extend(frames[0])
+
+
 def test_incremental_encoder_padding_and_batches() -> None:
     net = make_net(seed=2)
     heat, dyn = inputs(2, seed=7)

@@ -159,3 +159,21 @@ def test_landmarks_are_not_traffic():
     base = env.unwrapped
     base.road.objects.append(Landmark(base.road, base.vehicle.position + np.array([20.0, 0.0])))
     assert len(DashcamRenderer().visible_objects(env)) == 0
+
+
+def test_cached_layers_and_road_geometry_draw_what_a_fresh_renderer_draws():
+    env = gym.make("highway-fast-v0")
+    reused = DashcamRenderer(320, 180, condition="day")
+    for seed, condition in [(1, "night"), (2, "day"), (3, "night"), (4, "rain")]:
+        env.reset(seed=seed)  # a new road network each time, of the same layout
+        reused.condition = condition
+        fresh = DashcamRenderer(320, 180, condition=condition)
+        fresh._rng = reused._rng = np.random.default_rng(seed)  # the same noise draws
+        want = fresh.render(env)
+        reused._rng = np.random.default_rng(seed)
+        np.testing.assert_array_equal(reused.render(env), want)
+    assert len(reused._geometries) == 1  # one layout, built once
+    other = gym.make("highway-fast-v0", config={"lanes_count": 2})
+    other.reset(seed=0)
+    reused.render(other)
+    assert len(reused._geometries) == 2  # a different layout is not mistaken for it

@@ -71,13 +71,13 @@ def test_incremental_complexity_equals_the_full_window(weights) -> None:
     base = gym.make("highway-fast-v0")
     wrapper = ComplexityObservation(base, classifier=weights)
     heat: list[np.ndarray] = []
-    take = wrapper._take_keyframe
+    extend = wrapper.encoder.extend
 
-    def recording() -> None:
-        take()
-        heat.append(wrapper.last_heatmap.copy())
+    def recording(batch: np.ndarray) -> None:  # the keyframes of one policy step, batched
+        heat.extend(np.array(batch))
+        extend(batch)
 
-    wrapper._take_keyframe = recording
+    wrapper.encoder.extend = recording
     obs, _ = wrapper.reset(seed=3)
     for _ in range(5):  # 5 s: the 12-keyframe window is full
         obs, _, terminated, truncated, _ = wrapper.step(1)

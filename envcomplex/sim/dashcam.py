@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -34,6 +35,17 @@ _DASH_PERIOD_M = 9.0
 _MARKING_WIDTH_M = 0.15
 _SHIFT = 2  # fixed-point bits of the polygon vertices handed to OpenCV (quarter pixels)
 _NOISE_BANK = 4
+_GEOMETRY_CACHE = 16  # road layouts kept per renderer
+# what _prepare_layers makes for a condition (kept per condition: a reset may switch it)
+_LAYER_ATTRS = (
+    "_background",
+    "_ground_keep",
+    "_ground_fog",
+    "_apply_ground_fog",
+    "_noise",
+    "_streaks",
+    "_headlight",
+)
 
 # Faces of a box as indices into its 8 corners (bottom: rear-left, rear-right, front-right,
 # front-left; top: the same + 4), each ordered bottom-a, bottom-b, top-b, top-a.
@@ -88,6 +100,28 @@ def _strip(lane: object, s: np.ndarray, lat_a: np.ndarray, lat_b: np.ndarray) ->
     a = np.array([lane.position(si, la) for si, la in zip(s, lat_a)])
     b = np.array([lane.position(si, lb) for si, lb in zip(s, lat_b)])
     return np.stack([a[:-1], a[1:], b[1:], b[:-1]], 1)
+
+
+def _layout(network: object) -> tuple:
+    """What the ground geometry of a road network depends on, hashable: per lane its class,
+    length, the centre and edge points at its start, middle and end, and its line types."""
+    key = []
+    for lane in network.lanes_list():
+        length = float(lane.length)
+        points = [
+            lane.position(s, lat)
+            for s in (0.0, length / 2, length)
+            for lat in (0.0, lane.width_at(s) / 2)
+        ]
+        key.append(
+            (
+                type(lane).__name__,
+                round(length, 3),
+                tuple(np.round(np.ravel(points), 3).tolist()),
+                tuple(str(t) for t in (lane.line_types or ())),
+            )
+        )
+    return tuple(key)
 
 
 def _build_geometry(network: object) -> _Geometry:
@@ -177,6 +211,8 @@ class DashcamRenderer:
         self._rng = np.random.default_rng(seed)
         self._geometry_key: weakref.ref | None = None
         self._geometry: _Geometry | None = None
+        self._geometries: dict[tuple, _Geometry] = {}  # by road layout, across resets
+        self._layers: dict[str, dict[str, Any]] = {}  # by condition
         self.condition = condition
 
     # ----------------------------------------------------------------------------- condition
@@ -188,7 +224,10 @@ class DashcamRenderer:
     @condition.setter
     def condition(self, name: str) -> None:
         self._condition: Condition = get_condition(name)
-        self._prepare_layers()
+        if name not in self._layers:
+            self._prepare_layers()
+            self._layers[name] = {k: getattr(self, k) for k in _LAYER_ATTRS}
+        self.__dict__.update(self._layers[name])
 
     @property
     def size(self) -> tuple[int, int]:
@@ -253,7 +292,13 @@ class DashcamRenderer:
     def _road_geometry(self, road: object) -> _Geometry:
         network = road.network
         if self._geometry_key is None or self._geometry_key() is not network:
-            self._geometry = _build_geometry(network)
+            # every reset makes a new network, mostly of a layout seen before
+            layout = _layout(network)
+            if layout not in self._geometries:
+                if len(self._geometries) >= _GEOMETRY_CACHE:
+                    self._geometries.pop(next(iter(self._geometries)))
+                self._geometries[layout] = _build_geometry(network)
+            self._geometry = self._geometries[layout]
             self._geometry_key = weakref.ref(network)
         return self._geometry
 

@@ -44,6 +44,7 @@ class OracleDetector:
         camera: CameraConfig | None = None,
     ) -> None:
         self._renderer = DashcamRenderer(width, height, min_box_px=min_box_px, camera=camera)
+        self.frame_size = (width, height)  # the frame its boxes are in
 
     def detect_env(self, env: object) -> Detection:
         """The visible objects of ``env``'s current state, in the dashcam's pixels."""
