@@ -236,7 +236,7 @@ class ComplexityObservation(gym.Wrapper):
 
     def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
         info["complexity_true"] = score_to_level(
-            window_score(list(self._scene), self.condition), self.rubric_thresholds
+            window_score(list(self._scene)), self.rubric_thresholds
         )
         out = {"kinematics": obs}
         if self.perceives:

@@ -24,7 +24,7 @@ from envcomplex.sim.rubric import (
     window_score,
 )
 
-QUIET = SceneFrame(0, math.inf, math.inf, 0.0, 0, 0, False)
+QUIET = SceneFrame(0, math.inf, math.inf, 0.0, 0, 0.0, False)
 
 
 def frame(**changes) -> SceneFrame:
@@ -38,8 +38,8 @@ def test_score_terms_by_hand() -> None:
     assert window_score([frame(min_ttc_s=2.5)]) == pytest.approx(0.5)
     assert window_score([frame(rel_speed=10.0)]) == pytest.approx(0.5)
     assert window_score([frame(lane_changes=1), frame(lane_changes=1)]) == pytest.approx(0.5)
-    assert window_score([frame(hard_brakes=9)]) == pytest.approx(1.0)  # capped at 4
-    assert window_score([QUIET], "night") == pytest.approx(0.6)
+    assert window_score([frame(hard_brake_s=0.6)]) == pytest.approx(0.3)
+    assert window_score([frame(hard_brake_s=9.0)]) == pytest.approx(1.0)  # capped at 2 s
     assert window_score([QUIET, frame(crashed=True)]) == pytest.approx(2.0)
     # means over the window for counts and speeds, worst case for gaps and TTC
     assert window_score([frame(n_in_view=8), QUIET]) == pytest.approx(0.5)
@@ -53,8 +53,7 @@ def test_window_features_are_finite_and_score_like_the_frames() -> None:
     assert f["n_in_view"] == pytest.approx(1.0) and f["min_gap_m"] == 12.0
     assert f["min_ttc_s"] == MAX_TTC_S and f["crashed"] == 1.0  # capped: JSON-safe
     assert window_features([QUIET])["min_gap_m"] == VIEW_RANGE_M
-    for condition in ("day", "rain", "night"):
-        assert features_score(f, condition) == pytest.approx(window_score(frames, condition))
+    assert features_score(f) == pytest.approx(window_score(frames))
     with pytest.raises(ValueError, match="miss"):
         features_score({"n_in_view": 1.0})
 
@@ -62,8 +61,6 @@ def test_window_features_are_finite_and_score_like_the_frames() -> None:
 def test_score_rejects_bad_input() -> None:
     with pytest.raises(ValueError, match="at least one frame"):
         window_score([])
-    with pytest.raises(ValueError, match="condition must be one of"):
-        window_score([QUIET], "fog")
 
 
 def test_levels_and_threshold_checks() -> None:
@@ -129,7 +126,7 @@ def test_observer_measures_gap_ttc_and_view(scene) -> None:
     assert f.min_gap_m == pytest.approx(20.0 - 5.0)  # centre distance minus two half lengths
     assert f.min_ttc_s == pytest.approx(15.0 / 5.0)
     assert f.rel_speed == pytest.approx(5.0)  # the 40 m neighbourhood: only the one ahead
-    assert (f.lane_changes, f.hard_brakes, f.crashed) == (0, 0, False)
+    assert (f.lane_changes, f.hard_brake_s, f.crashed) == (0, 0.0, False)
 
 
 def test_observer_judges_only_what_the_dashcam_shows(scene) -> None:
@@ -143,7 +140,7 @@ def test_observer_judges_only_what_the_dashcam_shows(scene) -> None:
     observer = SceneObserver()
     observer.observe(env, dt=0.2)
     v.speed -= 1.0  # it brakes hard, out of view
-    assert observer.observe(env, dt=0.2).hard_brakes == 0
+    assert observer.observe(env, dt=0.2).hard_brake_s == 0.0
 
 
 def test_observer_counts_lane_changes_and_hard_braking(scene) -> None:
@@ -155,9 +152,9 @@ def test_observer_counts_lane_changes_and_hard_braking(scene) -> None:
     v.lane_index = (v.lane_index[0], v.lane_index[1], ego.lane_index[2])  # it cuts in
     v.speed -= 1.0  # -5 m/s² over 0.2 s
     f = observer.observe(env, dt=0.2)
-    assert (f.lane_changes, f.hard_brakes) == (1, 1)
+    assert (f.lane_changes, f.hard_brake_s) == (1, pytest.approx(0.2))  # one vehicle, 0.2 s
     f = observer.observe(env, dt=0.2)  # nothing new happened since
-    assert (f.lane_changes, f.hard_brakes) == (0, 0)
+    assert (f.lane_changes, f.hard_brake_s) == (0, 0.0)
     observer.reset()
     assert observer.observe(env, dt=0.2).lane_changes == 0
     with pytest.raises(ValueError, match="dt must be positive"):

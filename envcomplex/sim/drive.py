@@ -112,7 +112,7 @@ class Drive:
                 Segment(
                     j * self.config.segment_s,
                     (j + 1) * self.config.segment_s,
-                    features_score(features, self.scenario["condition"]),
+                    features_score(features),
                     int(float(np.median(speeds)) >= STANDSTILL_MPS),
                     features,
                 )

@@ -279,7 +279,7 @@ def segment_score(segment: dict[str, Any], record: dict[str, Any]) -> float:
     features = segment.get("features")
     if not features:
         return float(segment["score"])
-    return features_score(features, record["scenario"]["condition"])
+    return features_score(features)
 
 
 def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:

@@ -13,9 +13,10 @@ motion shows. At every simulation step :class:`SceneObserver` measures, in the e
   corridor (``|lateral offset| < 2.5 m``);
 - ``min_ttc_s``: the smallest time-to-collision in that corridor (vehicles closing in);
 - ``rel_speed``: the mean |longitudinal speed difference| of vehicles in view within 40 m;
-- ``lane_changes``, ``hard_brakes``: lane changes and decelerations below -3 m/s² of
-  vehicles in view within 50 m since the previous step (the ego's own hard braking
-  included);
+- ``lane_changes``: lane changes of vehicles in view within 50 m since the previous step;
+- ``hard_brake_s``: vehicle-seconds of hard braking (deceleration below -3 m/s²) of those
+  vehicles and of the ego since the previous step (a time, not a count of steps, so that a
+  5 Hz and a 15 Hz simulation of the same braking score the same);
 - ``crashed``: the ego has collided.
 
 :func:`window_features` reduces a window of steps to these seven numbers (means of counts
@@ -28,13 +29,20 @@ turns them into one score,
            + max(clip((5 s - ttc) / 5 s, 0, 1))
            + 0.5 * mean(rel_speed) / (10 m/s)
            + 0.5 * min(lane changes, 4) / 2
-           + 0.5 * min(hard brakes, 4) / 2
-           + condition (day 0, rain 0.4, night 0.6)
+           + 0.5 * min(hard braking, 2 s) / (1 s)
            + 2 * crashed,
 
 and :func:`score_to_level` cuts it at four thresholds. :func:`calibrate_thresholds` places
 them so that the levels of a dataset follow the paper's Table II (32.8 / 44.8 / 18.6 / 3.2 /
 0.5 %); the dataset maker calibrates on its own windows and records the thresholds.
+
+The weather and the light are not in the score, although the volunteers saw them: the
+paper's network perceives a scene only through its detections' heat map and the ego's
+dynamics, so with the oracle detector (the boxes are the same by day and by night) a
+condition term could not be learnt at all. Measured on the first 700 segments of the
+shipped dataset, a condition term of 0.4 (rain) and 0.6 (night) made 29 % of the levels
+unpredictable from everything else (a 71 % ceiling on accuracy). The condition still
+matters where it should: to a pixel detector, whose detections it degrades.
 
 What this is not: people's judgement. The rubric rewards what it measures (traffic, gaps,
 closing speeds, manoeuvres, visibility); it knows nothing of pedestrians, signs or road
@@ -51,7 +59,6 @@ import gymnasium as gym
 import numpy as np
 
 TABLE_II_FREQUENCIES = (0.3284, 0.4483, 0.1859, 0.0323, 0.0052)  # paper, levels 0..4
-CONDITION_WEIGHT = {"day": 0.0, "rain": 0.4, "night": 0.6}
 # Provisional thresholds, calibrated to Table II on 1,500 windows of 4 s from 266 randomised
 # highway-fast-v0 episodes (IDM egos 60 %, mostly idle random egos 40 %) by
 # `python -m envcomplex.sim.rubric --windows 1500 --seed 0`; datasets recalibrate their own.
@@ -75,7 +82,7 @@ class SceneFrame:
     min_ttc_s: float
     rel_speed: float  # [m/s]
     lane_changes: int
-    hard_brakes: int
+    hard_brake_s: float  # [vehicle-s]
     crashed: bool
 
     def to_dict(self) -> dict:
@@ -99,14 +106,14 @@ class SceneObserver:
         base = env.unwrapped
         ego = base.vehicle
         others = [v for v in base.road.vehicles if v is not ego]
-        lane_changes = hard_brakes = 0
+        lane_changes = hard_brakes = 0  # hard_brakes: vehicles braking hard now
         last = self._last.get(id(ego))
         if last is not None and (ego.speed - last[1]) / dt < HARD_BRAKE_MS2:
             hard_brakes += 1
         memory = {id(ego): (tuple(ego.lane_index), float(ego.speed))}
         if not others:
             self._last = memory
-            return SceneFrame(0, math.inf, math.inf, 0.0, 0, hard_brakes, bool(ego.crashed))
+            return SceneFrame(0, math.inf, math.inf, 0.0, 0, hard_brakes * dt, bool(ego.crashed))
         c, s = math.cos(ego.heading), math.sin(ego.heading)
         positions = np.array([v.position for v in others]) - ego.position
         dx = positions[:, 0] * c + positions[:, 1] * s  # (N,) ahead of the ego [m]
@@ -142,7 +149,7 @@ class SceneObserver:
             min_ttc_s=float(ttc.min()),
             rel_speed=float(np.abs(v_long[near] - ego.speed).mean()) if near.any() else 0.0,
             lane_changes=lane_changes,
-            hard_brakes=hard_brakes,
+            hard_brake_s=hard_brakes * dt,
             crashed=bool(ego.crashed),
         )
 
@@ -159,25 +166,23 @@ def window_features(frames: Sequence[SceneFrame]) -> dict[str, float]:
         "min_ttc_s": float(min(min(f.min_ttc_s for f in frames), MAX_TTC_S)),
         "rel_speed": float(np.mean([f.rel_speed for f in frames])),
         "lane_changes": float(sum(f.lane_changes for f in frames)),
-        "hard_brakes": float(sum(f.hard_brakes for f in frames)),
+        "hard_brake_s": float(sum(f.hard_brake_s for f in frames)),
         "crashed": float(any(f.crashed for f in frames)),
     }
 
 
-FEATURE_NAMES = tuple(window_features([SceneFrame(0, 0.0, 0.0, 0.0, 0, 0, False)]))
+FEATURE_NAMES = tuple(window_features([SceneFrame(0, 0.0, 0.0, 0.0, 0, 0.0, False)]))
 
 
-def features_score(features: Mapping[str, float], condition: str = "day") -> float:
+def features_score(features: Mapping[str, float]) -> float:
     """The rubric's score of a window's :func:`window_features`.
 
     Raises:
-        ValueError: a feature is missing or the condition is unknown.
+        ValueError: a feature is missing.
     """
     missing = [k for k in FEATURE_NAMES if k not in features]
     if missing:
         raise ValueError(f"rubric features miss {missing}")
-    if condition not in CONDITION_WEIGHT:
-        raise ValueError(f"condition must be one of {sorted(CONDITION_WEIGHT)}, got {condition!r}")
     f = features
     return float(
         f["n_in_view"] / 8
@@ -185,17 +190,16 @@ def features_score(features: Mapping[str, float], condition: str = "day") -> flo
         + np.clip((5.0 - f["min_ttc_s"]) / 5.0, 0, 1)
         + 0.5 * f["rel_speed"] / 10.0
         + 0.5 * min(f["lane_changes"], 4) / 2
-        + 0.5 * min(f["hard_brakes"], 4) / 2
-        + CONDITION_WEIGHT[condition]
+        + 0.5 * min(f["hard_brake_s"], 2.0)
         + 2.0 * bool(f["crashed"])
     )
 
 
-def window_score(frames: Sequence[SceneFrame], condition: str = "day") -> float:
+def window_score(frames: Sequence[SceneFrame]) -> float:
     """The rubric's score of a window of frames (see the module docstring)."""
     if not frames:
         raise ValueError("window_score needs at least one frame")
-    return features_score(window_features(frames), condition)
+    return features_score(window_features(frames))
 
 
 def score_to_level(score: float, thresholds: Sequence[float] = DEFAULT_THRESHOLDS) -> int:
@@ -265,7 +269,7 @@ def simulate_window_scores(
             done = terminated or truncated
             frames.append(observer.observe(env, 1.0 / sim_hz))
             if len(frames) == per_window or done:
-                scores.append(window_score(frames, info["scenario"]["condition"]))
+                scores.append(window_score(frames))
                 frames = []
     env.close()
     return np.asarray(scores)
@@ -295,7 +299,6 @@ def main(argv: list[str] | None = None) -> None:
 
 
 __all__ = [
-    "CONDITION_WEIGHT",
     "DEFAULT_THRESHOLDS",
     "FEATURE_NAMES",
     "TABLE_II_FREQUENCIES",
