@@ -8,7 +8,10 @@ In one run, on the same scenario seeds and the same action sequence, times a pol
 - ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
 
 and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time).
-Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``.
+Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``. Also: the median reset time of each
+(``*_reset_ms``), and how often the classifier's level equals the rubric's inside the env
+(``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
+simulated videos, the env simulates at 5 Hz, so this is its accuracy after that shift.
 
     python -m benchmarks.env_overhead --json runs/env_overhead.json
 """
@@ -38,19 +41,26 @@ def _classifier(path: str | None):
     return ComplexityNet(ComplexityConfig()).eval(), "random-init (not shipped yet; timing only)"
 
 
-def time_steps(env: gym.Env, seeds: list[int], steps: int, actions: np.ndarray) -> list[float]:
-    """Seconds of each policy step over ``steps`` steps, resetting with the next seed."""
-    times, k, s = [], 0, 0
+def time_steps(
+    env: gym.Env, seeds: list[int], steps: int, actions: np.ndarray
+) -> tuple[list[float], list[float], list[tuple[int, int]]]:
+    """Seconds of each policy step and of each reset over ``steps`` steps (resetting with
+    the next seed), and the (predicted, rubric) levels of every step that has both."""
+    times, resets, levels, k, s = [], [], [], 0, 0
     env.reset(seed=seeds[0])
     while k < steps:
         start = time.perf_counter()
-        _, _, terminated, truncated, _ = env.step(int(actions[k]))
+        _, _, terminated, truncated, info = env.step(int(actions[k]))
         times.append(time.perf_counter() - start)
+        if "complexity" in info:
+            levels.append((info["complexity"]["level"], info["complexity_true"]))
         k += 1
         if terminated or truncated:
             s += 1
+            start = time.perf_counter()
             env.reset(seed=seeds[s % len(seeds)])
-    return times
+            resets.append(time.perf_counter() - start)
+    return times, resets, levels
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -86,9 +96,14 @@ def main(argv: list[str] | None = None) -> dict:
         )
     envs_ = {name: make() for name, make in variants.items()}
     per_round: dict[str, list[float]] = {name: [] for name in envs_}
+    reset_s: dict[str, list[float]] = {name: [] for name in envs_}
+    levels: dict[str, list[tuple[int, int]]] = {name: [] for name in envs_}
     for _ in range(args.rounds):  # interleaved, so that load changes hit every variant alike
         for name, env in envs_.items():
-            per_round[name].append(statistics.mean(time_steps(env, seeds, args.steps, actions)))
+            times, resets, pairs = time_steps(env, seeds, args.steps, actions)
+            per_round[name].append(statistics.mean(times))
+            reset_s[name] += resets
+            levels[name] += pairs
     ms = {name: 1e3 * statistics.median(v) for name, v in per_round.items()}
     figures = {
         "classifier": classifier,
@@ -109,6 +124,13 @@ def main(argv: list[str] | None = None) -> dict:
         )
     else:
         figures["ratio_yolo"] = "not measured: no shipped YOLO weights"
+    for name in envs_:
+        if reset_s[name]:
+            figures[f"{name}_reset_ms"] = 1e3 * statistics.median(reset_s[name])
+        if levels[name]:  # the classifier against the rubric, inside the env (5 Hz steps)
+            pred, true = np.array(levels[name]).T
+            figures[f"{name}_agreement"] = float(np.mean(pred == true))
+            figures[f"{name}_agreement_within_1"] = float(np.mean(np.abs(pred - true) <= 1))
     finish(figures, args.json)
     return figures
 
