@@ -3,7 +3,8 @@
     python -m envcomplex.sim.train_detector --out runs/yolo-sim
 
 1. Frames: episodes of highway-fast-v0 (random lane count and density; in 80 % of them 2-5
-   obstacles on the lanes ahead, since merge-v0's single obstacle alone is too rare), merge-v0 and
+   obstacles on the lanes ahead, topped up as the ego passes them, since merge-v0's single
+   obstacle alone is too rare), merge-v0 and
    roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
    episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Frames are cached
@@ -79,13 +80,17 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
     env = envs[env_id]
     env.unwrapped.configure(env_config)  # applied by the next reset
     env.reset(seed=seed)
+    n_obstacles = 0
     if env_id.startswith("highway") and rng.random() < 0.8:
-        _place_obstacles(env.unwrapped, rng, int(rng.integers(2, 6)))
+        n_obstacles = int(rng.integers(2, 6))
+        _place_obstacles(env.unwrapped, rng, n_obstacles)
     env.action_space.seed(seed)
     renderer = DashcamRenderer(*FRAME_SIZE, condition=condition, seed=seed)
     out = []
     for _ in range(frames_per_episode):
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if n_obstacles:  # the ego passes them in seconds: keep n_obstacles ahead
+            _place_obstacles(env.unwrapped, rng, n_obstacles - _drop_passed(env.unwrapped))
         frame, det = renderer.render_with_objects(env)
         img, scale, px, py = letterbox(frame, config.input_width, config.input_height)
         boxes = det.boxes * scale + np.array([px, py, px, py], np.float32)
@@ -94,6 +99,21 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
         if terminated or truncated:
             break
     return out
+
+
+def _drop_passed(base: object) -> int:
+    """Remove the obstacles more than 10 m behind the ego; return how many are left."""
+    from highway_env.vehicle.objects import Obstacle
+
+    ego = base.vehicle
+    heading = np.array([math.cos(ego.heading), math.sin(ego.heading)])
+    keep = [
+        o
+        for o in base.road.objects
+        if not isinstance(o, Obstacle) or np.dot(o.position - ego.position, heading) > -10.0
+    ]
+    base.road.objects[:] = keep
+    return sum(isinstance(o, Obstacle) for o in keep)
 
 
 def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None:
@@ -114,7 +134,7 @@ def make_frames(
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``."""
     key = hashlib.sha1(
-        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 4]).encode()
+        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]).encode()
     ).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
