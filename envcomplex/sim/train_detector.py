@@ -58,8 +58,15 @@ class FrameSet:
     conditions: np.ndarray  # (N,) str
 
 
-def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict):
-    """The frames of one episode; ``envs`` keeps one env per id across episodes."""
+def _episode(
+    seed: int,
+    frames_per_episode: int,
+    config: YoloConfig,
+    envs: dict,
+    frame_size: tuple[int, int] = FRAME_SIZE,
+):
+    """The frames of one episode, drawn at ``frame_size`` then letterboxed to the input;
+    ``envs`` keeps one env per id across episodes."""
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
@@ -85,7 +92,7 @@ def _episode(seed: int, frames_per_episode: int, config: YoloConfig, envs: dict)
         n_obstacles = int(rng.integers(2, 6))
         _place_obstacles(env.unwrapped, rng, n_obstacles)
     env.action_space.seed(seed)
-    renderer = DashcamRenderer(*FRAME_SIZE, condition=condition, seed=seed)
+    renderer = DashcamRenderer(*frame_size, condition=condition, seed=seed)
     out = []
     for _ in range(frames_per_episode):
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
@@ -130,12 +137,20 @@ def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None
 
 
 def make_frames(
-    seeds: range, frames_per_episode: int, config: YoloConfig, cache: Path, desc: str
+    seeds: range,
+    frames_per_episode: int,
+    config: YoloConfig,
+    cache: Path,
+    desc: str,
+    frame_size: tuple[int, int] = FRAME_SIZE,
 ) -> FrameSet:
-    """Render (or load from ``cache``) the frames of the episodes ``seeds``."""
-    key = hashlib.sha1(
-        json.dumps([seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]).encode()
-    ).hexdigest()[:12]
+    """Render (or load from ``cache``) the frames of the episodes ``seeds``, drawn at
+    ``frame_size`` (640x360, the dashcam's default; ComplexityObservation draws the YOLO's
+    frames at its input size, 320x180) and letterboxed to the network's input."""
+    settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
+    if tuple(frame_size) != FRAME_SIZE:
+        settings.append(list(frame_size))
+    key = hashlib.sha1(json.dumps(settings).encode()).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
         z = np.load(path)
@@ -148,7 +163,7 @@ def make_frames(
         )
     items, envs = [], {}
     for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
-        items.extend(_episode(seed, frames_per_episode, config, envs))
+        items.extend(_episode(seed, frames_per_episode, config, envs, tuple(frame_size)))
     for env in envs.values():
         env.close()
     images = np.stack([it[0] for it in items])
