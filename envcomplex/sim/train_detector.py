@@ -449,12 +449,12 @@ def main(argv: list[str] | None = None) -> dict:
         )
         atomic_write_bytes(ckpt, buf)
     final = evaluate(ema.model, val, args.eval_min_height * config.input_width / 640)
-    from safetensors.torch import save_file
+    from safetensors.torch import save
 
     weights = out / "yolo-sim.safetensors"
-    tmp = weights.with_suffix(".tmp")
-    save_file({k: v.contiguous() for k, v in ema.model.state_dict().items()}, str(tmp))
-    tmp.replace(weights)
+    atomic_write_bytes(
+        weights, save({k: v.contiguous() for k, v in ema.model.state_dict().items()})
+    )
     meta = {
         "config": config.to_dict(),
         "command": "python -m envcomplex.sim.train_detector " + shlex.join(argv),
