@@ -7,8 +7,8 @@ traffic), and at states along the same episodes the per-frame time of the 640x36
 (200000.., seen neither in training nor in the training run's own evaluation). ``map50_*``
 counts ground-truth boxes at least 10 px high (at 640x360) and treats smaller ones as
 don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px).
-``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's input size, as
-``ComplexityObservation`` draws them.
+``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's input size rather
+than drawn at 640x360 and shrunk (the detector was trained on shrunk frames).
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -135,17 +135,20 @@ def main(argv: list[str] | None = None) -> dict:
         "heldout",
     )
     quality = evaluate(model, held_out, 10.0 * model.config.input_width / 640)
-    # the same episodes drawn at the detector's input size, as ComplexityObservation does
+    # the same episodes drawn at the detector's input size (16:9 inside it), which would
+    # save ComplexityObservation the drawing of 4x the pixels, if the detector did as well
+    cfg = model.config
+    native_size = (cfg.input_width, min(cfg.input_height, round(cfg.input_width * 9 / 16)))
     native = make_frames(
         range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
         14,
         model.config,
         args.cache,
         "heldout",
-        frame_size=yolo.frame_size,
+        frame_size=native_size,
     )
     quality_native = evaluate(model, native, 10.0 * model.config.input_width / 640)
-    size = "x".join(map(str, yolo.frame_size))
+    size = "x".join(map(str, native_size))
     for c in CONDITIONS:
         figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:

@@ -6,9 +6,10 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 - records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
 - measures the scene for the rubric (:class:`SceneObserver`), the "simulated volunteer";
 - at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
-  (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn,
-  at the detector's own input size when it has one (``frame_size``; the shipped YOLO's is
-  320x180, so nothing is drawn only to be shrunk).
+  (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
+  (at the detector's ``frame_size`` if it declares one, else 640x360: the shipped YOLO was
+  trained on 640x360 frames shrunk to its input, and frames drawn at 320x180 cost it 6
+  points of day mAP@0.5, measured by ``benchmarks.sim_perception``).
 
 At the end of every policy step the keyframes it took (2 or 3) are finished together:
 one batched detection of their frames, their heat maps, and one batched run of the

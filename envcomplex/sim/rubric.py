@@ -59,10 +59,11 @@ import gymnasium as gym
 import numpy as np
 
 TABLE_II_FREQUENCIES = (0.3284, 0.4483, 0.1859, 0.0323, 0.0052)  # paper, levels 0..4
-# Provisional thresholds, calibrated to Table II on 1,500 windows of 4 s from 266 randomised
-# highway-fast-v0 episodes (IDM egos 60 %, mostly idle random egos 40 %) by
-# `python -m envcomplex.sim.rubric --windows 1500 --seed 0`; datasets recalibrate their own.
-DEFAULT_THRESHOLDS = (0.71, 1.70, 5.55, 6.81)
+# The thresholds of the shipped classifier's labels: calibrated to Table II on the 7,833
+# segments of its dataset (`python -m envcomplex.sim.make_dataset --videos 786 --seed 0`,
+# DIR/rubric.json), which gave 32.85 / 44.82 / 18.59 / 3.23 / 0.51 %. Other datasets
+# calibrate their own; `python -m envcomplex.sim.rubric` calibrates on quick simulated windows.
+DEFAULT_THRESHOLDS = (0.4284, 0.8175, 2.1452, 3.4683)
 
 VIEW_HALF_ANGLE_RAD = math.atan(640 / 1020)  # about 32°
 VIEW_RANGE_M = 80.0

@@ -308,9 +308,6 @@ class YoloDetector:
         self.config = self.model.config
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
-        # the 16:9 frame it sees without resampling (letterboxing only pads it)
-        w = self.config.input_width
-        self.frame_size = (w, min(self.config.input_height, round(w * 9 / 16)))
 
     def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
         """One ``Detection`` per frame, boxes in the frame's own pixels."""
