@@ -55,3 +55,36 @@ def test_cached_frames_are_reused(tmp_path):
     assert a.images.shape[1:] == (192, 320, 3) and len(a.boxes) == len(a.images)
     for boxes in a.boxes:  # oracle boxes in letterboxed input pixels
         assert (boxes[:, 1] >= 6 - 1e-3).all() and (boxes[:, 3] <= 186 + 1e-3).all()
+
+
+def test_obstacles_are_kept_ahead_as_the_ego_passes_them():
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+    from highway_env.vehicle.objects import Obstacle
+
+    env = gym.make("highway-fast-v0", config={"vehicles_count": 0})
+    env.reset(seed=0)
+    base = env.unwrapped
+    rng = np.random.default_rng(0)
+    train_detector._place_obstacles(base, rng, 3)
+    ego = base.vehicle
+
+    def ahead() -> list[float]:
+        return [o.position[0] - ego.position[0] for o in base.road.objects]
+
+    assert all(isinstance(o, Obstacle) for o in base.road.objects)
+    assert len(ahead()) == 3 and all(25.0 <= d <= 160.0 + 1 for d in ahead())
+    base.road.objects[0].position = ego.position - np.array([30.0, 0.0])  # passed
+    assert train_detector._drop_passed(base) == 2 and min(ahead()) > -10.0
+    train_detector._place_obstacles(base, rng, 3 - 2)  # what _episode does every step
+    assert len(ahead()) == 3
+
+
+def test_frames_can_be_drawn_at_another_size(tmp_path):
+    cfg = YoloConfig()
+    small = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t", frame_size=(320, 180))
+    big = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t")
+    assert len(list(tmp_path.glob("t-*.npz"))) == 2  # cached apart
+    assert small.images.shape == big.images.shape  # both letterboxed to the input
+    for a, b in zip(small.boxes, big.boxes):  # the same objects, drawn at another scale
+        np.testing.assert_allclose(a, b, atol=1.5)
