@@ -10,7 +10,8 @@ written as BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads i
     DIR/videos/train/<name>.mov   the dashcam (DashcamRenderer), --fps, cv2 'mp4v'
     DIR/info/train/<name>.json    GPS/IMU of a phone on the dashboard (envcomplex.sim.phone)
     DIR/boxes/<name>.json         the oracle's boxes of every frame (prepare --detector labels)
-    DIR/scores/<name>.json        the drive: scenario, ego, end, rubric score per segment
+    DIR/scores/<name>.json        the drive: scenario, ego, end, rubric features and score
+                                  per segment (rescored by the current rubric every run)
     DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
     DIR/rubric.json               the thresholds, level frequencies and score statistics
     DIR/rubric.png                the scores' histogram with the thresholds; levels vs Table II
