@@ -113,6 +113,7 @@ class ComplexityObservation(gym.Wrapper):
         self.feature, self.flatten = feature, flatten
         self.keyframe_hz, self.window_s = float(keyframe_hz), float(window_s)
         self.rubric_thresholds = tuple(rubric_thresholds)
+        self.image_size = DEFAULT_IMAGE_SIZE if image_size is None else tuple(image_size)
         self.perceives = classifier is not None
         self.model: ComplexityNet | None = None
         self.encoder: IncrementalEncoder | None = None
@@ -131,9 +132,8 @@ class ComplexityObservation(gym.Wrapper):
                     f"takes {config.n_keyframes}"
                 )
             self.detector = make_detector(detector) if isinstance(detector, str) else detector
-            if image_size is None:
-                image_size = getattr(self.detector, "frame_size", None) or DEFAULT_IMAGE_SIZE
-            self.image_size = tuple(image_size)
+            if image_size is None:  # the frame the detector's boxes are in, if it says
+                self.image_size = tuple(getattr(self.detector, "frame_size", self.image_size))
             if self.detector.needs_pixels:
                 self._renderer = DashcamRenderer(*self.image_size)
             self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
@@ -141,8 +141,6 @@ class ComplexityObservation(gym.Wrapper):
             self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
             self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
-        if not self.perceives:
-            self.image_size = tuple(image_size or DEFAULT_IMAGE_SIZE)
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2

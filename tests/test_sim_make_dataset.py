@@ -324,7 +324,6 @@ def test_stored_features_are_rescored_by_the_current_rubric() -> None:
         "hard_brake_s": 0.0,
         "crashed": 0.0,
     }
-    record = {"scenario": {"condition": "night"}}
     stale = {"score": 123.0, "features": features}  # written by an older rubric
-    assert md.segment_score(stale, record) == pytest.approx(features_score(features))
-    assert md.segment_score({"score": 2.5}, record) == 2.5  # no features: its own score
+    assert md.segment_score(stale) == pytest.approx(features_score(features))
+    assert md.segment_score({"score": 2.5}) == 2.5  # no features: its own score

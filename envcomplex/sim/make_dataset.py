@@ -274,7 +274,7 @@ def read_records(out: Path, config: DatasetConfig, videos: int) -> list[dict[str
     return records
 
 
-def segment_score(segment: dict[str, Any], record: dict[str, Any]) -> float:
+def segment_score(segment: dict[str, Any]) -> float:
     """A stored segment's rubric score, recomputed from its features by the rubric of this
     version (files without features keep the score they were written with)."""
     features = segment.get("features")
@@ -286,7 +286,7 @@ def segment_score(segment: dict[str, Any], record: dict[str, Any]) -> float:
 def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
     scores = np.array(
-        [segment_score(s, r) for r in records for s in r["segments"]],
+        [segment_score(s) for r in records for s in r["segments"]],
         dtype=float,
     )
     calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
@@ -297,7 +297,7 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     levels = []
     for r in records:
         for s in r["segments"]:
-            level = score_to_level(segment_score(s, r), thresholds)
+            level = score_to_level(segment_score(s), thresholds)
             levels.append(level)
             w.writerow((r["video"], f"{s['start_s']:g}", f"{s['end_s']:g}", level, s["driving"]))
     atomic_write_text(out / "labels.csv", buffer.getvalue())

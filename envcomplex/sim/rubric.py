@@ -45,7 +45,7 @@ unpredictable from everything else (a 71 % ceiling on accuracy). The condition s
 matters where it should: to a pixel detector, whose detections it degrades.
 
 What this is not: people's judgement. The rubric rewards what it measures (traffic, gaps,
-closing speeds, manoeuvres, visibility); it knows nothing of pedestrians, signs or road
+closing speeds, manoeuvres, crashes); it knows nothing of pedestrians, signs or road
 works, which highway-env does not simulate.
 """
 
@@ -198,8 +198,6 @@ def features_score(features: Mapping[str, float]) -> float:
 
 def window_score(frames: Sequence[SceneFrame]) -> float:
     """The rubric's score of a window of frames (see the module docstring)."""
-    if not frames:
-        raise ValueError("window_score needs at least one frame")
     return features_score(window_features(frames))
 
 

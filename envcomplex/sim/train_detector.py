@@ -145,8 +145,8 @@ def make_frames(
     frame_size: tuple[int, int] = FRAME_SIZE,
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``, drawn at
-    ``frame_size`` (640x360, the dashcam's default; ComplexityObservation draws the YOLO's
-    frames at its input size, 320x180) and letterboxed to the network's input."""
+    ``frame_size`` (640x360, the dashcam's default and what ComplexityObservation draws)
+    and letterboxed to the network's input."""
     settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
     if tuple(frame_size) != FRAME_SIZE:
         settings.append(list(frame_size))
