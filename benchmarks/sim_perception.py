@@ -124,30 +124,28 @@ def main(argv: list[str] | None = None) -> dict:
     figures["yolo_fps_batch12"] = 1e3 / best[2]
     torch.set_num_threads(best[0])
 
-    from envcomplex.sim.train_detector import evaluate, make_frames
+    from envcomplex.sim.train_detector import FRAME_SIZE, evaluate, make_frames
 
     model = load_model()
-    held_out = make_frames(
-        range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
-        14,
-        model.config,
-        args.cache,
-        "heldout",
-    )
-    quality = evaluate(model, held_out, 10.0 * model.config.input_width / 640)
+    cfg = model.config
+
+    def quality_of_frames(frame_size: tuple[int, int]) -> dict:
+        """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed."""
+        held_out = make_frames(
+            range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
+            14,
+            cfg,
+            args.cache,
+            "heldout",
+            frame_size=frame_size,
+        )
+        return evaluate(model, held_out, 10.0 * cfg.input_width / 640)
+
+    quality = quality_of_frames(FRAME_SIZE)
     # the same episodes drawn at the detector's input size (16:9 inside it), which would
     # save ComplexityObservation the drawing of 4x the pixels, if the detector did as well
-    cfg = model.config
     native_size = (cfg.input_width, min(cfg.input_height, round(cfg.input_width * 9 / 16)))
-    native = make_frames(
-        range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
-        14,
-        model.config,
-        args.cache,
-        "heldout",
-        frame_size=native_size,
-    )
-    quality_native = evaluate(model, native, 10.0 * model.config.input_width / 640)
+    quality_native = quality_of_frames(native_size)
     size = "x".join(map(str, native_size))
     for c in CONDITIONS:
         figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
