@@ -1,4 +1,5 @@
-"""Train ComplexityNet on a sample store: AdamW, class weights, early stopping, checkpoints.
+"""Train ComplexityNet on a sample store: AdamW, class weights, a learning rate that drops on
+plateaus, early stopping, checkpoints.
 
     python -m envcomplex.train --data runs/toy-store --out runs/train-toy
 
@@ -52,6 +53,13 @@ class TrainConfig:
     patience: int = field(
         default=6, metadata={"help": "stop after this many epochs without a better val loss"}
     )
+    lr_decay: float = field(
+        default=0.3,
+        metadata={"help": "multiply the learning rate by this on a plateau (1: constant)"},
+    )
+    lr_patience: int = field(
+        default=2, metadata={"help": "epochs without a better val loss that make a plateau"}
+    )
     val_fraction: float = field(
         default=0.15, metadata={"help": "share of videos held out for early stopping"}
     )
@@ -67,10 +75,12 @@ class TrainConfig:
     )
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "patience"):
+        for name in ("epochs", "batch_size", "patience", "lr_patience"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"TrainConfig.{name} must be an int >= 1, got {value!r}")
+        if not 0.0 < self.lr_decay <= 1.0:
+            raise ValueError(f"TrainConfig.lr_decay must be in (0, 1], got {self.lr_decay}")
         if self.lr <= 0 or self.weight_decay < 0 or self.grad_clip < 0:
             raise ValueError(
                 f"TrainConfig needs lr > 0, weight_decay >= 0, grad_clip >= 0, got "
@@ -355,6 +365,7 @@ def fit(
                 "val_accuracy": report.accuracy,
                 "val_macro_recall": report.macro_recall,
                 "samples_per_s": seen / train_s,
+                "lr": optimizer.param_groups[0]["lr"],  # this epoch's
             }
             state["history"].append(row)
             if state["best_val_loss"] is None or val_loss < state["best_val_loss"] - 1e-6:
@@ -362,6 +373,9 @@ def fit(
                 best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
             else:
                 state["bad_epochs"] += 1
+                if state["bad_epochs"] % tc.lr_patience == 0:  # a plateau: a smaller step
+                    for group in optimizer.param_groups:
+                        group["lr"] *= tc.lr_decay
             state["epoch"] = epoch
             _save_checkpoint(ckpt, model, optimizer, best_state, state)
             for key, tag in (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -74,12 +75,31 @@ def test_train_config_rejects_bad_values() -> None:
         TrainConfig(class_weighting="balanced")
     with pytest.raises(ValueError, match="epochs must be an int >= 1"):
         TrainConfig(epochs=0)
+    with pytest.raises(ValueError, match="lr_decay must be in"):
+        TrainConfig(lr_decay=0.0)
+
+
+def test_the_learning_rate_drops_on_every_plateau(toy, tmp_path) -> None:
+    """Every ``lr_patience`` epochs without a better val loss multiply the rate by
+    ``lr_decay``; a better epoch restarts the count."""
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
+    config = model_config_for(toy, **SMALL)
+    tc = TrainConfig(epochs=8, patience=8, lr=5e-2, lr_decay=0.5, lr_patience=1, seed=0)
+    result = fit(toy, train_idx, val_idx, config, tc, tmp_path / "run", progress=False)
+    lr, best = 5e-2, math.inf
+    for row in result.history:
+        assert row["lr"] == pytest.approx(lr)
+        if row["val_loss"] < best - 1e-6:
+            best = row["val_loss"]
+        else:
+            lr *= 0.5
+    assert result.history[-1]["lr"] < 5e-2  # some epoch was no better
 
 
 def test_learns_the_toy_store_to_95_percent_on_held_out_videos(toy, tmp_path) -> None:
     train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
     config = model_config_for(toy, **SMALL)
-    tc = TrainConfig(epochs=25, patience=25, lr=5e-3, seed=0)
+    tc = TrainConfig(epochs=25, patience=25, lr=5e-3, lr_decay=1.0, seed=0)
     result = fit(toy, train_idx, val_idx, config, tc, tmp_path / "run", progress=False)
     accuracy = (predict_indices(result.model, toy, val_idx).argmax(1) == toy.labels[val_idx]).mean()
     assert accuracy >= 0.95
