@@ -4,12 +4,14 @@ The wrapper runs the paper's perception online inside a highway-env environment.
 every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 
 - records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
-- measures the scene for the rubric (:class:`SceneObserver`), the "simulated volunteer";
 - at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
   (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
   (at the detector's ``frame_size`` if it declares one, else 640x360: the shipped YOLO was
   trained on 640x360 frames shrunk to its input, and frames drawn at 320x180 cost it 6
-  points of day mAP@0.5, measured by ``benchmarks.sim_perception``).
+  points of day mAP@0.5, measured by ``benchmarks.sim_perception``). The rubric, the
+  "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
+  same keyframe, whatever the detector (and also without a classifier), so
+  ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.
 
 At the end of every policy step the keyframes it took (2 or 3) are finished together:
 one batched detection of their frames, their heat maps, and one batched run of the
@@ -41,7 +43,8 @@ from envcomplex.model import ComplexityNet, IncrementalEncoder
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook
-from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, SceneObserver, score_to_level, window_score
+from envcomplex.sim.oracle import OracleDetector
+from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, keyframe_view, score_to_level, window_score
 
 FEATURES = ("probs", "level")
 DEFAULT_IMAGE_SIZE = (640, 360)
@@ -74,8 +77,9 @@ class ComplexityObservation(gym.Wrapper):
             thread is several times faster for this batch-1 inference on a busy 2-core
             machine (4 ms instead of 50 ms a step); SB3's small MLPs lose nothing either.
 
-    ``info["complexity"]`` is ``{"level": int, "probs": [5 floats], "expected": float}``
-    and ``info["complexity_true"]`` the rubric's level of the same window.
+    ``info["complexity"]`` is ``{"level": int, "probs": [5 floats], "expected": float}``,
+    ``info["complexity_true"]`` the rubric's level of the same window and
+    ``info["complexity_true_score"]`` its score.
 
     Example:
         >>> import highway_env  # doctest: +SKIP
@@ -141,13 +145,23 @@ class ComplexityObservation(gym.Wrapper):
             self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
             self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
+        self.n_keyframes = int(round(self.keyframe_hz * self.window_s))
+        if self.n_keyframes < 1:
+            raise ValueError(
+                f"keyframe_hz * window_s gives no keyframe: {keyframe_hz} * {window_s}"
+            )
+        # the rubric's keyframe measurements; the oracle's boxes are its ground truth
+        self._views: deque = deque(maxlen=self.n_keyframes)
+        self._oracle: OracleDetector | None = None
+        if self._renderer is None and not (
+            self.perceives and isinstance(self.detector, OracleDetector)
+        ):
+            self._oracle = OracleDetector(*self.image_size)
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
         self.recorder = DynamicsRecorder(env, max_samples=n_sim)
         self._hook = SimulationStepHook(env, self._after_simulation_step)
-        self._observer = SceneObserver()
-        self._scene: deque = deque(maxlen=n_sim - 1)
         self._t_s = 0.0
         self._next_keyframe_s = 0.0
         self._initial_sample = np.zeros(4, np.float32)
@@ -177,8 +191,7 @@ class ComplexityObservation(gym.Wrapper):
 
     def _after_simulation_step(self, env: Any, dt: float) -> None:
         self._t_s += dt
-        self._scene.append(self._observer.observe(env, dt))
-        while self.perceives and self._t_s >= self._next_keyframe_s - 1e-9:
+        while self._t_s >= self._next_keyframe_s - 1e-9:
             self._take_keyframe()
 
     def _dynamics_window(self) -> np.ndarray:
@@ -199,11 +212,19 @@ class ComplexityObservation(gym.Wrapper):
 
     def _take_keyframe(self) -> None:
         """What must be taken now, while the simulation is in this state: the frame for a
-        pixel detector, the boxes for one that reads the simulator."""
-        if self.detector.needs_pixels:
-            self._pending.append(self._renderer.render(self.env))
+        pixel detector, the boxes for one that reads the simulator, and the rubric's
+        measurement of the oracle's boxes."""
+        if self._renderer is not None:  # a pixel detector: the oracle's boxes come along
+            frame, truth = self._renderer.render_with_objects(self.env)
+            self._pending.append(frame)
+        elif self._oracle is None:  # the oracle is the detector
+            truth = self.detector.detect_env(self.env)
+            self._pending.append(truth)
         else:
-            self._pending.append(self.detector.detect_env(self.env))
+            truth = self._oracle.detect_env(self.env)
+            if self.perceives:
+                self._pending.append(self.detector.detect_env(self.env))
+        self._views.append(keyframe_view(truth.boxes, self.image_size))
         self._next_keyframe_s += 1.0 / self.keyframe_hz
 
     def _finish_keyframes(self) -> None:
@@ -234,9 +255,11 @@ class ComplexityObservation(gym.Wrapper):
         return np.asarray(feature, np.float32), info
 
     def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
-        info["complexity_true"] = score_to_level(
-            window_score(list(self._scene)), self.rubric_thresholds
-        )
+        views = list(self._views)
+        views = [views[0]] * (self.n_keyframes - len(views)) + views  # as the classifier pads
+        score = window_score(views, crashed=bool(self.env.unwrapped.vehicle.crashed))
+        info["complexity_true"] = score_to_level(score, self.rubric_thresholds)
+        info["complexity_true_score"] = score
         out = {"kinematics": obs}
         if self.perceives:
             out["complexity"], info["complexity"] = self._predicted()
@@ -248,17 +271,14 @@ class ComplexityObservation(gym.Wrapper):
         if self.encoder is not None:
             self.encoder.reset()
         self._pending.clear()
-        self._observer.reset()
-        self._scene.clear()
+        self._views.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0
         obs, info = self.env.reset(seed=seed, options=options)
         if self._renderer is not None:
             self._renderer.condition = self.condition
         ego = self.env.unwrapped.vehicle
         self._initial_sample = np.array([0.0, ego.speed, 0.0, 0.0], np.float32)  # at rest: no a
-        self._scene.append(self._observer.observe(self.env, 1.0 / self.sim_hz))
-        if self.perceives:
-            self._take_keyframe()
+        self._take_keyframe()
         return self._observation(obs, info), info
 
     def step(self, action: Any):

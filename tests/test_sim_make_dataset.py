@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -312,18 +313,39 @@ def test_a_drive_too_short_is_listed_and_leaves_nothing(
     assert not list((out / "videos" / "train").iterdir())
 
 
-def test_stored_features_are_rescored_by_the_current_rubric() -> None:
-    from envcomplex.sim.rubric import features_score
+def test_scores_are_the_rubric_of_the_stored_keyframe_boxes(tiny: Path) -> None:
+    """A segment's features are the rubric's measurement of the boxes of exactly the 12
+    frames prepare takes (keyframe_indices), and its score features_score of them."""
+    from envcomplex.data.keyframes import keyframe_indices
+    from envcomplex.sim.rubric import features_score, keyframe_view, window_features
 
-    features = {
-        "n_in_view": 4.0,
-        "min_gap_m": 10.0,
-        "min_ttc_s": 100.0,
-        "rel_speed": 2.0,
-        "lane_changes": 1.0,
-        "hard_brake_s": 0.0,
-        "crashed": 0.0,
-    }
-    stale = {"score": 123.0, "features": features}  # written by an older rubric
-    assert md.segment_score(stale) == pytest.approx(features_score(features))
-    assert md.segment_score({"score": 2.5}) == 2.5  # no features: its own score
+    frames = json.loads((tiny / "boxes" / f"{NAMES[0]}.json").read_text())["frames"]
+    segment = _records(tiny)[0]["segments"][1]
+    views = []
+    for i in keyframe_indices(segment["start_s"], segment["end_s"], 30):
+        labels = frames[i]["labels"]
+        boxes = np.array([[lab["box2d"][c] for c in ("x1", "y1", "x2", "y2")] for lab in labels])
+        views.append(keyframe_view(boxes.reshape(-1, 4), (160, 90)))
+    assert segment["features"] == pytest.approx(window_features(views, crashed=False))
+    assert segment["score"] == pytest.approx(features_score(segment["features"]))
+
+
+def test_a_rerun_rescores_stale_score_files_from_the_boxes(tiny: Path, tmp_path: Path) -> None:
+    """Score files written by an older rubric (other features, another score) are rescored
+    from the stored boxes by the next run, which drives nothing again."""
+    out = tmp_path / "ds"
+    shutil.copytree(tiny, out)
+    labels = (out / "labels.csv").read_text()
+    path = out / "scores" / f"{NAMES[1]}.json"
+    fresh = json.loads(path.read_text())
+    stale = {**fresh, "segments": [dict(s) for s in fresh["segments"]]}
+    for s in stale["segments"]:
+        s["score"], s["features"] = 123.0, {"n_in_view": 4.0, "crashed": 0.0}
+    path.write_text(json.dumps(stale))
+    (out / "labels.csv").write_text("video,start_s,end_s,complexity,driving\n")
+    assert md.main([*TINY, "--out", str(out)]) == 0
+    assert json.loads(path.read_text())["segments"] == fresh["segments"]
+    assert (out / "labels.csv").read_text() == labels
+    (out / "boxes" / f"{NAMES[1]}.json").unlink()
+    with pytest.raises(ValueError, match="boxes.*missing"):
+        md.rescore(out, stale, md.DatasetConfig(seconds=8, width=160, height=90))

@@ -1,4 +1,4 @@
-"""Tests of envcomplex.sim.rubric: the measured scene, the score, levels and calibration."""
+"""Tests of envcomplex.sim.rubric: keyframe measurements, the score, levels, calibration."""
 
 from __future__ import annotations
 
@@ -10,57 +10,61 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
+from envcomplex.sim.oracle import OracleDetector
 from envcomplex.sim.rubric import (
     FEATURE_NAMES,
-    MAX_TTC_S,
     TABLE_II_FREQUENCIES,
-    VIEW_RANGE_M,
-    SceneFrame,
-    SceneObserver,
+    KeyframeView,
     calibrate_thresholds,
     features_score,
+    keyframe_view,
     score_to_level,
     window_features,
     window_score,
 )
 
-QUIET = SceneFrame(0, math.inf, math.inf, 0.0, 0, 0.0, False)
+SIZE = (640, 360)
+EMPTY = KeyframeView(0.0, 0.0)
 
 
-def frame(**changes) -> SceneFrame:
-    return SceneFrame(**{**QUIET.to_dict(), **changes})
+def test_keyframe_view_counts_by_height_and_sums_areas() -> None:
+    assert keyframe_view(np.zeros((0, 4)), SIZE) == EMPTY
+    whole = [0, 0, 64, 10]  # 10 px = 1/36 of 360: one whole object; 640 px^2
+    half = [100, 100, 110, 105]  # 5 px high: half an object
+    tall = [0, 0, 320, 180]  # counts once, covers a quarter of the image
+    v = keyframe_view(np.array([whole, half, tall], float), SIZE)
+    assert v.traffic == pytest.approx(2.5)
+    assert v.coverage == pytest.approx((640 + 50 + 320 * 180) / (640 * 360))
+    # resolution-free: the same scene at 1280x720
+    assert keyframe_view(np.array([whole, half, tall]) * 2.0, (1280, 720)) == pytest.approx(v)
+    with pytest.raises(ValueError, match="image_size"):
+        keyframe_view(np.zeros((0, 4)), (0, 360))
 
 
 def test_score_terms_by_hand() -> None:
-    assert window_score([QUIET]) == 0.0
-    assert window_score([frame(n_in_view=8)]) == pytest.approx(1.0)
-    assert window_score([frame(min_gap_m=10.0)]) == pytest.approx(0.5)
-    assert window_score([frame(min_ttc_s=2.5)]) == pytest.approx(0.5)
-    assert window_score([frame(rel_speed=10.0)]) == pytest.approx(0.5)
-    assert window_score([frame(lane_changes=1), frame(lane_changes=1)]) == pytest.approx(0.5)
-    assert window_score([frame(hard_brake_s=0.6)]) == pytest.approx(0.3)
-    assert window_score([frame(hard_brake_s=9.0)]) == pytest.approx(1.0)  # capped at 2 s
-    assert window_score([QUIET, frame(crashed=True)]) == pytest.approx(2.0)
-    # means over the window for counts and speeds, worst case for gaps and TTC
-    assert window_score([frame(n_in_view=8), QUIET]) == pytest.approx(0.5)
-    assert window_score([frame(min_gap_m=0.0), QUIET]) == pytest.approx(1.0)
+    assert window_score([EMPTY], crashed=False) == 0.0
+    assert window_score([KeyframeView(3.0, 0.0)], crashed=False) == pytest.approx(1.0)
+    assert window_score([KeyframeView(0.0, 0.03)], crashed=False) == pytest.approx(1.0)
+    assert window_score([EMPTY], crashed=True) == pytest.approx(2.0)
+    # means over the keyframes
+    assert window_score([KeyframeView(6.0, 0.0), EMPTY], crashed=False) == pytest.approx(1.0)
+    # approach: the coverage's mean growth per keyframe, where it grows
+    views = [KeyframeView(0.0, c) for c in (0.0, 0.004, 0.0)]  # up 0.004, then down
+    f = window_features(views, crashed=False)
+    assert f["approach"] == pytest.approx(0.002) and f["coverage"] == pytest.approx(0.004 / 3)
+    assert features_score(f) == pytest.approx(1.0 + (0.004 / 3) / 0.03)
+    assert window_features(views[::-1], crashed=False)["approach"] == pytest.approx(0.002)
+    assert window_features([views[0]], crashed=False)["approach"] == 0.0
 
 
-def test_window_features_are_finite_and_score_like_the_frames() -> None:
-    frames = [frame(n_in_view=3, min_gap_m=12.0, lane_changes=1), QUIET, frame(crashed=True)]
-    f = window_features(frames)
-    assert tuple(f) == FEATURE_NAMES
-    assert f["n_in_view"] == pytest.approx(1.0) and f["min_gap_m"] == 12.0
-    assert f["min_ttc_s"] == MAX_TTC_S and f["crashed"] == 1.0  # capped: JSON-safe
-    assert window_features([QUIET])["min_gap_m"] == VIEW_RANGE_M
-    assert features_score(f) == pytest.approx(window_score(frames))
+def test_window_features_are_what_features_score_takes() -> None:
+    f = window_features([KeyframeView(1.0, 0.01)] * 12, crashed=True)
+    assert tuple(f) == FEATURE_NAMES and f["crashed"] == 1.0
+    assert features_score(f) == pytest.approx(window_score([KeyframeView(1.0, 0.01)] * 12, True))
     with pytest.raises(ValueError, match="miss"):
-        features_score({"n_in_view": 1.0})
-
-
-def test_score_rejects_bad_input() -> None:
-    with pytest.raises(ValueError, match="at least one frame"):
-        window_score([])
+        features_score({"traffic": 1.0})
+    with pytest.raises(ValueError, match="at least one keyframe"):
+        window_score([], crashed=False)
 
 
 def test_levels_and_threshold_checks() -> None:
@@ -116,56 +120,26 @@ def scene():
     return env, ego, place
 
 
-def test_observer_measures_gap_ttc_and_view(scene) -> None:
-    env, ego, place = scene
-    lane = ego.lane_index[2]
-    place(20.0, lane, 20.0)  # 20 m ahead in the ego's lane, 5 m/s slower
-    place(-45.0, lane, 25.0)  # behind, beyond 40 m: not in view, not closing, not near
-    f = SceneObserver().observe(env, dt=0.2)
-    assert f.n_in_view == 1
-    assert f.min_gap_m == pytest.approx(20.0 - 5.0)  # centre distance minus two half lengths
-    assert f.min_ttc_s == pytest.approx(15.0 / 5.0)
-    assert f.rel_speed == pytest.approx(5.0)  # the 40 m neighbourhood: only the one ahead
-    assert (f.lane_changes, f.hard_brake_s, f.crashed) == (0, 0.0, False)
+def view(env) -> KeyframeView:
+    return keyframe_view(OracleDetector(*SIZE).detect_env(env).boxes, SIZE)
 
 
-def test_observer_judges_only_what_the_dashcam_shows(scene) -> None:
+def test_the_rubric_judges_only_what_the_dashcam_shows(scene) -> None:
     env, ego, place = scene
+    assert view(env) == EMPTY
     lane = ego.lane_index[2]
     place(-12.0, lane, 35.0)  # right behind, closing in fast: the camera does not see it
-    lanes = env.unwrapped.config["lanes_count"]
-    v = place(2.0, (lane + 1) % lanes, 25.0)  # beside, outside the field of view
-    f = SceneObserver().observe(env, dt=0.2)
-    assert (f.n_in_view, f.min_gap_m, f.min_ttc_s, f.rel_speed) == (0, math.inf, math.inf, 0.0)
-    observer = SceneObserver()
-    observer.observe(env, dt=0.2)
-    v.speed -= 1.0  # it brakes hard, out of view
-    assert observer.observe(env, dt=0.2).hard_brake_s == 0.0
-
-
-def test_observer_counts_lane_changes_and_hard_braking(scene) -> None:
-    env, ego, place = scene
-    other_lane = (ego.lane_index[2] + 1) % env.unwrapped.config["lanes_count"]
-    v = place(15.0, other_lane, 25.0)
-    observer = SceneObserver()
-    observer.observe(env, dt=0.2)
-    v.lane_index = (v.lane_index[0], v.lane_index[1], ego.lane_index[2])  # it cuts in
-    v.speed -= 1.0  # -5 m/s² over 0.2 s
-    f = observer.observe(env, dt=0.2)
-    assert (f.lane_changes, f.hard_brake_s) == (1, pytest.approx(0.2))  # one vehicle, 0.2 s
-    f = observer.observe(env, dt=0.2)  # nothing new happened since
-    assert (f.lane_changes, f.hard_brake_s) == (0, 0.0)
-    observer.reset()
-    assert observer.observe(env, dt=0.2).lane_changes == 0
-    with pytest.raises(ValueError, match="dt must be positive"):
-        observer.observe(env, dt=0.0)
-
-
-def test_empty_road(scene) -> None:
-    env, _, _ = scene
-    f = SceneObserver().observe(env, dt=0.2)
-    assert (f.n_in_view, f.min_gap_m, f.min_ttc_s) == (0, math.inf, math.inf)
-    assert window_score([f]) == 0.0
+    assert view(env) == EMPTY
+    lead = place(20.0, lane, 20.0)
+    seen = view(env)
+    assert seen.traffic == pytest.approx(1.0) and seen.coverage > 0
+    place(40.0, lane, 20.0)  # hidden behind the lead: the oracle drops it
+    assert view(env) == pytest.approx(seen)
+    lead.position = lead.position - np.array([10.0, 0.0])  # the lead 10 m nearer
+    nearer = view(env)
+    assert nearer.coverage > 2 * seen.coverage  # it grows with the square of nearness
+    f = window_features([seen, nearer], crashed=False)
+    assert f["approach"] == pytest.approx(nearer.coverage - seen.coverage)
 
 
 def test_simulated_windows_are_reproducible_and_calibratable() -> None:

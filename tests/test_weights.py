@@ -10,7 +10,7 @@ import pytest
 
 import envs  # noqa: F401
 from envcomplex.model import WEIGHTS_DIR, ComplexityConfig, ComplexityNet
-from envcomplex.sim.rubric import DEFAULT_THRESHOLDS
+from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, FEATURE_NAMES
 
 META = WEIGHTS_DIR / "complexity-sim.json"
 
@@ -23,6 +23,7 @@ def test_complexity_sim_says_what_it_is_and_how_it_was_made() -> None:
     assert isinstance(meta["seed"], int)
     # the env's rubric cuts levels where the training labels were cut
     assert tuple(meta["rubric_thresholds"]) == pytest.approx(DEFAULT_THRESHOLDS, abs=1e-4)
+    assert meta["rubric_features"] == list(FEATURE_NAMES)  # trained on this rubric's labels
     accuracy = meta["evaluation"]["summary"]["ComplexityNet"]["folds"]["accuracy"]["mean"]
     assert 0.0 < accuracy <= 1.0
     assert (WEIGHTS_DIR / "complexity-sim.safetensors").stat().st_size < 10 * 2**20

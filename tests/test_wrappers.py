@@ -191,3 +191,29 @@ def test_dynamics_window_uses_the_stores_left_positive_frame(weights) -> None:
     assert yaw[np.argmax(np.abs(yaw))] > 0.5
     raw = wrapper.recorder.samples[:, 3]  # the recorder's own frame: to the right
     assert raw[np.argmax(np.abs(raw))] < -0.5
+
+
+def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights) -> None:
+    """``complexity_true`` is the rubric of the oracle's boxes in the window's keyframes (the
+    first repeated until the window is full, as the classifier's), with any detector and
+    without a classifier."""
+    from envcomplex.sim.oracle import OracleDetector
+    from envcomplex.sim.rubric import keyframe_view, window_score
+
+    runs = {}
+    for name, kwargs in {
+        "none": {"classifier": None},
+        "oracle": {"classifier": weights},
+        "yolo": {"classifier": weights, "detector": "yolo"},
+    }.items():
+        env = gym.make("ComplexityHighway-v0", **kwargs)
+        _, info = env.reset(seed=5)
+        first = keyframe_view(OracleDetector().detect_env(env).boxes, (640, 360))
+        assert info["complexity_true_score"] == pytest.approx(window_score([first] * 12, False))
+        scores = [info["complexity_true_score"]]
+        for _ in range(3):
+            *_, info = env.step(1)
+            scores.append(info["complexity_true_score"])
+        runs[name] = scores
+    assert runs["none"] == runs["oracle"] == runs["yolo"]
+    assert len(set(runs["none"])) > 1  # the window moves

@@ -34,7 +34,6 @@ import numpy as np
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook
 from envcomplex.sim.phone import Track
-from envcomplex.sim.rubric import SceneFrame, SceneObserver, features_score, window_features
 from envcomplex.sim.scenario import ScenarioRandomization
 
 EGO_KINDS = ("idm", "random", "scripted")
@@ -77,44 +76,40 @@ class DriveConfig:
 
 @dataclass(frozen=True)
 class Segment:
-    """One segment of a drive: its rubric score, the features it is made of, and whether the
-    ego moved."""
+    """One segment of a drive: whether the ego moved, and whether it has crashed by the end
+    (a crashed ego stays crashed: the wreck is in view through the aftermath)."""
 
     start_s: float
     end_s: float
-    score: float
     driving: int
-    features: dict[str, float] = field(default_factory=dict)  # rubric.window_features
+    crashed: bool
 
 
 @dataclass
 class Drive:
-    """What a drive gave: the track, the rubric's per-step scenes and how it ended."""
+    """What a drive gave: the track and how it ended."""
 
     config: DriveConfig
     scenario: dict[str, Any]
     track: Track
-    scenes: list[SceneFrame]  # one per simulation step of the clip
     duration_s: float  # the clip's length [s]
     end_reason: str  # "complete", "crash" or "off road"
     crash_s: float | None
     events: list[tuple[float, str]] = field(default_factory=list)  # the scripted events
 
     def segments(self) -> list[Segment]:
-        """The rubric's score and the driving flag of every whole segment of the clip."""
+        """The driving and crash flags of every whole segment of the clip."""
         per = int(round(self.config.segment_s * self.config.sim_hz))
         out = []
         for j in range(int(round(self.duration_s / self.config.segment_s))):
-            frames = self.scenes[j * per : (j + 1) * per]
+            start_s, end_s = j * self.config.segment_s, (j + 1) * self.config.segment_s
             speeds = self.track.speed_mps[j * per + 1 : (j + 1) * per + 1]
-            features = window_features(frames)
             out.append(
                 Segment(
-                    j * self.config.segment_s,
-                    (j + 1) * self.config.segment_s,
-                    features_score(features),
+                    start_s,
+                    end_s,
                     int(float(np.median(speeds)) >= STANDSTILL_MPS),
-                    features,
+                    self.crash_s is not None and self.crash_s <= end_s + 1e-9,
                 )
             )
         return out
@@ -229,7 +224,7 @@ def make_env(env_id: str, sim_hz: int, seconds: float) -> ScenarioRandomization:
     return ScenarioRandomization(gym.make(env_id, config=config))
 
 
-def _make_idm_ego(env: gym.Env) -> Any:
+def make_idm_ego(env: gym.Env) -> Any:
     from highway_env.vehicle.behavior import IDMVehicle
 
     base = env.unwrapped
@@ -256,16 +251,14 @@ def drive(
         _, info = env.reset(seed=config.seed)
         base = env.unwrapped
         if config.ego == "idm":
-            _make_idm_ego(env)
+            make_idm_ego(env)
         script = (
             None if config.ego == "idm" else _Driver(config.ego, rng, config.seconds, base.vehicle)
         )
         dt = 1.0 / config.sim_hz
         recorder = DynamicsRecorder(env)
-        observer = SceneObserver()
         ego = base.vehicle
         states = [(0.0, *map(float, ego.position), float(ego.heading), float(ego.speed))]
-        scenes: list[SceneFrame] = []
         status = {"end_s": config.seconds, "reason": "complete", "crash_s": None, "stop": False}
 
         def after_step(sim_env: Any, step_dt: float) -> None:
@@ -273,7 +266,6 @@ def drive(
             t = k * dt
             v = sim_env.vehicle
             states.append((t, *map(float, v.position), float(v.heading), float(v.speed)))
-            scenes.append(observer.observe(sim_env, step_dt))
             if script is not None:
                 script.after_step(t, v)
             if v.crashed and status["crash_s"] is None:
@@ -315,7 +307,6 @@ def drive(
             config=config,
             scenario=dict(info["scenario"]),
             track=track,
-            scenes=scenes[:k_end],
             duration_s=duration_s,
             end_reason=status["reason"],
             crash_s=status["crash_s"],
@@ -326,4 +317,13 @@ def drive(
             env.close()
 
 
-__all__ = ["EGO_KINDS", "Drive", "DriveConfig", "DriveError", "Segment", "drive", "make_env"]
+__all__ = [
+    "EGO_KINDS",
+    "Drive",
+    "DriveConfig",
+    "DriveError",
+    "Segment",
+    "drive",
+    "make_env",
+    "make_idm_ego",
+]

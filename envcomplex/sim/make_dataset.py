@@ -11,7 +11,8 @@ written as BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads i
     DIR/info/train/<name>.json    GPS/IMU of a phone on the dashboard (envcomplex.sim.phone)
     DIR/boxes/<name>.json         the oracle's boxes of every frame (prepare --detector labels)
     DIR/scores/<name>.json        the drive: scenario, ego, end, rubric features and score
-                                  per segment (rescored by the current rubric every run)
+                                  per segment (rescored from the boxes by the current
+                                  rubric every run)
     DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
     DIR/rubric.json               the thresholds, level frequencies and score statistics
     DIR/rubric.png                the scores' histogram with the thresholds; levels vs Table II
@@ -25,7 +26,9 @@ drawn once and shown until the next, so at 30 fps every state fills two frames (
 shows the state at ``floor(i * sim_hz / fps) / sim_hz`` s).
 
 Labels are the rubric's (:mod:`envcomplex.sim.rubric`), "the simulated volunteer": every
-4 s segment gets its window score, and the thresholds are calibrated on the scores of
+4 s segment gets the score of the oracle boxes of its 12 keyframes (the frames
+``envcomplex.prepare`` takes, so the labels judge exactly the frames the classifier sees)
+and of whether the ego has crashed, and the thresholds are calibrated on the scores of
 *all* videos so that the level frequencies follow the paper's Table II. Because of that,
 ``labels.csv`` and ``rubric.json`` are rewritten from the per-video score files at the end of
 every run (fewer than 20 segments: the rubric's provisional thresholds are used, and
@@ -60,15 +63,18 @@ import cv2
 import numpy as np
 
 from envcomplex.config import reject_unknown_keys
+from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.sim.drive import EGO_KINDS, DriveConfig, DriveError, drive, make_env
+from envcomplex.sim.drive import EGO_KINDS, DriveConfig, DriveError, Segment, drive, make_env
 from envcomplex.sim.phone import BASE_EPOCH_MS, PhoneModel, phone_info
 from envcomplex.sim.rubric import (
     DEFAULT_THRESHOLDS,
     TABLE_II_FREQUENCIES,
     calibrate_thresholds,
     features_score,
+    keyframe_view,
     score_to_level,
+    window_features,
 )
 
 log = logging.getLogger(__name__)
@@ -146,6 +152,44 @@ def _box_labels(detection: Any) -> list[dict[str, Any]]:
         }
         for box, category in zip(detection.boxes, detection.categories)
     ]
+
+
+def _label_boxes(labels: list[dict[str, Any]]) -> np.ndarray:
+    """The ``(N, 4)`` boxes of one frame's stored labels."""
+    return np.array(
+        [[lab["box2d"][k] for k in ("x1", "y1", "x2", "y2")] for lab in labels], np.float64
+    ).reshape(-1, 4)
+
+
+def score_segments(
+    segments: list[Segment], boxes: list[list[dict[str, Any]]], fps: int, size: tuple[int, int]
+) -> list[dict[str, Any]]:
+    """Each segment's rubric features and score, from the stored boxes (``boxes[i]``: the
+    labels of frame ``i``) of its 12 keyframes, the very frames ``envcomplex.prepare`` takes.
+
+    Raises:
+        ValueError: a keyframe lies beyond the stored frames.
+    """
+    out = []
+    for seg in segments:
+        frames = keyframe_indices(seg.start_s, seg.end_s, fps)
+        if frames[-1] >= len(boxes):
+            raise ValueError(
+                f"segment {seg.start_s:g}-{seg.end_s:g} s needs frame {frames[-1]}, but only "
+                f"{len(boxes)} frames have boxes"
+            )
+        views = [keyframe_view(_label_boxes(boxes[i]), size) for i in frames]
+        features = window_features(views, seg.crashed)
+        out.append(
+            {
+                "start_s": seg.start_s,
+                "end_s": seg.end_s,
+                "score": features_score(features),
+                "driving": seg.driving,
+                "features": features,
+            }
+        )
+    return out
 
 
 def _truncate_video(path: Path, n_frames: int, fps: int, size: tuple[int, int]) -> None:
@@ -243,7 +287,7 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
         "crash_s": result.crash_s,
         "scripted_events": result.events,
         "phone": truth,
-        "segments": [asdict(s) for s in result.segments()],
+        "segments": score_segments(result.segments(), boxes[:n_frames], config.fps, size),
         "seconds": time.perf_counter() - tick,
     }
     atomic_write_json(out / "scores" / f"{name}.json", record)
@@ -274,19 +318,42 @@ def read_records(out: Path, config: DatasetConfig, videos: int) -> list[dict[str
     return records
 
 
-def segment_score(segment: dict[str, Any]) -> float:
-    """A stored segment's rubric score, recomputed from its features by the rubric of this
-    version (files without features keep the score they were written with)."""
-    features = segment.get("features")
-    if not features:
-        return float(segment["score"])
-    return features_score(features)
+def rescore(out: Path, record: dict[str, Any], config: DatasetConfig) -> dict[str, Any]:
+    """``record`` with its segments scored by the rubric of this version, from the video's
+    stored boxes (``DIR/boxes``); its score file is rewritten (atomically) if that changed
+    anything, so that a rubric change relabels a dataset without driving it again.
+
+    Raises:
+        ValueError: the video's box file is missing or too short.
+    """
+    path = out / "boxes" / f"{record['video']}.json"
+    if not path.is_file():
+        raise ValueError(f"{path} is missing: {record['video']} cannot be rescored")
+    boxes = [f["labels"] for f in json.loads(path.read_text(encoding="utf-8"))["frames"]]
+    crash_s = record.get("crash_s")
+    segments = [
+        Segment(
+            s["start_s"],
+            s["end_s"],
+            int(s["driving"]),
+            crash_s is not None and crash_s <= s["end_s"] + 1e-9,
+        )
+        for s in record["segments"]
+    ]
+    try:
+        scored = score_segments(segments, boxes, config.fps, (config.width, config.height))
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from e
+    if scored != record["segments"]:
+        record = {**record, "segments": scored}
+        atomic_write_json(out / "scores" / f"{record['video']}.json", record)
+    return record
 
 
 def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
     scores = np.array(
-        [segment_score(s) for r in records for s in r["segments"]],
+        [s["score"] for r in records for s in r["segments"]],
         dtype=float,
     )
     calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
@@ -297,7 +364,7 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     levels = []
     for r in records:
         for s in r["segments"]:
-            level = score_to_level(segment_score(s), thresholds)
+            level = score_to_level(s["score"], thresholds)
             levels.append(level)
             w.writerow((r["video"], f"{s['start_s']:g}", f"{s['end_s']:g}", level, s["driving"]))
     atomic_write_text(out / "labels.csv", buffer.getvalue())
@@ -513,7 +580,7 @@ def main(argv: list[str] | None = None) -> int:
         _write_failed(failed_path, failed)
         with contextlib.suppress(OSError):  # only when empty: nothing half-made is lost
             (out / ".tmp").rmdir()
-    records = read_records(out, config, args.videos)
+    records = [rescore(out, r, config) for r in read_records(out, config, args.videos)]
     summary = write_labels(out, records)
     wall = time.perf_counter() - start
     print(
@@ -532,6 +599,8 @@ __all__ = [
     "make_video",
     "plot_scores",
     "read_records",
+    "rescore",
+    "score_segments",
     "video_name",
     "video_plan",
     "write_labels",

@@ -1,51 +1,54 @@
 """The "simulated volunteer": a complexity level 0..4 for each window of simulated driving.
 
 BDD100K's labels came from people watching the videos (the paper's Table III); in the
-simulator a documented rubric stands in for them, computed from the simulator's ground
-truth rather than from pixels. The volunteers watched the dashcam, so the rubric judges
-what the dashcam shows: every measurement is of the vehicles *in the camera's view*
-(ahead, inside the field of view, half-angle 32° as a 1020 px focal length on a 1280 px
-image, and within 80 m), plus the ego's own hard braking and crash, which the video's
-motion shows. At every simulation step :class:`SceneObserver` measures, in the ego's frame:
+simulator a documented rubric stands in for them. The volunteers watched the dashcam, so
+the rubric judges what the dashcam shows, exactly: the simulator's ground truth of every
+object the camera sees (the oracle's boxes, :class:`~envcomplex.sim.oracle.OracleDetector`:
+visible extents, occluded objects removed) in the window's 12 keyframes, and whether the
+ego has crashed. In each keyframe :func:`keyframe_view` measures
 
-- ``n_in_view``: vehicles in view;
-- ``min_gap_m``: the bumper-to-bumper gap to the nearest vehicle in view in the ego's
-  corridor (``|lateral offset| < 2.5 m``);
-- ``min_ttc_s``: the smallest time-to-collision in that corridor (vehicles closing in);
-- ``rel_speed``: the mean |longitudinal speed difference| of vehicles in view within 40 m;
-- ``lane_changes``: lane changes of vehicles in view within 50 m since the previous step;
-- ``hard_brake_s``: vehicle-seconds of hard braking (deceleration below -3 m/s²) of those
-  vehicles and of the ego since the previous step (a time, not a count of steps, so that a
-  5 Hz and a 15 Hz simulation of the same braking score the same);
-- ``crashed``: the ego has collided.
+- ``traffic``: the objects in view, each box counted in proportion to its height up to one
+  whole object at 1/36 of the image height (10 px at 360 px: a car nearer than about 75 m),
+  so that a car growing out of the distance enters the count smoothly;
+- ``coverage``: the share of the image their boxes cover (overlaps summed), which grows
+  with the number of objects and, quadratically, with their nearness.
 
-:func:`window_features` reduces a window of steps to these seven numbers (means of counts
-and speeds, worst cases of gaps and TTC, sums of events; the dataset maker stores them per
-segment, so a dataset can be relabelled without driving again), and :func:`window_score`
-turns them into one score,
+:func:`window_features` reduces a window of keyframes to four numbers (the dataset maker
+stores them per segment, so a dataset can be relabelled without driving it again):
+``traffic`` and ``coverage`` averaged over the keyframes, ``approach``, the mean growth of
+the coverage from one keyframe to the next where it grows (traffic closing in: the ego
+catching up, a vehicle cutting in, braking ahead), and ``crashed``. The score is
 
-    score =  mean(n_in_view) / 8
-           + max(clip((20 m - gap) / 20 m, 0, 1))
-           + max(clip((5 s - ttc) / 5 s, 0, 1))
-           + 0.5 * mean(rel_speed) / (10 m/s)
-           + 0.5 * min(lane changes, 4) / 2
-           + 0.5 * min(hard braking, 2 s) / (1 s)
-           + 2 * crashed,
+    score = traffic / 3 + coverage / 0.03 + approach / 0.002 + 2 * crashed,
 
-and :func:`score_to_level` cuts it at four thresholds. :func:`calibrate_thresholds` places
-them so that the levels of a dataset follow the paper's Table II (32.8 / 44.8 / 18.6 / 3.2 /
-0.5 %); the dataset maker calibrates on its own windows and records the thresholds.
+three terms of about the same spread on the shipped dataset (standard deviations 0.5, 1.0
+and 1.8; ``approach`` has the long tail that makes the rare levels 3 and 4), and
+:func:`score_to_level` cuts it at four thresholds. :func:`calibrate_thresholds` places them
+so that the levels of a dataset follow the paper's Table II (32.8 / 44.8 / 18.6 / 3.2 /
+0.5 %); the dataset maker calibrates on its own segments and records the thresholds.
 
-The weather and the light are not in the score, although the volunteers saw them: the
-paper's network perceives a scene only through its detections' heat map and the ego's
-dynamics, so with the oracle detector (the boxes are the same by day and by night) a
-condition term could not be learnt at all. Measured on the first 700 segments of the
-shipped dataset, a condition term of 0.4 (rain) and 0.6 (night) made 29 % of the levels
-unpredictable from everything else (a 71 % ceiling on accuracy). The condition still
-matters where it should: to a pixel detector, whose detections it degrades.
+Why these measurements (measured on the 7,833 segments of the shipped dataset):
 
-What this is not: people's judgement. The rubric rewards what it measures (traffic, gaps,
-closing speeds, manoeuvres, crashes); it knows nothing of pedestrians, signs or road
+- An earlier rubric scored the simulator's full state: gaps, time-to-collision, relative
+  speeds, lane changes and hard braking of every vehicle in the field of view. Occluded
+  vehicles, which no detector reports, and other vehicles' hard braking, which 3
+  keyframes a second barely show, made up most of its variance; ComplexityNet reached
+  77 % 5-fold accuracy on it.
+- The network sees a keyframe only as a heat map at 128x72, which rounds every box out to
+  whole cells of 5 px. Scored from those rounded boxes instead of the exact ones, a rubric
+  built on per-keyframe extremes (the nearest vehicle's size, its largest growth) kept only
+  77 % of its levels; this one, built on means over the keyframes, keeps 96.8 %. That is the
+  ceiling of any classifier on heat maps, and why the rubric measures means.
+- The weather and the light are not in the score, although the volunteers saw them: with
+  the oracle detector (the boxes are the same by day and by night) a condition term could
+  not be learnt at all; it made 29 % of the levels unpredictable. The condition still
+  matters where it should: to a pixel detector, whose detections it degrades.
+- The ego's own dynamics enter through what they do to the view (braking opens the
+  coverage, catching up closes it) and through a crash; the network's dynamics branch
+  sees them directly.
+
+What this is not: people's judgement. The rubric rewards what it measures (objects in view,
+their nearness, traffic closing in, crashes); it knows nothing of pedestrians, signs or road
 works, which highway-env does not simulate.
 """
 
@@ -53,7 +56,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -61,118 +64,55 @@ import numpy as np
 TABLE_II_FREQUENCIES = (0.3284, 0.4483, 0.1859, 0.0323, 0.0052)  # paper, levels 0..4
 # The thresholds of the shipped classifier's labels: calibrated to Table II on the 7,833
 # segments of its dataset (`python -m envcomplex.sim.make_dataset --videos 786 --seed 0`,
-# DIR/rubric.json), which gave 32.85 / 44.82 / 18.59 / 3.23 / 0.51 %. Other datasets
-# calibrate their own; `python -m envcomplex.sim.rubric` calibrates on quick simulated windows.
-DEFAULT_THRESHOLDS = (0.4284, 0.8175, 2.1452, 3.4683)
+# DIR/rubric.json). Other datasets calibrate their own; `python -m envcomplex.sim.rubric`
+# calibrates on quick simulated windows.
+DEFAULT_THRESHOLDS = (2.0008, 5.4237, 9.0623, 13.5495)
 
-VIEW_HALF_ANGLE_RAD = math.atan(640 / 1020)  # about 32°
-VIEW_RANGE_M = 80.0
-CORRIDOR_HALF_WIDTH_M = 2.5
-NEAR_M = 40.0
-EVENT_RANGE_M = 50.0
-HARD_BRAKE_MS2 = -3.0
-MAX_TTC_S = 100.0  # what window_features reports when nothing closes in
+WHOLE_OBJECT_HEIGHT = 1 / 36  # of the image height: a box this tall counts as one object
+TRAFFIC_UNIT = 3.0  # objects
+COVERAGE_UNIT = 0.03  # share of the image
+APPROACH_UNIT = 0.002  # share of the image per keyframe
+CRASH_POINTS = 2.0
 
 
 @dataclass(frozen=True)
-class SceneFrame:
-    """What the rubric measures at one simulation step."""
+class KeyframeView:
+    """What the rubric measures in one keyframe (see the module docstring)."""
 
-    n_in_view: int
-    min_gap_m: float
-    min_ttc_s: float
-    rel_speed: float  # [m/s]
-    lane_changes: int
-    hard_brake_s: float  # [vehicle-s]
-    crashed: bool
-
-    def to_dict(self) -> dict:
-        return asdict(self)
+    traffic: float  # objects in view, counted by their height
+    coverage: float  # share of the image their boxes cover
 
 
-class SceneObserver:
-    """Measures :class:`SceneFrame` s step by step; remembers each vehicle's last lane and
-    speed to count lane changes and hard braking. Call :meth:`reset` at every episode."""
-
-    def __init__(self) -> None:
-        self._last: dict[int, tuple[tuple, float]] = {}
-
-    def reset(self) -> None:
-        self._last.clear()
-
-    def observe(self, env: gym.Env, dt: float) -> SceneFrame:
-        """Measure the scene of ``env`` now; ``dt`` [s] is the time since the last call."""
-        if dt <= 0:
-            raise ValueError(f"dt must be positive, got {dt}")
-        base = env.unwrapped
-        ego = base.vehicle
-        others = [v for v in base.road.vehicles if v is not ego]
-        lane_changes = hard_brakes = 0  # hard_brakes: vehicles braking hard now
-        last = self._last.get(id(ego))
-        if last is not None and (ego.speed - last[1]) / dt < HARD_BRAKE_MS2:
-            hard_brakes += 1
-        memory = {id(ego): (tuple(ego.lane_index), float(ego.speed))}
-        if not others:
-            self._last = memory
-            return SceneFrame(0, math.inf, math.inf, 0.0, 0, hard_brakes * dt, bool(ego.crashed))
-        c, s = math.cos(ego.heading), math.sin(ego.heading)
-        positions = np.array([v.position for v in others]) - ego.position
-        dx = positions[:, 0] * c + positions[:, 1] * s  # (N,) ahead of the ego [m]
-        dy = -positions[:, 0] * s + positions[:, 1] * c  # (N,) to its left [m]
-        headings = np.array([v.heading for v in others])
-        speeds = np.array([v.speed for v in others])
-        v_long = speeds * np.cos(headings - ego.heading)  # (N,) along the ego's heading
-        distance = np.hypot(dx, dy)
-        in_view = (
-            (dx > 0) & (dx <= VIEW_RANGE_M) & (np.abs(dy) <= dx * math.tan(VIEW_HALF_ANGLE_RAD) + 1)
-        )
-        corridor = in_view & (np.abs(dy) < CORRIDOR_HALF_WIDTH_M)
-        lengths = np.array([v.LENGTH for v in others])
-        gap = dx - (lengths + ego.LENGTH) / 2
-        closing = ego.speed - v_long  # [m/s], positive when the ego closes in
-        ttc = np.where(
-            corridor & (closing > 0.1), np.maximum(gap, 0) / np.maximum(closing, 0.1), np.inf
-        )
-        near = in_view & (distance < NEAR_M)
-        seen = (in_view & (distance < EVENT_RANGE_M)).tolist()
-        for v, watched in zip(others, seen):
-            lane, speed = tuple(v.lane_index), float(v.speed)
-            previous = self._last.get(id(v))
-            if previous is not None and watched:
-                before = previous[0]
-                lane_changes += int(before[:2] == lane[:2] and before[2] != lane[2])
-                hard_brakes += int((speed - previous[1]) / dt < HARD_BRAKE_MS2)
-            memory[id(v)] = (lane, speed)
-        self._last = memory
-        return SceneFrame(
-            n_in_view=int(in_view.sum()),
-            min_gap_m=float(gap[corridor].min()) if corridor.any() else math.inf,
-            min_ttc_s=float(ttc.min()),
-            rel_speed=float(np.abs(v_long[near] - ego.speed).mean()) if near.any() else 0.0,
-            lane_changes=lane_changes,
-            hard_brake_s=hard_brakes * dt,
-            crashed=bool(ego.crashed),
-        )
+def keyframe_view(boxes: np.ndarray, image_size: tuple[int, int]) -> KeyframeView:
+    """Measure one keyframe from the oracle's ``(N, 4)`` boxes ``[x1, y1, x2, y2]`` in the
+    pixels of an image of ``image_size = (width, height)``."""
+    width, height = image_size
+    if width <= 0 or height <= 0:
+        raise ValueError(f"image_size must be positive, got {image_size}")
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    w = np.clip(b[:, 2] - b[:, 0], 0, None)
+    h = np.clip(b[:, 3] - b[:, 1], 0, None)
+    return KeyframeView(
+        traffic=float(np.clip(h / (height * WHOLE_OBJECT_HEIGHT), 0, 1).sum()),
+        coverage=float((w * h).sum() / (width * height)),
+    )
 
 
-def window_features(frames: Sequence[SceneFrame]) -> dict[str, float]:
-    """The seven numbers a window of frames is scored by (see the module docstring); all
-    finite (no vehicle in the corridor: the gap is the view's range and the TTC 100 s),
-    so they can be stored as JSON."""
-    if not frames:
-        raise ValueError("window_features needs at least one frame")
+def window_features(views: Sequence[KeyframeView], crashed: bool) -> dict[str, float]:
+    """The four numbers a window of keyframes is scored by (see the module docstring)."""
+    if not views:
+        raise ValueError("window_features needs at least one keyframe")
+    coverage = np.array([v.coverage for v in views])
+    growth = np.clip(np.diff(coverage), 0, None)
     return {
-        "n_in_view": float(np.mean([f.n_in_view for f in frames])),
-        "min_gap_m": float(min(min(f.min_gap_m for f in frames), VIEW_RANGE_M)),
-        "min_ttc_s": float(min(min(f.min_ttc_s for f in frames), MAX_TTC_S)),
-        "rel_speed": float(np.mean([f.rel_speed for f in frames])),
-        "lane_changes": float(sum(f.lane_changes for f in frames)),
-        "hard_brake_s": float(sum(f.hard_brake_s for f in frames)),
-        "crashed": float(any(f.crashed for f in frames)),
+        "traffic": float(np.mean([v.traffic for v in views])),
+        "coverage": float(coverage.mean()),
+        "approach": float(growth.mean()) if len(growth) else 0.0,
+        "crashed": float(bool(crashed)),
     }
 
 
-FEATURE_NAMES = tuple(window_features([SceneFrame(0, 0.0, 0.0, 0.0, 0, 0.0, False)]))
+FEATURE_NAMES = tuple(window_features([KeyframeView(0.0, 0.0)], False))
 
 
 def features_score(features: Mapping[str, float]) -> float:
@@ -186,19 +126,16 @@ def features_score(features: Mapping[str, float]) -> float:
         raise ValueError(f"rubric features miss {missing}")
     f = features
     return float(
-        f["n_in_view"] / 8
-        + np.clip((20.0 - f["min_gap_m"]) / 20.0, 0, 1)
-        + np.clip((5.0 - f["min_ttc_s"]) / 5.0, 0, 1)
-        + 0.5 * f["rel_speed"] / 10.0
-        + 0.5 * min(f["lane_changes"], 4) / 2
-        + 0.5 * min(f["hard_brake_s"], 2.0)
-        + 2.0 * bool(f["crashed"])
+        f["traffic"] / TRAFFIC_UNIT
+        + f["coverage"] / COVERAGE_UNIT
+        + f["approach"] / APPROACH_UNIT
+        + CRASH_POINTS * bool(f["crashed"])
     )
 
 
-def window_score(frames: Sequence[SceneFrame]) -> float:
-    """The rubric's score of a window of frames (see the module docstring)."""
-    return features_score(window_features(frames))
+def window_score(views: Sequence[KeyframeView], crashed: bool) -> float:
+    """The rubric's score of a window of keyframes (see the module docstring)."""
+    return features_score(window_features(views, crashed))
 
 
 def score_to_level(score: float, thresholds: Sequence[float] = DEFAULT_THRESHOLDS) -> int:
@@ -236,40 +173,39 @@ def simulate_window_scores(
 ) -> np.ndarray:
     """Scores of ``n_windows`` windows of randomised driving, for calibration.
 
-    Each episode (scenario seed = episode number, from ``seed`` on) is driven either by
-    highway-env's IDM model (60 %) or by a mostly idle random policy (40 %), one simulation
-    step per policy step, and cut into windows of ``window_s``.
+    Each episode (scenario seed = episode number, from ``seed`` on) runs under
+    :class:`~envcomplex.wrappers.ComplexityObservation` without a classifier (the rubric
+    alone), driven either by highway-env's IDM model (60 %) or by a mostly idle random
+    policy (40 %); after every ``window_s`` of driving the rubric's score of the window just
+    driven (``info["complexity_true_score"]``) is taken.
     """
     import highway_env  # noqa: F401
-    from highway_env.vehicle.behavior import IDMVehicle
 
+    from envcomplex.sim.drive import make_idm_ego
     from envcomplex.sim.scenario import ScenarioRandomization
+    from envcomplex.wrappers import ComplexityObservation
 
     rng = np.random.default_rng(seed)
-    env = ScenarioRandomization(gym.make(env_id))
-    sim_hz = env.unwrapped.config["simulation_frequency"]
-    env.unwrapped.configure({"policy_frequency": sim_hz})  # one simulation step per step
-    per_window = max(int(round(window_s * sim_hz)), 1)
-    observer, scores, episode = SceneObserver(), [], seed
+    env = ComplexityObservation(
+        ScenarioRandomization(gym.make(env_id)), classifier=None, window_s=window_s
+    )
+    per_window = max(int(round(window_s * env.unwrapped.config["policy_frequency"])), 1)
+    scores: list[float] = []
+    episode = seed
     while len(scores) < n_windows:
-        _, info = env.reset(seed=episode)
+        env.reset(seed=episode)
         episode += 1
-        observer.reset()
-        base = env.unwrapped
         idm = rng.random() < 0.6
         if idm:  # road.act() then drives the ego like every other vehicle
-            ego = IDMVehicle.create_from(base.vehicle)
-            base.road.vehicles[base.road.vehicles.index(base.vehicle)] = ego
-            base.controlled_vehicles[0] = ego
-        frames, done = [], False
+            make_idm_ego(env)
+        steps, done = 0, False
         while not done and len(scores) < n_windows:
             action = 1 if idm else int(rng.choice(5, p=[0.03, 0.85, 0.03, 0.06, 0.03]))
-            _, _, terminated, truncated, _ = env.step(action)
+            _, _, terminated, truncated, info = env.step(action)
+            steps += 1
             done = terminated or truncated
-            frames.append(observer.observe(env, 1.0 / sim_hz))
-            if len(frames) == per_window or done:
-                scores.append(window_score(frames))
-                frames = []
+            if steps % per_window == 0:
+                scores.append(info["complexity_true_score"])
     env.close()
     return np.asarray(scores)
 
@@ -301,10 +237,10 @@ __all__ = [
     "DEFAULT_THRESHOLDS",
     "FEATURE_NAMES",
     "TABLE_II_FREQUENCIES",
-    "SceneFrame",
-    "SceneObserver",
+    "KeyframeView",
     "calibrate_thresholds",
     "features_score",
+    "keyframe_view",
     "score_to_level",
     "simulate_window_scores",
     "window_features",
