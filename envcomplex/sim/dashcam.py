@@ -151,6 +151,9 @@ def _build_geometry(network: object) -> _Geometry:
     return _Geometry(surface=cat(surface), markings=cat(markings))
 
 
+_NO_COLOUR = np.zeros(3)
+
+
 @dataclass
 class _Object:
     """One vehicle or obstacle as the camera sees it."""
@@ -302,7 +305,9 @@ class DashcamRenderer:
             self._geometry_key = weakref.ref(network)
         return self._geometry
 
-    def _scene(self, env: object) -> _Scene:
+    def _scene(self, env: object, shaded: bool = True) -> _Scene:
+        """The objects in view, far to near; without ``shaded`` only their silhouettes
+        (what ``visible_objects`` needs: no faces, no colours)."""
         base = getattr(env, "unwrapped", env)
         ego = getattr(base, "vehicle", None)
         road = getattr(base, "road", None)
@@ -340,20 +345,24 @@ class DashcamRenderer:
         centre = cam.mean(1)
         distance = np.linalg.norm(centre, axis=1)
         keep = (z.max(1) > cfg.near_m) & (distance < cfg.far_m)
-        # outward normals of the faces in the camera frame, (N, 5, 3), in _FACES order
-        f_cam = camera.to_camera(np.concatenate([pos + fwd, np.zeros((len(pos), 1))], 1))
-        f_cam -= camera.to_camera(np.concatenate([pos, np.zeros((len(pos), 1))], 1))
-        r_cam = np.stack([f_cam[:, 2], np.zeros(len(pos)), -f_cam[:, 0]], 1)  # (X, Z) -> (Z, -X)
-        up = np.broadcast_to(np.array([0.0, -1.0, 0.0]), f_cam.shape)
-        normals = np.stack([-f_cam, f_cam, r_cam, -r_cam, up], 1)
-        first = cam[:, [idx[0] for idx in _FACES.values()]]  # (N, 5, 3)
-        seen = np.einsum("nfk,nfk->nf", normals, -first) > 0  # the camera is on the outside
+        if shaded:  # outward normals of the faces in the camera frame, (N, 5, 3), _FACES order
+            f_cam = camera.to_camera(np.concatenate([pos + fwd, np.zeros((len(pos), 1))], 1))
+            f_cam -= camera.to_camera(np.concatenate([pos, np.zeros((len(pos), 1))], 1))
+            r_cam = np.stack([f_cam[:, 2], np.zeros(len(pos)), -f_cam[:, 0]], 1)  # (Z, -X)
+            up = np.broadcast_to(np.array([0.0, -1.0, 0.0]), f_cam.shape)
+            normals = np.stack([-f_cam, f_cam, r_cam, -r_cam, up], 1)
+            first = cam[:, [idx[0] for idx in _FACES.values()]]  # (N, 5, 3)
+            seen = np.einsum("nfk,nfk->nf", normals, -first) > 0  # the camera is outside
         objects = []
         names = list(_FACES)
         for i in np.flatnonzero(keep)[np.argsort(-distance[keep])]:
             obj, cat = others[i]
-            o = _Object(cat, float(distance[i]), _vehicle_colour_bgr(obj), cam[i])
-            o.faces = [(names[f], cam[i, list(_FACES[names[f]])]) for f in np.flatnonzero(seen[i])]
+            o = _Object(cat, float(distance[i]), _NO_COLOUR, cam[i])
+            if shaded:
+                o.colour = _vehicle_colour_bgr(obj)
+                o.faces = [
+                    (names[f], cam[i, list(_FACES[names[f]])]) for f in np.flatnonzero(seen[i])
+                ]
             if z[i].min() >= cfg.near_m:
                 px = camera.project(cam[i])
             else:
@@ -379,7 +388,7 @@ class DashcamRenderer:
 
     def visible_objects(self, env: object) -> Detection:
         """The visible extent of every vehicle and obstacle in the frame ``render`` draws."""
-        return self._visible(self._scene(env))
+        return self._visible(self._scene(env, shaded=False))
 
     def render_with_objects(
         self, env: object, objects: bool = True
