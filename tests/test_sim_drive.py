@@ -18,7 +18,11 @@ def test_crash_cuts_the_clip_at_a_segment_end() -> None:
     assert result.duration_s == 4 * math.ceil((result.crash_s + 1.0) / 4)
     assert result.duration_s < 40
     assert len(result.track.t_s) == round(result.duration_s * 15) + 1
-    assert len(result.segments()) == round(result.duration_s / 4)
+    segments = result.segments()
+    assert len(segments) == round(result.duration_s / 4)
+    # crashed from the segment holding the crash on (the wreck stays in view), not before
+    assert [s.crashed for s in segments] == [s.end_s >= result.crash_s for s in segments]
+    assert segments[-1].crashed
 
 
 def _crashing_env(config: DriveConfig):
