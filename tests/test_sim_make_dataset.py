@@ -349,3 +349,12 @@ def test_a_rerun_rescores_stale_score_files_from_the_boxes(tiny: Path, tmp_path:
     (out / "boxes" / f"{NAMES[1]}.json").unlink()
     with pytest.raises(ValueError, match="boxes.*missing"):
         md.rescore(out, stale, md.DatasetConfig(seconds=8, width=160, height=90))
+
+
+def test_a_segment_beyond_the_stored_boxes_is_refused() -> None:
+    from envcomplex.sim.drive import Segment
+
+    with pytest.raises(ValueError, match="needs frame 115, but only 10 frames"):
+        md.score_segments([Segment(0.0, 4.0, 1, False)], [[]] * 10, 30, (160, 90))
+    (scored,) = md.score_segments([Segment(0.0, 4.0, 1, False)], [[]] * 120, 30, (160, 90))
+    assert scored["score"] == 0.0 and scored["features"]["traffic"] == 0.0
