@@ -352,9 +352,13 @@ def test_a_rerun_rescores_stale_score_files_from_the_boxes(tiny: Path, tmp_path:
 
 
 def test_a_segment_beyond_the_stored_boxes_is_refused() -> None:
+    from envcomplex.detection.base import Detection
     from envcomplex.sim.drive import Segment
 
+    def frames(n: int) -> dict[int, Detection]:
+        return {i: Detection.empty() for i in range(n)}
+
     with pytest.raises(ValueError, match="needs frame 115, but only 10 frames"):
-        md.score_segments([Segment(0.0, 4.0, 1, False)], [[]] * 10, 30, (160, 90))
-    (scored,) = md.score_segments([Segment(0.0, 4.0, 1, False)], [[]] * 120, 30, (160, 90))
+        md.score_segments([Segment(0.0, 4.0, 1, False)], frames(10), 30, (160, 90))
+    (scored,) = md.score_segments([Segment(0.0, 4.0, 1, False)], frames(120), 30, (160, 90))
     assert scored["score"] == 0.0 and scored["features"]["traffic"] == 0.0

@@ -74,6 +74,11 @@ class DriveConfig:
             raise ValueError(f"sim_hz must be a positive int, got {self.sim_hz!r}")
 
 
+def crashed_by(crash_s: float | None, end_s: float) -> bool:
+    """Whether an ego that crashed at ``crash_s`` (None: never) has crashed by ``end_s``."""
+    return crash_s is not None and crash_s <= end_s + 1e-9
+
+
 @dataclass(frozen=True)
 class Segment:
     """One segment of a drive: whether the ego moved, and whether it has crashed by the end
@@ -109,7 +114,7 @@ class Drive:
                     start_s,
                     end_s,
                     int(float(np.median(speeds)) >= STANDSTILL_MPS),
-                    self.crash_s is not None and self.crash_s <= end_s + 1e-9,
+                    crashed_by(self.crash_s, end_s),
                 )
             )
         return out
@@ -323,6 +328,7 @@ __all__ = [
     "DriveConfig",
     "DriveError",
     "Segment",
+    "crashed_by",
     "drive",
     "make_env",
     "make_idm_ego",

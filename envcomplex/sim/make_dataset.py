@@ -55,6 +55,7 @@ import sys
 import tempfile
 import time
 import traceback
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -64,8 +65,18 @@ import numpy as np
 
 from envcomplex.config import reject_unknown_keys
 from envcomplex.data.keyframes import keyframe_indices
+from envcomplex.detection.base import Detection
+from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.sim.drive import EGO_KINDS, DriveConfig, DriveError, Segment, drive, make_env
+from envcomplex.sim.drive import (
+    EGO_KINDS,
+    DriveConfig,
+    DriveError,
+    Segment,
+    crashed_by,
+    drive,
+    make_env,
+)
 from envcomplex.sim.phone import BASE_EPOCH_MS, PhoneModel, phone_info
 from envcomplex.sim.rubric import (
     DEFAULT_THRESHOLDS,
@@ -154,31 +165,26 @@ def _box_labels(detection: Any) -> list[dict[str, Any]]:
     ]
 
 
-def _label_boxes(labels: list[dict[str, Any]]) -> np.ndarray:
-    """The ``(N, 4)`` boxes of one frame's stored labels."""
-    return np.array(
-        [[lab["box2d"][k] for k in ("x1", "y1", "x2", "y2")] for lab in labels], np.float64
-    ).reshape(-1, 4)
-
-
 def score_segments(
-    segments: list[Segment], boxes: list[list[dict[str, Any]]], fps: int, size: tuple[int, int]
+    segments: list[Segment], frames: Mapping[int, Detection], fps: int, size: tuple[int, int]
 ) -> list[dict[str, Any]]:
-    """Each segment's rubric features and score, from the stored boxes (``boxes[i]``: the
-    labels of frame ``i``) of its 12 keyframes, the very frames ``envcomplex.prepare`` takes.
+    """Each segment's rubric features and score, from the boxes (``frames[i]``: the
+    detection of frame ``i``, as ``read_box_file`` gives them) of its 12 keyframes, the very
+    frames ``envcomplex.prepare`` takes.
 
     Raises:
-        ValueError: a keyframe lies beyond the stored frames.
+        ValueError: a keyframe has no boxes.
     """
     out = []
     for seg in segments:
-        frames = keyframe_indices(seg.start_s, seg.end_s, fps)
-        if frames[-1] >= len(boxes):
+        indices = keyframe_indices(seg.start_s, seg.end_s, fps).tolist()
+        missing = [i for i in indices if i not in frames]
+        if missing:
             raise ValueError(
-                f"segment {seg.start_s:g}-{seg.end_s:g} s needs frame {frames[-1]}, but only "
-                f"{len(boxes)} frames have boxes"
+                f"segment {seg.start_s:g}-{seg.end_s:g} s needs frame {missing[-1]}, but only "
+                f"{len(frames)} frames have boxes"
             )
-        views = [keyframe_view(_label_boxes(boxes[i]), size) for i in frames]
+        views = [keyframe_view(frames[i].boxes, size) for i in indices]
         features = window_features(views, seg.crashed)
         out.append(
             {
@@ -273,7 +279,8 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
         os.replace(tmp_video, out / "videos" / config.split / f"{name}.mov")
     finally:
         tmp_video.unlink(missing_ok=True)
-    atomic_write_text(out / "boxes" / f"{name}.json", json.dumps(box_file, separators=(",", ":")))
+    box_path = out / "boxes" / f"{name}.json"
+    atomic_write_text(box_path, json.dumps(box_file, separators=(",", ":")))
     atomic_write_text(out / "info" / config.split / f"{name}.json", json.dumps(info))
     record = {
         "video": name,
@@ -287,7 +294,10 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
         "crash_s": result.crash_s,
         "scripted_events": result.events,
         "phone": truth,
-        "segments": score_segments(result.segments(), boxes[:n_frames], config.fps, size),
+        # scored from the file just written, as every later rerun rescores it
+        "segments": score_segments(
+            result.segments(), read_box_file(box_path, name), config.fps, size
+        ),
         "seconds": time.perf_counter() - tick,
     }
     atomic_write_json(out / "scores" / f"{name}.json", record)
@@ -329,19 +339,14 @@ def rescore(out: Path, record: dict[str, Any], config: DatasetConfig) -> dict[st
     path = out / "boxes" / f"{record['video']}.json"
     if not path.is_file():
         raise ValueError(f"{path} is missing: {record['video']} cannot be rescored")
-    boxes = [f["labels"] for f in json.loads(path.read_text(encoding="utf-8"))["frames"]]
+    frames = read_box_file(path, record["video"])
     crash_s = record.get("crash_s")
     segments = [
-        Segment(
-            s["start_s"],
-            s["end_s"],
-            int(s["driving"]),
-            crash_s is not None and crash_s <= s["end_s"] + 1e-9,
-        )
+        Segment(s["start_s"], s["end_s"], int(s["driving"]), crashed_by(crash_s, s["end_s"]))
         for s in record["segments"]
     ]
     try:
-        scored = score_segments(segments, boxes, config.fps, (config.width, config.height))
+        scored = score_segments(segments, frames, config.fps, (config.width, config.height))
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from e
     if scored != record["segments"]:
