@@ -56,6 +56,18 @@ def test_ignored_small_boxes_count_neither_way():
     assert average_precision([_det([[0, 0, 10, 10]], ["car"], [0.5])], gt).map == pytest.approx(0.5)
 
 
+def test_detections_below_min_height_count_neither_way():
+    gt = [_det([[0, 0, 10, 10], [40, 40, 42, 42]], ["car", "car"])]
+    # a confident 4 px box off a 2 px object (IoU 0.25): a false positive unless ignored
+    pred = [_det([[40, 40, 44, 44], [0, 0, 10, 10]], ["car", "car"], [0.9, 0.5])]
+    assert average_precision(pred, gt, min_height_px=5).map == 1.0
+    # counted: the small object is missed, and the false positive outranks the hit
+    assert average_precision(pred, gt, min_height_px=0).map == pytest.approx(0.25)
+    # a tall enough detection off a small object still counts as a false positive
+    pred = [_det([[40, 40, 46, 46], [0, 0, 10, 10]], ["car", "car"], [0.9, 0.5])]
+    assert average_precision(pred, gt, min_height_px=5).map == pytest.approx(0.5)
+
+
 def test_mean_over_classes_with_ground_truth():
     gt = [_det([[0, 0, 10, 10], [20, 0, 30, 10]], ["car", "obstacle"])]
     pred = [_det([[0, 0, 10, 10]], ["car"], [0.9])]

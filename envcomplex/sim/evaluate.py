@@ -2,9 +2,12 @@
 
 Matching per image and class, detections taken in decreasing score: a detection is a true
 positive when its best-overlapping unmatched ground-truth box has IoU >= ``iou_threshold``.
-Ground-truth boxes may be marked *ignored* (KITTI's "don't care": objects too small to be
-asked of the detector): a detection whose best match is an ignored box counts neither as a
-true nor as a false positive, and ignored boxes do not count towards recall. AP is the area
+With ``min_height_px``, objects too small to be asked of the detector are left out on both
+sides, as KITTI's evaluation does: ground-truth boxes lower than it are *ignored* ("don't
+care": a detection whose best match is an ignored box counts neither as a true nor as a
+false positive, and ignored boxes do not count towards recall), and so are detections lower
+than it (a detector is not blamed for a 3 px box on a 2 px object, where one pixel of offset
+decides the IoU, nor credited for it). AP is the area
 under the precision envelope (all-point interpolation); mAP is the mean over the classes
 that have at least one counted ground-truth box.
 """
@@ -49,7 +52,8 @@ def average_precision(
     """mAP of ``predictions`` against ``ground_truth`` (one ``Detection`` each per image).
 
     Args:
-        min_height_px: ground-truth boxes lower than this are ignored (see the module doc).
+        min_height_px: ground-truth boxes and detections lower than this are ignored (see
+            the module doc).
 
     Example:
         >>> gt = [Detection(np.array([[0, 0, 10, 10]]), ["car"])]
@@ -73,6 +77,8 @@ def average_precision(
             n_gt += int((~ignored).sum())
             p = pred.boxes[pmask] if len(pred) else np.zeros((0, 4))
             s = pred.scores[pmask] if len(pred) else np.zeros(0)
+            tall = (p[:, 3] - p[:, 1]) >= min_height_px
+            p, s = p[tall], s[tall]
             order = np.argsort(-s, kind="stable")
             iou = box_iou(p[order], g)
             taken = np.zeros(len(g), dtype=bool)
