@@ -37,11 +37,15 @@ def test_tiny_run_writes_weights_report_and_resumes(tmp_path, capsys):
     det = YoloDetector(tmp_path / "yolo-sim.safetensors")
     assert len(det.detect([np.zeros((360, 640, 3), np.uint8)])) == 1
     capsys.readouterr()
-    train_detector.main([*argv[:-4], "--epochs", "2", "--batch", "2"])  # one more epoch
+    again = [*argv[:-4], "--epochs", "2", "--batch", "2"]
+    train_detector.main(again)  # one more epoch
     assert "resuming" in capsys.readouterr().out
-    assert [e["epoch"] for e in json.loads((tmp_path / "yolo-sim.json").read_text())["log"]] == [
-        1,
-        2,
+    saved = json.loads((tmp_path / "yolo-sim.json").read_text())
+    assert [e["epoch"] for e in saved["log"]] == [1, 2]
+    prefix = "python -m envcomplex.sim.train_detector "
+    assert saved["runs"] == [
+        {"command": prefix + " ".join(argv), "first_epoch": 1},
+        {"command": prefix + " ".join(again), "first_epoch": 2},
     ]
 
 

@@ -388,7 +388,7 @@ def main(argv: list[str] | None = None) -> dict:
     steps_per_epoch = len(train.images) // args.batch
     total = steps_per_epoch * args.epochs
     warmup = min(300, total // 10)
-    start_epoch, log = 0, []
+    start_epoch, log, runs = 0, [], []
     ckpt = out / "checkpoint.pt"
     if ckpt.is_file():
         state = torch.load(ckpt, weights_only=False)
@@ -396,9 +396,11 @@ def main(argv: list[str] | None = None) -> dict:
         ema.model.load_state_dict(state["ema"])
         ema.updates = state["ema_updates"]
         opt.load_state_dict(state["opt"])
-        start_epoch, log = state["epoch"], state["log"]
+        start_epoch, log, runs = state["epoch"], state["log"], state.get("runs", [])
         rng.bit_generator.state = state["rng"]
         print(f"resuming from {ckpt} after epoch {start_epoch}")
+    command = "python -m envcomplex.sim.train_detector " + shlex.join(argv)
+    runs.append({"command": command, "first_epoch": start_epoch + 1})
     t_start = time.time()
     for epoch in range(start_epoch, args.epochs):
         model.train()
@@ -445,6 +447,7 @@ def main(argv: list[str] | None = None) -> dict:
                 "epoch": epoch + 1,
                 "log": log,
                 "rng": rng.bit_generator.state,
+                "runs": runs,
             }
         )
         atomic_write_bytes(ckpt, buf)
@@ -457,7 +460,10 @@ def main(argv: list[str] | None = None) -> dict:
     )
     meta = {
         "config": config.to_dict(),
-        "command": "python -m envcomplex.sim.train_detector " + shlex.join(argv),
+        "command": command,
+        # every invocation that trained these weights (a resumed run recomputes the cosine
+        # schedule over its own --epochs, so the whole list reproduces them, not the last one)
+        "runs": runs,
         "seed": args.seed,
         "train_seeds": [0, args.train_episodes - 1],
         "val_seeds": [VAL_SEED_START, VAL_SEED_START + args.val_episodes - 1],
