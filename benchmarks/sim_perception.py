@@ -5,8 +5,9 @@ traffic), and at states along the same episodes the per-frame time of the 640x36
 ``render`` (each condition), the ``oracle``, the heat map of its boxes and the shipped
 ``yolo`` at batch 1 and 12, and YOLO's mAP@0.5 per condition on frames from held-out seeds
 (200000.., seen neither in training nor in the training run's own evaluation). ``map50_*``
-counts ground-truth boxes at least 10 px high (at 640x360) and treats smaller ones as
-don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px).
+counts ground-truth boxes and detections at least 10 px high (at 640x360) and treats smaller
+ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px)
+and every detection.
 ``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's input size rather
 than drawn at 640x360 and shrunk (the detector was trained on shrunk frames).
 

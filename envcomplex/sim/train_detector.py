@@ -14,8 +14,8 @@
    with warm-up and cosine decay, horizontal flips and brightness jitter, an EMA of the
    weights. A checkpoint after every epoch (``OUT/checkpoint.pt``) makes it resumable.
 3. Evaluation: mAP@0.5 per condition on the held-out frames (``envcomplex.sim.evaluate``),
-   with ground-truth boxes lower than ``--eval-min-height`` px (at 640x360) as don't-care,
-   and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and ``OUT/yolo-sim.json``.
+   with ground-truth boxes and detections lower than ``--eval-min-height`` px (at 640x360)
+   as don't-care, and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and ``OUT/yolo-sim.json``.
 """
 
 from __future__ import annotations
@@ -364,7 +364,8 @@ def main(argv: list[str] | None = None) -> dict:
         "--eval-min-height",
         type=float,
         default=10.0,
-        help="ground-truth boxes lower than this [px at 640x360] are don't-care in map50_*",
+        help="ground-truth boxes and detections lower than this [px at 640x360] are "
+        "don't-care in map50_*",
     )
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
