@@ -15,7 +15,8 @@
    weights. A checkpoint after every epoch (``OUT/checkpoint.pt``) makes it resumable.
 3. Evaluation: mAP@0.5 per condition on the held-out frames (``envcomplex.sim.evaluate``),
    with ground-truth boxes and detections lower than ``--eval-min-height`` px (at 640x360)
-   as don't-care, and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and ``OUT/yolo-sim.json``.
+   as don't-care, and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and
+   ``OUT/yolo-sim.json``.
 """
 
 from __future__ import annotations
