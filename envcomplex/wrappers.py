@@ -7,8 +7,9 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 - at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
   (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
   (at the detector's ``frame_size`` if it declares one, else 640x360: the shipped YOLO was
-  trained on 640x360 frames shrunk to its input, and frames drawn at 320x180 cost it 6
-  points of day mAP@0.5, measured by ``benchmarks.sim_perception``). The rubric, the
+  trained on 640x360 frames shrunk to its input; frames drawn at 320x180 cost it 1.5
+  points of mAP@0.5 by day, 6 in rain and 16 at night, measured by
+  ``benchmarks.sim_perception``). The rubric, the
   "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
   same keyframe, whatever the detector (and also without a classifier), so
   ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.

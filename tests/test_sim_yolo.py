@@ -147,3 +147,21 @@ def test_fused_network_gives_the_same_outputs():
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
     for a, b in zip(before, after):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
+
+
+def test_shipped_weights_list_the_runs_that_made_them():
+    """Every invocation that trained the shipped weights is recorded, in order: a resumed
+    run recomputes the learning-rate schedule, so the last command alone does not
+    reproduce them."""
+    if not SHIPPED_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+    meta = json.loads(SHIPPED_WEIGHTS.with_suffix(".json").read_text())
+    runs = meta["runs"]
+    assert runs and all(
+        r["command"].startswith("python -m envcomplex.sim.train_detector ") for r in runs
+    )
+    firsts = [r["first_epoch"] for r in runs]
+    assert firsts[0] == 1 and firsts == sorted(firsts)
+    assert meta["command"] == runs[-1]["command"]
+    assert [e["epoch"] for e in meta["log"]] == list(range(1, len(meta["log"]) + 1))
+    assert f"--epochs {len(meta['log'])}" in runs[-1]["command"]
