@@ -8,8 +8,9 @@ traffic), and at states along the same episodes the per-frame time of the 640x36
 counts ground-truth boxes and detections at least 10 px high (at 640x360) and treats smaller
 ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px)
 and every detection.
-``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's input size rather
-than drawn at 640x360 and shrunk (the detector was trained on shrunk frames).
+``map50_*_ci95``: a 95 % bootstrap interval over the images. ``map50_*_drawn_at_320x180``:
+the same episodes drawn at the detector's input size rather than drawn at 640x360 and
+shrunk (the detector was trained on shrunk frames).
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -74,6 +75,12 @@ def main(argv: list[str] | None = None) -> dict:
         help="torch thread counts tried for YOLO; the fastest is reported",
     )
     p.add_argument(
+        "--bootstrap",
+        type=int,
+        default=200,
+        help="image resamples for the 95 %% interval of each map50_* (0: none)",
+    )
+    p.add_argument(
         "--cache",
         type=Path,
         default=Path("runs/sim_perception_cache"),
@@ -130,7 +137,7 @@ def main(argv: list[str] | None = None) -> dict:
     model = load_model()
     cfg = model.config
 
-    def quality_of_frames(frame_size: tuple[int, int]) -> dict:
+    def quality_of_frames(frame_size: tuple[int, int], bootstrap: int = 0) -> dict:
         """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed."""
         held_out = make_frames(
             range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
@@ -140,9 +147,9 @@ def main(argv: list[str] | None = None) -> dict:
             "heldout",
             frame_size=frame_size,
         )
-        return evaluate(model, held_out, 10.0 * cfg.input_width / 640)
+        return evaluate(model, held_out, 10.0 * cfg.input_width / 640, bootstrap)
 
-    quality = quality_of_frames(FRAME_SIZE)
+    quality = quality_of_frames(FRAME_SIZE, args.bootstrap)  # intervals of the main figures
     # the same episodes drawn at the detector's input size (16:9 inside it), which would
     # save ComplexityObservation the drawing of 4x the pixels, if the detector did as well
     native_size = (cfg.input_width, min(cfg.input_height, round(cfg.input_width * 9 / 16)))
@@ -152,6 +159,8 @@ def main(argv: list[str] | None = None) -> dict:
         figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:
         figures[f"map50_{c}"] = quality.get(f"map50_{c}", float("nan"))
+        if f"map50_{c}_ci95" in quality:
+            figures[f"map50_{c}_ci95"] = quality[f"map50_{c}_ci95"]
         figures[f"map50_{c}_all_sizes"] = quality.get(f"map50_{c}_all_sizes", float("nan"))
         for cls in model.config.classes:
             figures[f"ap50_{c}_{cls}"] = quality.get(f"ap50_{c}_{cls}", float("nan"))

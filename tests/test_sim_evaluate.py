@@ -78,3 +78,27 @@ def test_mean_over_classes_with_ground_truth():
 def test_length_mismatch():
     with pytest.raises(ValueError, match="ground-truth"):
         average_precision([Detection.empty()], [])
+
+
+def test_bootstrap_interval_brackets_the_map_and_narrows_with_more_images():
+    from envcomplex.sim.evaluate import bootstrap_map_interval
+
+    rng = np.random.default_rng(0)
+
+    def images(n):
+        gt, pred = [], []
+        for _ in range(n):
+            gt.append(_det([[0, 0, 10, 10]], ["car"]))
+            hit = rng.random() < 0.7  # a hit or a confident miss elsewhere
+            box = [0, 0, 10, 10] if hit else [50, 50, 60, 60]
+            pred.append(_det([box], ["car"], [rng.random()]))
+        return pred, gt
+
+    pred, gt = images(40)
+    lo, hi = bootstrap_map_interval(pred, gt, resamples=300)
+    assert lo < average_precision(pred, gt).map < hi
+    assert bootstrap_map_interval(pred, gt, resamples=300) == (lo, hi)  # seeded
+    big_lo, big_hi = bootstrap_map_interval(*images(400), resamples=300)
+    assert big_hi - big_lo < hi - lo
+    with pytest.raises(ValueError, match="resamples"):
+        bootstrap_map_interval(pred, gt, resamples=0)

@@ -111,4 +111,37 @@ def average_precision(
     return APResult(map=mean, ap=ap, n_ground_truth=counts)
 
 
-__all__ = ["APResult", "average_precision", "box_iou"]
+def bootstrap_map_interval(
+    predictions: Sequence[Detection],
+    ground_truth: Sequence[Detection],
+    iou_threshold: float = 0.5,
+    min_height_px: float = 0.0,
+    resamples: int = 200,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the mAP, resampling whole images.
+
+    On a few hundred images a rare class's AP rests on a few dozen boxes; this says how far
+    the figure could move on another draw of the same number of images.
+    """
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    rng = np.random.default_rng(seed)
+    n, maps = len(predictions), []
+    for _ in range(resamples):
+        idx = rng.integers(0, n, n)
+        res = average_precision(
+            [predictions[i] for i in idx],
+            [ground_truth[i] for i in idx],
+            iou_threshold,
+            min_height_px,
+        )
+        if not np.isnan(res.map):
+            maps.append(res.map)
+    if not maps:
+        return float("nan"), float("nan")
+    lo, hi = np.percentile(maps, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+__all__ = ["APResult", "average_precision", "bootstrap_map_interval", "box_iou"]

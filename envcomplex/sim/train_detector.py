@@ -40,7 +40,7 @@ from envcomplex.detection.base import Detection
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.seeding import seed_everything
 from envcomplex.sim.conditions import CONDITIONS
-from envcomplex.sim.evaluate import average_precision
+from envcomplex.sim.evaluate import average_precision, bootstrap_map_interval
 from envcomplex.sim.yolo import YoloConfig, YoloNet, decode, letterbox, postprocess, to_tensor
 
 FRAME_SIZE = (640, 360)
@@ -320,8 +320,11 @@ def predict(
     return out
 
 
-def evaluate(model: YoloNet, frames: FrameSet, min_height_px: float) -> dict[str, float]:
-    """mAP@0.5 per condition and overall; ``min_height_px`` is at input resolution."""
+def evaluate(
+    model: YoloNet, frames: FrameSet, min_height_px: float, bootstrap: int = 0
+) -> dict[str, float]:
+    """mAP@0.5 per condition and overall; ``min_height_px`` is at input resolution. With
+    ``bootstrap`` resamples, also ``map50_<condition>_ci95``: a 95 % interval over images."""
     cfg = model.config
     preds = predict(model, frames.images)
     gts = [
@@ -337,6 +340,10 @@ def evaluate(model: YoloNet, frames: FrameSet, min_height_px: float) -> dict[str
         strict = average_precision(p, g, 0.5, min_height_px)
         loose = average_precision(p, g, 0.5, 0.0)
         result[f"map50_{cond}"] = strict.map
+        if bootstrap:
+            result[f"map50_{cond}_ci95"] = list(
+                bootstrap_map_interval(p, g, 0.5, min_height_px, resamples=bootstrap)
+            )
         result[f"map50_{cond}_all_sizes"] = loose.map
         for cls, ap in strict.ap.items():
             result[f"ap50_{cond}_{cls}"] = ap
