@@ -68,47 +68,61 @@ def average_precision(
     classes = sorted({c for d in ground_truth for c in d.categories})
     ap, counts = {}, {}
     for cls in classes:
-        records, n_gt = [], 0  # (score, is_tp) of the counted detections
-        for pred, gt in zip(predictions, ground_truth):
-            gmask = np.array([c == cls for c in gt.categories], dtype=bool)
-            pmask = np.array([c == cls for c in pred.categories], dtype=bool)
-            g = gt.boxes[gmask] if len(gt) else np.zeros((0, 4))
-            ignored = (g[:, 3] - g[:, 1]) < min_height_px
-            n_gt += int((~ignored).sum())
-            p = pred.boxes[pmask] if len(pred) else np.zeros((0, 4))
-            s = pred.scores[pmask] if len(pred) else np.zeros(0)
-            tall = (p[:, 3] - p[:, 1]) >= min_height_px
-            p, s = p[tall], s[tall]
-            order = np.argsort(-s, kind="stable")
-            iou = box_iou(p[order], g)
-            taken = np.zeros(len(g), dtype=bool)
-            for k, i in enumerate(order):
-                if len(g):
-                    cand = np.where(taken, -1.0, iou[k])
-                    j = int(np.argmax(cand))
-                    if cand[j] >= iou_threshold:
-                        taken[j] = True
-                        if not ignored[j]:
-                            records.append((s[i], True))
-                        continue
-                    best_any = int(np.argmax(iou[k]))
-                    if iou[k, best_any] >= iou_threshold and ignored[best_any]:
-                        continue  # a second hit on a don't-care box
-                records.append((s[i], False))
-        counts[cls] = n_gt
-        if n_gt == 0:
-            continue
-        records.sort(key=lambda r: -r[0])
-        tp = np.cumsum([r[1] for r in records], dtype=np.float64)
-        fp = np.cumsum([not r[1] for r in records], dtype=np.float64)
-        recall = tp / n_gt if len(records) else np.zeros(0)
-        precision = tp / np.maximum(tp + fp, 1e-12) if len(records) else np.zeros(0)
-        mrec = np.concatenate([[0.0], recall, [1.0]])
-        mpre = np.concatenate([[1.0], precision, [0.0]])
-        mpre = np.maximum.accumulate(mpre[::-1])[::-1]
-        ap[cls] = float(np.sum((mrec[1:] - mrec[:-1]) * mpre[1:]))
+        matched = [
+            _match_image(pred, gt, cls, iou_threshold, min_height_px)
+            for pred, gt in zip(predictions, ground_truth)
+        ]
+        counts[cls] = sum(n for _, n in matched)
+        if counts[cls]:
+            ap[cls] = _ap([r for records, _ in matched for r in records], counts[cls])
     mean = float(np.mean(list(ap.values()))) if ap else float("nan")
     return APResult(map=mean, ap=ap, n_ground_truth=counts)
+
+
+def _match_image(
+    pred: Detection, gt: Detection, cls: str, iou_threshold: float, min_height_px: float
+) -> tuple[list[tuple[float, bool]], int]:
+    """One image's ``(score, is_tp)`` of the counted detections of ``cls``, and its number
+    of counted ground-truth boxes of ``cls``."""
+    gmask = np.array([c == cls for c in gt.categories], dtype=bool)
+    pmask = np.array([c == cls for c in pred.categories], dtype=bool)
+    g = gt.boxes[gmask] if len(gt) else np.zeros((0, 4))
+    ignored = (g[:, 3] - g[:, 1]) < min_height_px
+    p = pred.boxes[pmask] if len(pred) else np.zeros((0, 4))
+    s = pred.scores[pmask] if len(pred) else np.zeros(0)
+    tall = (p[:, 3] - p[:, 1]) >= min_height_px
+    p, s = p[tall], s[tall]
+    order = np.argsort(-s, kind="stable")
+    iou = box_iou(p[order], g)
+    taken = np.zeros(len(g), dtype=bool)
+    records = []
+    for k, i in enumerate(order):
+        if len(g):
+            cand = np.where(taken, -1.0, iou[k])
+            j = int(np.argmax(cand))
+            if cand[j] >= iou_threshold:
+                taken[j] = True
+                if not ignored[j]:
+                    records.append((s[i], True))
+                continue
+            best_any = int(np.argmax(iou[k]))
+            if iou[k, best_any] >= iou_threshold and ignored[best_any]:
+                continue  # a second hit on a don't-care box
+        records.append((s[i], False))
+    return records, int((~ignored).sum())
+
+
+def _ap(records: list[tuple[float, bool]], n_gt: int) -> float:
+    """All-point interpolated AP of ``(score, is_tp)`` records against ``n_gt`` boxes."""
+    records = sorted(records, key=lambda r: -r[0])  # stable: ties keep image order
+    tp = np.cumsum([r[1] for r in records], dtype=np.float64)
+    fp = np.cumsum([not r[1] for r in records], dtype=np.float64)
+    recall = tp / n_gt if len(records) else np.zeros(0)
+    precision = tp / np.maximum(tp + fp, 1e-12) if len(records) else np.zeros(0)
+    mrec = np.concatenate([[0.0], recall, [1.0]])
+    mpre = np.concatenate([[1.0], precision, [0.0]])
+    mpre = np.maximum.accumulate(mpre[::-1])[::-1]
+    return float(np.sum((mrec[1:] - mrec[:-1]) * mpre[1:]))
 
 
 def bootstrap_map_interval(
@@ -126,18 +140,30 @@ def bootstrap_map_interval(
     """
     if resamples < 1:
         raise ValueError(f"resamples must be >= 1, got {resamples}")
+    if len(predictions) != len(ground_truth):
+        raise ValueError(
+            f"{len(predictions)} predictions but {len(ground_truth)} ground-truth images"
+        )
+    # matching is per image: match once, then resample the images' matches
+    classes = sorted({c for d in ground_truth for c in d.categories})
+    matched = {
+        cls: [
+            _match_image(pred, gt, cls, iou_threshold, min_height_px)
+            for pred, gt in zip(predictions, ground_truth)
+        ]
+        for cls in classes
+    }
     rng = np.random.default_rng(seed)
     n, maps = len(predictions), []
     for _ in range(resamples):
         idx = rng.integers(0, n, n)
-        res = average_precision(
-            [predictions[i] for i in idx],
-            [ground_truth[i] for i in idx],
-            iou_threshold,
-            min_height_px,
-        )
-        if not np.isnan(res.map):
-            maps.append(res.map)
+        aps = []
+        for per_image in matched.values():
+            n_gt = sum(per_image[i][1] for i in idx)
+            if n_gt:
+                aps.append(_ap([r for i in idx for r in per_image[i][0]], n_gt))
+        if aps:
+            maps.append(float(np.mean(aps)))
     if not maps:
         return float("nan"), float("nan")
     lo, hi = np.percentile(maps, [2.5, 97.5])
