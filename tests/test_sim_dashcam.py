@@ -45,6 +45,28 @@ def test_frame_shape_and_conditions_differ():
     assert frames["rain"][lower].std() < frames["day"][lower].std()
 
 
+@pytest.mark.parametrize("condition", ["night", "rain"])
+def test_a_smaller_frame_looks_like_the_larger_one_shrunk(condition):
+    """Noise, streaks and blur scale with the width: a frame drawn at 320x180 is close to
+    the 640x360 frame shrunk (unscaled, the night's noise alone put them 18 grey levels
+    apart on average, rain 9)."""
+    import cv2
+
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=3)
+    big = DashcamRenderer(640, 360, condition=condition).render(env)
+    small = DashcamRenderer(320, 180, condition=condition).render(env)
+    shrunk = cv2.resize(big, (320, 180), interpolation=cv2.INTER_AREA)
+    gap = np.abs(shrunk.astype(np.float64) - small).mean()
+    assert gap < {"night": 14.0, "rain": 7.5}[condition]
+
+    def grain(img):  # high-pass std of the sky: the sensor noise
+        img = img.astype(np.float64)
+        return (img - cv2.blur(img, (5, 5)))[5:40, 20:300].std()
+
+    assert grain(small) == pytest.approx(grain(shrunk), rel=0.2)
+
+
 def test_box_of_a_vehicle_ahead_is_its_projection():
     env = _empty_highway()
     _add(env, 20.0, 0.0)
@@ -98,6 +120,8 @@ def test_min_box_px_drops_far_objects():
     _add(env, 350.0, 0.0)
     assert len(DashcamRenderer(min_box_px=1).visible_objects(env)) == 1
     assert len(DashcamRenderer(min_box_px=4).visible_objects(env)) == 0
+    assert DashcamRenderer().min_box_px == 4.0  # at 640 px width, scaled with it
+    assert DashcamRenderer(320, 180).min_box_px == 2.0
 
 
 def test_drawn_vehicle_covers_its_box():

@@ -9,6 +9,12 @@ lamps, drawn far to near so near ones occlude, clipped at the near plane. A cond
 (``day``, ``night``, ``rain``; see ``envcomplex.sim.conditions``) sets palette and
 degradations.
 
+Resolution changes the sampling, not the scene: the degradations are set for a frame
+``REFERENCE_WIDTH`` (640) px wide and scale with the width, so that a frame drawn at
+320x180 looks like the 640x360 frame shrunk (sensor noise std, rain streak brightness and
+blur, lamp halo size, the smallest reported box all scale by ``width / 640``; shrinking
+averages the noise of 2x2 pixels, which halves its std).
+
 ``visible_objects`` draws the same boxes, in the same order, into an id buffer and returns
 the extent of each object's visible pixels: fully occluded or out-of-frame objects are gone,
 partly occluded ones keep their visible extent. The oracle detector is built on it.
@@ -35,6 +41,7 @@ _DASH_PERIOD_M = 9.0
 _MARKING_WIDTH_M = 0.15
 _SHIFT = 2  # fixed-point bits of the polygon vertices handed to OpenCV (quarter pixels)
 _NOISE_BANK = 4
+REFERENCE_WIDTH = 640  # [px] the width the conditions' degradations are set for
 _GEOMETRY_CACHE = 16  # road layouts kept per renderer
 # what _prepare_layers makes for a condition (kept per condition: a reset may switch it)
 _LAYER_ATTRS = (
@@ -180,8 +187,9 @@ class DashcamRenderer:
         width, height: image size [px] (16:9 by default, like BDD100K).
         condition: ``"day"``, ``"night"`` or ``"rain"``; may be changed later.
         seed: seeds the sensor noise and rain streaks.
-        min_box_px: objects whose visible extent is narrower or lower than this are not
-            reported by ``visible_objects`` (they are still drawn).
+        min_box_px: objects whose visible extent is narrower or lower than this [px] are not
+            reported by ``visible_objects`` (they are still drawn); None: 4 px at 640 px
+            width, scaled with the width (2 px at 320).
         camera: intrinsics and mounting; ``width``/``height`` override its size.
 
     Example:
@@ -201,13 +209,16 @@ class DashcamRenderer:
         height: int = 360,
         condition: str = "day",
         seed: int = 0,
-        min_box_px: float = 4.0,
+        min_box_px: float | None = None,
         camera: CameraConfig | None = None,
     ) -> None:
         base = camera or CameraConfig()
         self.camera_config = CameraConfig(
             **{**base.__dict__, "width": width, "height": height}  # validates the size
         )
+        self.scale = width / REFERENCE_WIDTH  # of the degradations, see the module docstring
+        if min_box_px is None:
+            min_box_px = 4.0 * self.scale
         if not min_box_px >= 0:
             raise ValueError(f"min_box_px must be >= 0, got {min_box_px!r}")
         self.min_box_px = float(min_box_px)
@@ -239,7 +250,7 @@ class DashcamRenderer:
 
     def _prepare_layers(self) -> None:
         """Precompute what does not change between frames: background, noise, streaks."""
-        c, (w, h) = self._condition, self.size
+        c, (w, h), k = self._condition, self.size, self.scale
         horizon = int(round(self.camera_config.horizon_v))
         rows = np.zeros((h, 3), dtype=np.float64)
         t = np.linspace(0.0, 1.0, max(horizon, 1))[:, None]
@@ -268,8 +279,9 @@ class DashcamRenderer:
         self._noise = []
         if c.noise_std > 0:
             for _ in range(_NOISE_BANK):
-                n = rng.normal(0.0, c.noise_std, (h, w, 1)).repeat(3, axis=2)
-                n += rng.normal(0.0, c.noise_std * 0.3, (h, w, 3))  # a little colour noise
+                std = c.noise_std * k
+                n = rng.normal(0.0, std, (h, w, 1)).repeat(3, axis=2)
+                n += rng.normal(0.0, std * 0.3, (h, w, 3))  # a little colour noise
                 n = np.clip(np.round(n), -255, 255)
                 self._noise.append(
                     (np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8))
@@ -281,8 +293,11 @@ class DashcamRenderer:
                 x, y = rng.uniform(0, w), rng.uniform(0, h)
                 length = rng.uniform(0.04, 0.12) * h
                 dx = length * 0.25
-                grey = int(rng.uniform(40, 90))
-                cv2.line(layer, (int(x), int(y)), (int(x + dx), int(y + length)), (grey,) * 3, 1)
+                # a 1 px streak at 640 px width; narrower frames draw it fainter, wider thicker
+                grey = int(rng.uniform(40, 90) * min(k, 1.0))
+                thick = max(1, round(k))
+                end = (int(x + dx), int(y + length))
+                cv2.line(layer, (int(x), int(y)), end, (grey,) * 3, thick)
             self._streaks.append(layer)
         self._headlight = None
         if c.headlight_gain > 0:
@@ -416,8 +431,9 @@ class DashcamRenderer:
             cv2.addWeighted(frame, c.contrast, _solid(frame, c.fog), 1.0 - c.contrast, 0, frame)
         if self._streaks:
             cv2.add(frame, self._streaks[self._rng.integers(len(self._streaks))], dst=frame)
-        if c.blur_px > 1:
-            cv2.blur(frame, (c.blur_px, c.blur_px), dst=frame)
+        blur = round(c.blur_px * self.scale)
+        if blur > 1:
+            cv2.blur(frame, (blur, blur), dst=frame)
         if self._noise:
             pos, neg = self._noise[self._rng.integers(len(self._noise))]
             cv2.add(frame, pos, dst=frame)
@@ -428,21 +444,35 @@ class DashcamRenderer:
         c = self._condition
         base = obj.colour * c.vehicle_gain
         is_car = obj.category == "car"
+        # wholly beyond the near plane (the usual case): project the 8 corners once
+        whole = obj.corners[:, 2].min() >= camera.config.near_m
+        corners_px = _fixed(camera.project(obj.corners)) if whole else None
         for name, face in obj.faces:
             colour = c.fade(base * _SHADE[name], obj.distance_m)
-            _fill(frame, camera, face, colour)
-            if not is_car or name not in ("rear", "front") or obj.height_px < 8:
+            if whole:
+                _paint(frame, corners_px[list(_FACES[name])], colour)
+            else:
+                _fill(frame, camera, face, colour)
+            if not is_car or name not in ("rear", "front") or obj.height_px < 8 * self.scale:
                 continue
-            # windows: the upper part of the rear / front face, inset
+            # windows (the upper part of the rear / front face, inset) and two lamps
+            glass_patch, *lamp_patches = _face_patches(face)
+            if whole:
+                patches_px = _fixed(camera.project(np.stack([glass_patch, *lamp_patches])))
             glass = c.fade(np.array([60.0, 45.0, 40.0]) * max(c.vehicle_gain, 0.4), obj.distance_m)
-            _fill(frame, camera, _face_patch(face, 0.12, 0.88, 0.55, 0.9), glass)
+            if whole:
+                _paint(frame, patches_px[0], glass)
+            else:
+                _fill(frame, camera, glass_patch, glass)
             lamp = (40.0, 40.0, 200.0) if name == "rear" else (200.0, 235.0, 240.0)
             lamp_colour = c.fade(np.array(lamp) * (1.0 if c.lamps else 0.7), obj.distance_m)
-            for a0, a1 in ((0.04, 0.2), (0.8, 0.96)):
-                patch = _face_patch(face, a0, a1, 0.3, 0.45)
+            for k, patch in enumerate(lamp_patches, start=1):
                 if c.lamps:
                     self._glow(frame, camera, patch, np.array(lamp), obj.distance_m)
-                _fill(frame, camera, patch, lamp_colour)
+                if whole:
+                    _paint(frame, patches_px[k], lamp_colour)
+                else:
+                    _fill(frame, camera, patch, lamp_colour)
 
     def _glow(
         self, frame: np.ndarray, camera: Camera, patch: np.ndarray, lamp: np.ndarray, dist: float
@@ -451,8 +481,8 @@ class DashcamRenderer:
         if centre[2] <= self.camera_config.near_m:
             return
         u, v = camera.project(centre)
-        radius = min(self.camera_config.focal_px * 0.12 / centre[2], 12.0)
-        if radius < 0.7:
+        radius = min(self.camera_config.focal_px * 0.12 / centre[2], 12.0 * self.scale)
+        if radius < 0.7 * self.scale:
             return
         halo = np.clip(lamp * 0.55, 0, 255)
         visibility = math.exp(-dist / 600.0)  # lamps carry much farther than surfaces
@@ -506,17 +536,29 @@ def _solid(frame: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
     return out
 
 
-def _face_patch(face: np.ndarray, a0: float, a1: float, b0: float, b1: float) -> np.ndarray:
-    """The sub-rectangle ``[a0, a1] x [b0, b1]`` (across, up) of a face ``(4, 3)``."""
+# the window and the two lamps of a rear or front face: [a0, a1] x [b0, b1] (across, up)
+_PATCHES = ((0.12, 0.88, 0.55, 0.9), (0.04, 0.2, 0.3, 0.45), (0.8, 0.96, 0.3, 0.45))
+_PATCH_A = np.array([[a0, a1, a1, a0] for a0, a1, _, _ in _PATCHES])[..., None]  # (3, 4, 1)
+_PATCH_B = np.array([[b0, b0, b1, b1] for _, _, b0, b1 in _PATCHES])[..., None]
+
+
+def _face_patches(face: np.ndarray) -> np.ndarray:
+    """The ``_PATCHES`` sub-rectangles of a face ``(4, 3)``, ``(3, 4, 3)``."""
     o, across, up = face[0], face[1] - face[0], face[3] - face[0]
-    return np.array([o + a * across + b * up for a, b in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))])
+    return o + _PATCH_A * across + _PATCH_B * up
+
+
+def _paint(frame: np.ndarray, polygon_px: np.ndarray, colour: np.ndarray) -> None:
+    """Fill one fixed-point polygon with a BGR float colour (anti-aliased)."""
+    colour = tuple(float(x) for x in np.clip(colour, 0, 255))
+    cv2.fillPoly(frame, [polygon_px], colour, cv2.LINE_AA, _SHIFT)
 
 
 def _fill(frame: np.ndarray, camera: Camera, polygon_cam: np.ndarray, colour: np.ndarray) -> None:
+    """Fill a camera-frame polygon, clipped at the near plane."""
     clipped = clip_near(polygon_cam, camera.config.near_m)
     if len(clipped) >= 3:
-        colour = tuple(float(x) for x in np.clip(colour, 0, 255))
-        cv2.fillPoly(frame, [_fixed(camera.project(clipped))], colour, cv2.LINE_AA, _SHIFT)
+        _paint(frame, _fixed(camera.project(clipped)), colour)
 
 
 def _fill_ground_quads(

@@ -22,7 +22,8 @@ class OracleDetector:
 
     Args:
         width, height: the dashcam's frame size [px]; boxes are in its pixels.
-        min_box_px: visible extents narrower or lower than this are not reported.
+        min_box_px: visible extents narrower or lower than this [px] are not reported;
+            None: 4 px at 640 px width, scaled with the width (the renderer's default).
         camera: intrinsics and mounting (the renderer's defaults when omitted).
 
     Example:
@@ -40,7 +41,7 @@ class OracleDetector:
         self,
         width: int = 640,
         height: int = 360,
-        min_box_px: float = 4.0,
+        min_box_px: float | None = None,
         camera: CameraConfig | None = None,
     ) -> None:
         self._renderer = DashcamRenderer(width, height, min_box_px=min_box_px, camera=camera)
