@@ -9,8 +9,8 @@ counts ground-truth boxes and detections at least 10 px high (at 640x360) and tr
 ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px)
 and every detection.
 ``map50_*_ci95``: a 95 % bootstrap interval over the images. ``map50_*_drawn_at_320x180``:
-the same episodes drawn at the detector's input size rather than drawn at 640x360 and
-shrunk (the detector was trained on shrunk frames).
+the same episodes drawn at the detector's ``frame_size`` (what ComplexityObservation draws
+for it) rather than at 640x360, and ``render_ms_320x180`` the time of that frame.
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0, help="seed of the timing episodes")
     p.add_argument("--states", type=int, default=30, help="env states the timings run over")
-    p.add_argument("--episodes", type=int, default=90, help="held-out episodes for the mAP")
+    p.add_argument("--episodes", type=int, default=180, help="held-out episodes for the mAP")
     p.add_argument(
         "--threads",
         type=int,
@@ -90,12 +90,19 @@ def main(argv: list[str] | None = None) -> dict:
 
     env_step_ms = _env_step_ms(args.seed, 3 * args.states)
     renderers = {c: DashcamRenderer(640, 360, condition=c, seed=args.seed) for c in CONDITIONS}
+    yolo = YoloDetector()
+    native_size = tuple(yolo.frame_size)
+    if native_size == (640, 360):  # a detector trained on 640x360 only: try its input width
+        native_size = (yolo.config.input_width, round(yolo.config.input_width * 9 / 16))
+    small = DashcamRenderer(*native_size, seed=args.seed)
+    render_small = []
     oracle = OracleDetector()
     render = {c: [] for c in CONDITIONS}
     oracle_ms, heat_ms, frames = [], [], []
     for env in _states(args.seed, args.states):
         for c, r in renderers.items():
             render[c].append(time_ms(lambda r=r, env=env: r.render(env), number=3, repeat=3))
+        render_small.append(time_ms(lambda env=env: small.render(env), number=3, repeat=3))
         oracle_ms.append(time_ms(lambda env=env: oracle.detect_env(env), number=3, repeat=3))
         det = oracle.detect_env(env)
         heat_ms.append(
@@ -109,12 +116,13 @@ def main(argv: list[str] | None = None) -> dict:
     figures["render_ms"] = statistics.median(render["day"])
     for c in CONDITIONS:
         figures[f"render_ms_{c}"] = statistics.median(render[c])
+    size = "x".join(map(str, native_size))
+    figures[f"render_ms_{size}"] = statistics.median(render_small)
     figures["oracle_ms"] = statistics.median(oracle_ms)
     figures["heatmap_ms"] = statistics.median(heat_ms)
     perception = figures["render_ms"] + figures["oracle_ms"] + figures["heatmap_ms"]
     figures["perception_over_step"] = perception / env_step_ms
 
-    yolo = YoloDetector()
     best = None
     for threads in args.threads:
         torch.set_num_threads(threads)
@@ -145,16 +153,13 @@ def main(argv: list[str] | None = None) -> dict:
             cfg,
             args.cache,
             "heldout",
-            frame_size=frame_size,
+            frame_sizes=[frame_size],
         )
         return evaluate(model, held_out, 10.0 * cfg.input_width / 640, bootstrap)
 
     quality = quality_of_frames(FRAME_SIZE, args.bootstrap)  # intervals of the main figures
-    # the same episodes drawn at the detector's input size (16:9 inside it), which would
-    # save ComplexityObservation the drawing of 4x the pixels, if the detector did as well
-    native_size = (cfg.input_width, min(cfg.input_height, round(cfg.input_width * 9 / 16)))
+    # the same episodes drawn at the size ComplexityObservation draws for the detector
     quality_native = quality_of_frames(native_size)
-    size = "x".join(map(str, native_size))
     for c in CONDITIONS:
         figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:

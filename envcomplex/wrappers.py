@@ -6,10 +6,12 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 - records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
 - at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
   (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
-  (at the detector's ``frame_size`` if it declares one, else 640x360: the shipped YOLO was
-  trained on 640x360 frames shrunk to its input; frames drawn at 320x180 cost it 1.5
-  points of mAP@0.5 by day, 6 in rain and 16 at night, measured by
-  ``benchmarks.sim_perception``). The rubric, the
+  at the detector's ``frame_size`` if it declares one, else 640x360. The shipped YOLO
+  declares 320x180, the smallest size it was trained on: a quarter of the pixels of
+  640x360, and the renderer scales its noise, streaks and blur with the width so that the
+  small frame looks like the large one shrunk (``benchmarks.sim_perception`` gives the mAP
+  at both sizes). Boxes, heat maps and the rubric are in that frame's pixels; all three
+  measure relative sizes, and the smallest reported box scales with the width. The rubric, the
   "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
   same keyframe, whatever the detector (and also without a classifier), so
   ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.

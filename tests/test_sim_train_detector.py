@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from envcomplex.sim import train_detector
 from envcomplex.sim.yolo import YoloConfig, YoloDetector
@@ -36,6 +37,8 @@ def test_tiny_run_writes_weights_report_and_resumes(tmp_path, capsys):
     assert 1 <= meta["train_frames"] == len(np.load(cache)["images"]) <= 4
     det = YoloDetector(tmp_path / "yolo-sim.safetensors")
     assert len(det.detect([np.zeros((360, 640, 3), np.uint8)])) == 1
+    assert saved["frame_sizes"] == [[640, 360]] and det.frame_size == (640, 360)
+    assert saved["init"] is None
     capsys.readouterr()
     again = [*argv[:-4], "--epochs", "2", "--batch", "2"]
     train_detector.main(again)  # one more epoch
@@ -56,9 +59,11 @@ def test_cached_frames_are_reused(tmp_path):
     assert len(files) == 1
     b = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t")
     np.testing.assert_array_equal(a.images, b.images)
-    assert a.images.shape[1:] == (192, 320, 3) and len(a.boxes) == len(a.images)
-    for boxes in a.boxes:  # oracle boxes in letterboxed input pixels
-        assert (boxes[:, 1] >= 6 - 1e-3).all() and (boxes[:, 3] <= 186 + 1e-3).all()
+    assert a.images.shape[1:] == (128, 320, 3) and len(a.boxes) == len(a.images)
+    assert sum(map(len, a.boxes)) > 0
+    for boxes in a.boxes:  # oracle boxes in the input's pixels, below the cropped sky
+        assert (boxes >= 0).all() and (boxes[:, [0, 2]] <= 320).all()
+        assert (boxes[:, 3] <= 128).all() and (boxes[:, 3] > 38).all()  # under the horizon (row 38)
 
 
 def test_obstacles_are_kept_ahead_as_the_ego_passes_them():
@@ -86,9 +91,46 @@ def test_obstacles_are_kept_ahead_as_the_ego_passes_them():
 
 def test_frames_can_be_drawn_at_another_size(tmp_path):
     cfg = YoloConfig()
-    small = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t", frame_size=(320, 180))
+    small = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t", frame_sizes=[(320, 180)])
     big = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t")
     assert len(list(tmp_path.glob("t-*.npz"))) == 2  # cached apart
     assert small.images.shape == big.images.shape  # both letterboxed to the input
     for a, b in zip(small.boxes, big.boxes):  # the same objects, drawn at another scale
         np.testing.assert_allclose(a, b, atol=1.5)
+
+
+def test_frame_sizes_take_turns_over_each_env_id():
+    sizes = [(640, 360), (320, 180)]
+    n = len(train_detector.ENV_IDS)
+    pairs = {
+        (train_detector.ENV_IDS[seed % n], train_detector.episode_frame_size(seed, sizes))
+        for seed in range(2 * n)
+    }
+    assert pairs == {(env, size) for env in train_detector.ENV_IDS for size in sizes}
+
+
+def test_init_copies_weights_of_the_same_network_only(tmp_path):
+    import torch
+    from safetensors.torch import save_file
+
+    from envcomplex.sim.yolo import YoloNet
+
+    tiny = YoloConfig(input_width=64, input_height=32, widths=(4, 8, 8, 16, 16))
+    path = tmp_path / "init.safetensors"
+    torch.manual_seed(3)
+    save_file(YoloNet(tiny).state_dict(), str(path))
+    runs = [{"command": "python -m envcomplex.sim.train_detector --out x", "first_epoch": 1}]
+    path.with_suffix(".json").write_text(json.dumps({"config": tiny.to_dict(), "runs": runs}))
+    other_input = YoloNet(YoloConfig(input_width=96, input_height=64, widths=tiny.widths))
+    assert train_detector._load_init(other_input, path) == runs
+    for k, v in YoloNet(tiny).state_dict().items():
+        assert other_input.state_dict()[k].shape == v.shape
+    torch.testing.assert_close(other_input.stages[0][0][0].weight, _weights(path))
+    with pytest.raises(ValueError, match="widths"):
+        train_detector._load_init(YoloNet(YoloConfig()), path)
+
+
+def _weights(path):
+    from safetensors.torch import load_file
+
+    return load_file(str(path))["stages.0.0.0.weight"]

@@ -18,6 +18,7 @@ from envcomplex.sim.yolo import (
     letterbox,
     load_model,
     postprocess,
+    to_input_boxes,
 )
 
 TINY = YoloConfig(input_width=64, input_height=32, widths=(4, 8, 8, 16, 16), blocks=(0, 1, 1, 1, 1))
@@ -50,6 +51,24 @@ def test_letterbox_geometry():
     img, scale, px, py = letterbox(frame, 320, 192)
     assert img.shape == (192, 320, 3) and scale == 0.5 and (px, py) == (0, 6)
     assert (img[:6] == 114).all() and (img[6:186] == 200).all() and (img[186:] == 114).all()
+
+
+def test_letterbox_crops_the_sky():
+    frame = np.full((360, 640, 3), 200, np.uint8)
+    frame[:104] = 50  # the sky the network does not see
+    img, scale, ox, oy = letterbox(frame, 320, 128, 104 / 360)
+    assert img.shape == (128, 320, 3) and scale == 0.5 and (ox, oy) == (0.0, -52.0)
+    assert (img == 200).all()
+    small, scale, ox, oy = letterbox(frame[::2, ::2].copy(), 320, 128, 104 / 360)
+    assert scale == 1.0 and oy == -52.0 and (small == 200).all()  # 320x180: no resize
+
+
+def test_to_input_boxes_maps_and_clips():
+    boxes = np.array([[100, 200, 140, 240], [100, 40, 140, 120], [0, 10, 50, 60]], np.float32)
+    out, keep = to_input_boxes(boxes, 0.5, 0.0, -52.0, 320, 128)
+    np.testing.assert_allclose(out[0], [50, 48, 70, 68])
+    np.testing.assert_allclose(out[1], [50, 0, 70, 8])  # reaching above the crop: clipped
+    assert keep.tolist() == [True, True, False]  # wholly above it: gone
 
 
 def test_postprocess_nms_is_class_aware():
@@ -93,6 +112,33 @@ def test_config_round_trip_and_unknown_keys():
         YoloConfig.from_dict({"achors": []})
     with pytest.raises(ValueError, match="multiples of 32"):
         YoloConfig(input_width=100)
+
+
+def test_config_without_crop_is_a_whole_frame_one():
+    old = {k: v for k, v in YoloConfig(input_height=192).to_dict().items() if k != "crop_top"}
+    assert YoloConfig.from_dict(old).crop_top == 0.0  # weights trained before the crop
+    with pytest.raises(ValueError, match="crop_top"):
+        YoloConfig(crop_top=1.0)
+
+
+def _save_tiny(path, frame_sizes=None):
+    from safetensors.torch import save_file
+
+    meta = {"config": TINY.to_dict(), "runs": [{"command": "made here", "first_epoch": 1}]}
+    if frame_sizes is not None:
+        meta["frame_sizes"] = frame_sizes
+    save_file(YoloNet(TINY).state_dict(), str(path))
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    return path
+
+
+def test_detector_frame_size_is_the_smallest_trained_on(tmp_path):
+    both = _save_tiny(tmp_path / "a.safetensors", [[640, 360], [320, 180]])
+    assert YoloDetector(both).frame_size == (320, 180)
+    assert YoloDetector(_save_tiny(tmp_path / "b.safetensors")).frame_size == (640, 360)
+    det = YoloDetector(both)
+    (found,) = det.detect([np.zeros((180, 320, 3), np.uint8)])
+    assert found.boxes.shape[1] == 4
 
 
 def test_missing_weights_name_the_file_and_the_command(tmp_path):

@@ -149,4 +149,15 @@ def project_polygon(camera: Camera, polygon_cam: np.ndarray) -> np.ndarray | Non
     return camera.project(clipped)
 
 
-__all__ = ["Camera", "CameraConfig", "clip_near", "project_polygon"]
+def parse_frame_size(text: str) -> tuple[int, int]:
+    """``"640x360"`` -> ``(640, 360)``; an ``argparse`` type (its error names the text)."""
+    import argparse
+
+    w, _, h = text.lower().partition("x")
+    try:
+        return int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WxH, like 640x360, got {text!r}") from None
+
+
+__all__ = ["Camera", "CameraConfig", "clip_near", "parse_frame_size", "project_polygon"]

@@ -68,6 +68,7 @@ from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
 from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.sim.camera import parse_frame_size
 from envcomplex.sim.drive import (
     EGO_KINDS,
     DriveConfig,
@@ -448,14 +449,6 @@ def _write_failed(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write_text(path, buffer.getvalue())
 
 
-def _size(text: str) -> tuple[int, int]:
-    w, sep, h = text.lower().partition("x")
-    try:
-        return int(w), int(h)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WxH, like 640x360, got {text!r}") from None
-
-
 def _mix(text: str) -> tuple[float, float, float]:
     shares = dict.fromkeys(EGO_KINDS, 0.0)
     for item in text.split(","):
@@ -480,7 +473,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="the dataset folder (made or resumed)")
     p.add_argument("--seconds", type=float, default=d.seconds, help="clip length [s]")
     p.add_argument("--fps", type=int, default=d.fps, help="video frame rate [Hz]")
-    p.add_argument("--size", type=_size, default=(d.width, d.height), help="frame size WxH [px]")
+    p.add_argument(
+        "--size", type=parse_frame_size, default=(d.width, d.height), help="frame size WxH [px]"
+    )
     p.add_argument("--sim-hz", type=int, default=d.sim_hz, help="simulation rate [Hz]")
     p.add_argument(
         "--envs",

@@ -1,4 +1,4 @@
-"""Train the compact YOLO from scratch on dashcam frames labelled by the oracle.
+"""Train the compact YOLO on dashcam frames labelled by the oracle.
 
     python -m envcomplex.sim.train_detector --out runs/yolo-sim
 
@@ -7,12 +7,16 @@
    obstacle alone is too rare), merge-v0 and
    roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
-   episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Frames are cached
-   letterboxed in ``OUT/cache/*.npz`` (reused on rerun; not for committing).
+   episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Episodes are drawn at
+   the ``--frame-sizes`` in turn (default 640x360), their sky cropped and letterboxed to the
+   network's input (``envcomplex.sim.yolo.letterbox``), and cached in ``OUT/cache/*.npz``
+   (reused on rerun; not for committing).
 2. Training: YOLOv5-style targets (anchors within a 4x size ratio, the centre cell and its
    two nearest neighbours), GIoU box loss, objectness towards the IoU, BCE classes; AdamW
    with warm-up and cosine decay, horizontal flips and brightness jitter, an EMA of the
    weights. A checkpoint after every epoch (``OUT/checkpoint.pt``) makes it resumable.
+   ``--init WEIGHTS`` starts from trained weights instead of from scratch (their runs are
+   kept in the new ``.json`` under ``init``).
 3. Evaluation: mAP@0.5 per condition on the held-out frames (``envcomplex.sim.evaluate``),
    with ground-truth boxes and detections lower than ``--eval-min-height`` px (at 640x360)
    as don't-care, and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and
@@ -28,6 +32,7 @@ import math
 import shlex
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,9 +44,19 @@ from tqdm import tqdm
 from envcomplex.detection.base import Detection
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.seeding import seed_everything
+from envcomplex.sim.camera import parse_frame_size
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.evaluate import average_precision, bootstrap_map_interval
-from envcomplex.sim.yolo import YoloConfig, YoloNet, decode, letterbox, postprocess, to_tensor
+from envcomplex.sim.yolo import (
+    YoloConfig,
+    YoloNet,
+    decode,
+    letterbox,
+    load_model,
+    postprocess,
+    to_input_boxes,
+    to_tensor,
+)
 
 FRAME_SIZE = (640, 360)
 VAL_SEED_START = 100_000
@@ -100,10 +115,11 @@ def _episode(
         if n_obstacles:  # the ego passes them in seconds: keep n_obstacles ahead
             _place_obstacles(env.unwrapped, rng, n_obstacles - _drop_passed(env.unwrapped))
         frame, det = renderer.render_with_objects(env)
-        img, scale, px, py = letterbox(frame, config.input_width, config.input_height)
-        boxes = det.boxes * scale + np.array([px, py, px, py], np.float32)
+        w, h = config.input_width, config.input_height
+        img, scale, ox, oy = letterbox(frame, w, h, config.crop_top)
+        boxes, keep = to_input_boxes(det.boxes, scale, ox, oy, w, h)
         cls = np.array([config.classes.index(c) for c in det.categories], dtype=np.int64)
-        out.append((img, boxes.astype(np.float32), cls, condition))
+        out.append((img, boxes[keep], cls[keep], condition))
         if terminated or truncated:
             break
     return out
@@ -137,20 +153,29 @@ def _place_obstacles(base: object, rng: np.random.Generator, count: int) -> None
         base.road.objects.append(Obstacle(base.road, lane.position(s, 0.0), lane.heading_at(s)))
 
 
+def episode_frame_size(seed: int, frame_sizes: Sequence[tuple[int, int]]) -> tuple[int, int]:
+    """The frame size episode ``seed`` is drawn at: the sizes take turns over the episodes
+    of each env id (so that every env id is drawn at every size)."""
+    return tuple(frame_sizes[(seed // len(ENV_IDS)) % len(frame_sizes)])
+
+
 def make_frames(
     seeds: range,
     frames_per_episode: int,
     config: YoloConfig,
     cache: Path,
     desc: str,
-    frame_size: tuple[int, int] = FRAME_SIZE,
+    frame_sizes: Sequence[tuple[int, int]] = (FRAME_SIZE,),
 ) -> FrameSet:
-    """Render (or load from ``cache``) the frames of the episodes ``seeds``, drawn at
-    ``frame_size`` (640x360, the dashcam's default and what ComplexityObservation draws)
+    """Render (or load from ``cache``) the frames of the episodes ``seeds``, each drawn at
+    one of ``frame_sizes`` (:func:`episode_frame_size`; 640x360 is the dashcam's default)
     and letterboxed to the network's input."""
+    frame_sizes = [tuple(int(v) for v in size) for size in frame_sizes]
+    if not frame_sizes:
+        raise ValueError("make_frames needs at least one frame size")
     settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
-    if tuple(frame_size) != FRAME_SIZE:
-        settings.append(list(frame_size))
+    if frame_sizes != [FRAME_SIZE]:
+        settings.append(frame_sizes if len(frame_sizes) > 1 else list(frame_sizes[0]))
     key = hashlib.sha1(json.dumps(settings).encode()).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
@@ -164,7 +189,8 @@ def make_frames(
         )
     items, envs = [], {}
     for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
-        items.extend(_episode(seed, frames_per_episode, config, envs, tuple(frame_size)))
+        size = episode_frame_size(seed, frame_sizes)
+        items.extend(_episode(seed, frames_per_episode, config, envs, size))
     for env in envs.values():
         env.close()
     images = np.stack([it[0] for it in items])
@@ -369,6 +395,22 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument(
+        "--frame-sizes",
+        type=parse_frame_size,
+        nargs="+",
+        default=[FRAME_SIZE],
+        metavar="WxH",
+        help="sizes the frames are drawn at, taking turns over the episodes (the smallest "
+        "is what ComplexityObservation draws for this detector)",
+    )
+    p.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="start from these YOLO weights (.safetensors with its .json; same widths, "
+        "blocks, classes and anchors; the input size may differ) instead of from scratch",
+    )
+    p.add_argument(
         "--eval-min-height",
         type=float,
         default=10.0,
@@ -380,8 +422,9 @@ def main(argv: list[str] | None = None) -> dict:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     config = YoloConfig()
+    sizes = [tuple(size) for size in args.frame_sizes]
     train = make_frames(
-        range(args.train_episodes), args.frames_per_episode, config, out / "cache", "train"
+        range(args.train_episodes), args.frames_per_episode, config, out / "cache", "train", sizes
     )
     val = make_frames(
         range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
@@ -389,9 +432,11 @@ def main(argv: list[str] | None = None) -> dict:
         config,
         out / "cache",
         "val",
+        sizes,
     )
     rng = seed_everything(args.seed)
     model = YoloNet(config)
+    init_runs = None if args.init is None else _load_init(model, args.init)
     ema = EMA(model)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=5e-4)
     steps_per_epoch = len(train.images) // args.batch
@@ -474,6 +519,8 @@ def main(argv: list[str] | None = None) -> dict:
         # schedule over its own --epochs, so the whole list reproduces them, not the last one)
         "runs": runs,
         "seed": args.seed,
+        "init": None if args.init is None else {"weights": str(args.init), "runs": init_runs},
+        "frame_sizes": [list(size) for size in sizes],
         "train_seeds": [0, args.train_episodes - 1],
         "val_seeds": [VAL_SEED_START, VAL_SEED_START + args.val_episodes - 1],
         "train_frames": len(train.images),
@@ -487,6 +534,21 @@ def main(argv: list[str] | None = None) -> dict:
     print(json.dumps(final, indent=1))
     print(f"wrote {weights} and {out / 'yolo-sim.json'}")
     return meta
+
+
+def _load_init(model: YoloNet, path: Path) -> list[dict]:
+    """Copy the weights of ``path`` into ``model`` and return the runs that made them (from
+    its ``.json``): the convolutions do not depend on the input size, so only the input
+    geometry may differ between the two configs."""
+    init = load_model(path)
+    mine, theirs = model.config.to_dict(), init.config.to_dict()
+    geometry = ("input_width", "input_height", "crop_top")
+    differ = [k for k in mine if k not in geometry and mine[k] != theirs[k]]
+    if differ:
+        raise ValueError(f"--init {path}: its config differs in {differ}; only {geometry} may")
+    model.load_state_dict(init.state_dict())
+    meta = json.loads(path.with_suffix(".json").read_text())
+    return meta.get("runs", [{"command": meta.get("command"), "first_epoch": 1}])
 
 
 def _to_bytes(obj: object) -> bytes:

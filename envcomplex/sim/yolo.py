@@ -7,8 +7,12 @@ predicting ``[tx, ty, tw, th, objectness, class logits]`` per anchor and cell.
 
 Decoding (YOLOv5's bounded form): centre ``(2 sigmoid(t) - 0.5 + cell) * stride``, size
 ``(2 sigmoid(t))^2 * anchor``; score = objectness x class probability; class-aware NMS
-(OpenCV's ``NMSBoxesBatched``). Frames are letterboxed to the input size (640x360 -> 320x192:
-scale 0.5, 6 px of grey above and below) and the boxes mapped back.
+(OpenCV's ``NMSBoxesBatched``). Frames lose their top ``crop_top`` (the sky: the camera
+looks level over a flat road, and a 1.5 m box seen from 1.4 m never reaches more than a
+degree above the horizon, while the crop starts 8.5 degrees above it) and are letterboxed to
+the input size (640x360 -> rows 104.. -> 320x128, scale 0.5; 320x180 -> rows 52.. ->
+320x128, scale 1): a third less compute than the whole 16:9 frame at 320x192. Boxes are
+mapped back to the frame.
 
 Shipped weights: ``envcomplex/weights/yolo-sim.safetensors`` with ``yolo-sim.json`` (config,
 the exact training command, seed and held-out mAP@0.5 per condition), made by
@@ -42,7 +46,8 @@ class YoloConfig:
 
     classes: tuple[str, ...] = ("car", "obstacle")
     input_width: int = 320  # [px], a multiple of 32
-    input_height: int = 192  # [px], a multiple of 32
+    input_height: int = 128  # [px], a multiple of 32
+    crop_top: float = 104 / 360  # the share of the frame's rows above what the network sees
     widths: tuple[int, ...] = (16, 32, 64, 128, 192)  # channels at strides 2, 4, 8, 16, 32
     blocks: tuple[int, ...] = (0, 1, 2, 2, 1)  # residual blocks after each downsampling
     # anchors [px at input size], (w, h) per anchor, finest scale (stride 8) first
@@ -70,6 +75,8 @@ class YoloConfig:
             raise ValueError(f"YoloConfig.anchors needs 9 (w, h) pairs, got {len(self.anchors)}")
         if not self.classes:
             raise ValueError("YoloConfig.classes must not be empty")
+        if not 0.0 <= self.crop_top < 1.0:
+            raise ValueError(f"YoloConfig.crop_top must be in [0, 1), got {self.crop_top!r}")
 
     @property
     def strides(self) -> tuple[int, int, int]:
@@ -80,6 +87,7 @@ class YoloConfig:
         """Build from JSON; unknown keys raise ``ValueError`` naming them."""
         reject_unknown_keys(cls, data, "YoloConfig key", ValueError)
         data = dict(data)
+        data.setdefault("crop_top", 0.0)  # configs from before the crop saw whole frames
         for key in ("classes", "widths", "blocks"):
             if key in data:
                 data[key] = tuple(data[key])
@@ -206,17 +214,33 @@ def decode(outputs: list[torch.Tensor], config: YoloConfig) -> torch.Tensor:
     return torch.cat(decoded, 1)
 
 
-def letterbox(frame: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float, int, int]:
-    """Resize keeping the aspect ratio and pad with grey; returns image, scale, pad_x, pad_y."""
+def letterbox(
+    frame: np.ndarray, width: int, height: int, crop_top: float = 0.0
+) -> tuple[np.ndarray, float, float, float]:
+    """Drop the top ``crop_top`` of the rows, resize keeping the aspect ratio and pad with
+    grey. Returns the image, ``scale`` and the offsets: input px = frame px * scale + offset."""
+    top = int(round(frame.shape[0] * crop_top))
+    frame = frame[top:]
     h0, w0 = frame.shape[:2]
     scale = min(width / w0, height / h0)
     nw, nh = int(round(w0 * scale)), int(round(h0 * scale))
     pad_x, pad_y = (width - nw) // 2, (height - nh) // 2
     out = np.full((height, width, 3), PAD_VALUE, dtype=np.uint8)
-    out[pad_y : pad_y + nh, pad_x : pad_x + nw] = cv2.resize(
-        frame, (nw, nh), interpolation=cv2.INTER_AREA
-    )
-    return out, scale, pad_x, pad_y
+    resized = frame if (nw, nh) == (w0, h0) else cv2.resize(frame, (nw, nh), cv2.INTER_AREA)
+    out[pad_y : pad_y + nh, pad_x : pad_x + nw] = resized
+    return out, scale, float(pad_x), pad_y - top * scale
+
+
+def to_input_boxes(
+    boxes: np.ndarray, scale: float, off_x: float, off_y: float, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Frame boxes ``(N, 4)`` xyxy -> input px (clipped to the input), and which of them
+    are still there (at least a pixel high and wide)."""
+    out = np.asarray(boxes, np.float32).reshape(-1, 4) * scale
+    out += np.array([off_x, off_y, off_x, off_y], np.float32)
+    out = np.clip(out, 0, [width, height, width, height]).astype(np.float32)
+    keep = (out[:, 2] - out[:, 0] >= 1) & (out[:, 3] - out[:, 1] >= 1)
+    return out, keep
 
 
 def to_tensor(images: Sequence[np.ndarray]) -> torch.Tensor:
@@ -253,10 +277,8 @@ def postprocess(
     return results
 
 
-def load_model(path: str | Path = SHIPPED_WEIGHTS) -> YoloNet:
-    """A ``YoloNet`` with the weights in ``path`` (and its config from the ``.json`` beside it)."""
-    from safetensors.torch import load_file
-
+def load_meta(path: str | Path = SHIPPED_WEIGHTS) -> dict[str, Any]:
+    """The ``.json`` beside YOLO weights ``path``: config, provenance, evaluation."""
     path = Path(path)
     meta_path = path.with_suffix(".json")
     for p in (path, meta_path):
@@ -268,7 +290,14 @@ def load_model(path: str | Path = SHIPPED_WEIGHTS) -> YoloNet:
     meta = json.loads(meta_path.read_text())
     if "config" not in meta:
         raise ValueError(f"{meta_path} has no 'config' field")
-    model = YoloNet(YoloConfig.from_dict(meta["config"]))
+    return meta
+
+
+def load_model(path: str | Path = SHIPPED_WEIGHTS) -> YoloNet:
+    """A ``YoloNet`` with the weights in ``path`` (and its config from the ``.json`` beside it)."""
+    from safetensors.torch import load_file
+
+    model = YoloNet(YoloConfig.from_dict(load_meta(path)["config"]))
     model.load_state_dict(load_file(str(path)))
     return model.eval()
 
@@ -281,6 +310,9 @@ class YoloDetector:
         conf_threshold: minimum objectness x class probability.
         iou_threshold: NMS overlap.
         threads: torch intra-op threads (None: leave torch's setting).
+
+    ``frame_size`` is the smallest frame size it was trained on (``frame_sizes`` in the
+    weights' ``.json``; 640x360 if not listed): what ``ComplexityObservation`` draws for it.
 
     Example:
         >>> det = YoloDetector()
@@ -304,8 +336,12 @@ class YoloDetector:
             raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold!r}")
         if threads is not None:
             torch.set_num_threads(int(threads))
-        self.model = load_model(SHIPPED_WEIGHTS if weights is None else weights).fuse()
+        weights = SHIPPED_WEIGHTS if weights is None else weights
+        self.model = load_model(weights).fuse()
         self.config = self.model.config
+        # the frame to draw for it: the smallest it was trained on (it sees them alike)
+        sizes = load_meta(weights).get("frame_sizes", [[640, 360]])
+        self.frame_size: tuple[int, int] = tuple(min(sizes, key=lambda s: s[0] * s[1]))
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
 
@@ -318,7 +354,7 @@ class YoloDetector:
             if not (isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.shape[2] == 3):
                 shape = getattr(frame, "shape", type(frame).__name__)
                 raise ValueError(f"frame {i} must be an (H, W, 3) BGR image, got {shape}")
-            img, scale, px, py = letterbox(frame, cfg.input_width, cfg.input_height)
+            img, scale, px, py = letterbox(frame, cfg.input_width, cfg.input_height, cfg.crop_top)
             boxed.append(img)
             geometry.append((scale, px, py, frame.shape[1], frame.shape[0]))
         with torch.inference_mode():
@@ -340,7 +376,9 @@ __all__ = [
     "YoloNet",
     "decode",
     "letterbox",
+    "load_meta",
     "load_model",
     "postprocess",
+    "to_input_boxes",
     "to_tensor",
 ]
