@@ -67,6 +67,27 @@ def test_a_smaller_frame_looks_like_the_larger_one_shrunk(condition):
     assert grain(small) == pytest.approx(grain(shrunk), rel=0.2)
 
 
+@pytest.mark.parametrize("env_id", ["highway-fast-v0", "roundabout-v0"])
+def test_boxes_for_another_frame_size_are_that_renderer_s(env_id):
+    """A 320x180 frame's objects given at 640x360 equal the 640x360 renderer's, exactly."""
+    env = gym.make(env_id)
+    env.reset(seed=2)
+    env.action_space.seed(2)
+    small, big = DashcamRenderer(320, 180), DashcamRenderer(640, 360)
+    n_boxes = 0
+    for _ in range(6):
+        env.step(env.action_space.sample())
+        frame, det = small.render_with_objects(env, objects_size=(640, 360))
+        want = big.visible_objects(env)
+        assert frame.shape == (180, 320, 3)
+        np.testing.assert_array_equal(det.boxes, want.boxes)
+        assert det.categories == want.categories
+        n_boxes += len(det)
+    assert n_boxes > 0
+    with pytest.raises(ValueError, match="objects_size"):
+        small.render_with_objects(env, objects_size=(640, 480))
+
+
 def test_box_of_a_vehicle_ahead_is_its_projection():
     env = _empty_highway()
     _add(env, 20.0, 0.0)

@@ -22,6 +22,7 @@ partly occluded ones keep their visible extent. The oracle detector is built on 
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -73,13 +74,19 @@ def _vehicle_colour_bgr(vehicle: object) -> np.ndarray:
     return np.array([b, g, r], dtype=np.float64)
 
 
-def _category(obj: object) -> str | None:
+@functools.cache
+def _traffic_classes() -> tuple[type, type]:
     from highway_env.vehicle.kinematics import Vehicle
     from highway_env.vehicle.objects import Obstacle
 
-    if isinstance(obj, Vehicle):
+    return Vehicle, Obstacle
+
+
+def _category(obj: object) -> str | None:
+    vehicle, obstacle = _traffic_classes()
+    if isinstance(obj, vehicle):
         return "car"
-    if isinstance(obj, Obstacle):
+    if isinstance(obj, obstacle):
         return "obstacle"
     return None  # landmarks and other non-traffic objects are not drawn
 
@@ -90,6 +97,19 @@ class _Geometry:
 
     surface: np.ndarray  # (Q, 4, 2) [m]
     markings: np.ndarray  # (M, 4, 2) [m]
+    # the centre of each quad and the radius of a circle around it holding its corners
+    surface_bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
+    marking_bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.surface_bounds = _bounds(self.surface)
+        self.marking_bounds = _bounds(self.markings)
+
+
+def _bounds(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres ``(Q, 2)`` and radii ``(Q,)`` of ground quads ``(Q, 4, 2)``."""
+    centres = quads.mean(1)
+    return centres, np.linalg.norm(quads - centres[:, None], axis=2).max(1, initial=0.0)
 
 
 def _lane_samples(lane: object, step_m: float) -> np.ndarray:
@@ -170,6 +190,7 @@ class _Object:
     colour: np.ndarray  # BGR float, before shading and fog
     corners: np.ndarray  # (8, 3) camera frame
     faces: list[tuple[str, np.ndarray]] = field(default_factory=list)  # visible, camera frame
+    px: np.ndarray | None = None  # (K, 2) float projected silhouette points [px]
     hull: np.ndarray | None = None  # (K, 2) int32 fixed-point silhouette
     height_px: float = 0.0  # apparent height [px]
 
@@ -370,7 +391,19 @@ class DashcamRenderer:
             seen = np.einsum("nfk,nfk->nf", normals, -first) > 0  # the camera is outside
         objects = []
         names = list(_FACES)
-        for i in np.flatnonzero(keep)[np.argsort(-distance[keep])]:
+        order = np.flatnonzero(keep)[np.argsort(-distance[keep])]  # far to near
+        whole = z[order].min(1) >= cfg.near_m  # wholly beyond the near plane: project at once
+        with np.errstate(divide="ignore", invalid="ignore"):
+            px_all = camera.project(cam[order])  # (K, 8, 2), used where whole
+        for k, i in enumerate(order):
+            if whole[k]:
+                px = px_all[k]
+            else:
+                clipped = [clip_near(cam[i, list(idx)], cfg.near_m) for idx in _FACES.values()]
+                px = camera.project(np.concatenate(clipped))
+            lo, hi = px.min(0), px.max(0)
+            if hi[0] < 0 or lo[0] >= cfg.width or hi[1] < 0 or lo[1] >= cfg.height:
+                continue
             obj, cat = others[i]
             o = _Object(cat, float(distance[i]), _NO_COLOUR, cam[i])
             if shaded:
@@ -378,20 +411,8 @@ class DashcamRenderer:
                 o.faces = [
                     (names[f], cam[i, list(_FACES[names[f]])]) for f in np.flatnonzero(seen[i])
                 ]
-            if z[i].min() >= cfg.near_m:
-                px = camera.project(cam[i])
-            else:
-                clipped = [clip_near(cam[i, list(idx)], cfg.near_m) for idx in _FACES.values()]
-                px = camera.project(np.concatenate(clipped))
-            if (
-                px[:, 0].max() < 0
-                or px[:, 0].min() >= cfg.width
-                or px[:, 1].max() < 0
-                or px[:, 1].min() >= cfg.height
-            ):
-                continue
-            o.hull = cv2.convexHull(_fixed(px))
-            o.height_px = float(px[:, 1].max() - px[:, 1].min())
+            o.px, o.hull = px, cv2.convexHull(_fixed(px))
+            o.height_px = float(hi[1] - lo[1])
             objects.append(o)
         return _Scene(camera, objects)
 
@@ -406,18 +427,32 @@ class DashcamRenderer:
         return self._visible(self._scene(env, shaded=False))
 
     def render_with_objects(
-        self, env: object, objects: bool = True
+        self, env: object, objects: bool = True, objects_size: tuple[int, int] | None = None
     ) -> tuple[np.ndarray, Detection | None]:
-        """``render`` and ``visible_objects`` of one state, sharing the scene between them."""
+        """``render`` and ``visible_objects`` of one state, sharing the scene between them.
+
+        ``objects_size``: give the boxes in a frame of this size instead (the same aspect
+        ratio): exactly what a renderer of that size would report, ``min_box_px`` scaled
+        alike. ComplexityObservation draws 320x180 frames for YOLO and measures the rubric
+        in the 640x360 frame the dataset was labelled in.
+        """
+        scale = 1.0
+        if objects_size is not None and tuple(objects_size) != self.size:
+            (w, h), (ow, oh) = self.size, objects_size
+            scale = ow / w
+            if oh != round(h * scale):
+                raise ValueError(f"objects_size {objects_size} is not the shape of {w}x{h}")
         scene = self._scene(env)
         frame = self._draw(scene, self._road_geometry(getattr(env, "unwrapped", env).road))
-        return frame, (self._visible(scene) if objects else None)
+        return frame, (self._visible(scene, scale) if objects else None)
 
     def _draw(self, scene: _Scene, geometry: _Geometry) -> np.ndarray:
         c = self._condition
         frame = self._background.copy()
-        _fill_ground_quads(frame, scene.camera, geometry.surface, c.road)
-        _fill_ground_quads(frame, scene.camera, geometry.markings, c.marking)
+        _fill_ground_quads(frame, scene.camera, geometry.surface, c.road, geometry.surface_bounds)
+        _fill_ground_quads(
+            frame, scene.camera, geometry.markings, c.marking, geometry.marking_bounds
+        )
         if self._apply_ground_fog:
             ground = frame[int(round(self.camera_config.horizon_v)) :]
             h0 = frame.shape[0] - ground.shape[0]
@@ -497,14 +532,20 @@ class DashcamRenderer:
                 _SHIFT,
             )
 
-    def _visible(self, scene: _Scene) -> Detection:
+    def _visible(self, scene: _Scene, scale: float = 1.0) -> Detection:
+        """The visible extents, in this frame's pixels or in a frame ``scale`` times as wide
+        (the projection is linear in the size: the same as a renderer of that size)."""
         w, h = self.size
+        min_box, hulls = self.min_box_px, [obj.hull for obj in scene.objects]
+        if scale != 1.0:
+            w, h, min_box = round(w * scale), round(h * scale), min_box * scale
+            hulls = [cv2.convexHull(_fixed(obj.px * scale)) for obj in scene.objects]
         ids = np.zeros((h, w), dtype=np.uint16)
-        for k, obj in enumerate(scene.objects, start=1):
-            cv2.fillConvexPoly(ids, obj.hull, k, cv2.LINE_8, _SHIFT)
+        for k, hull in enumerate(hulls, start=1):
+            cv2.fillConvexPoly(ids, hull, k, cv2.LINE_8, _SHIFT)
         boxes, categories = [], []
-        for k, obj in enumerate(scene.objects, start=1):
-            x, y, bw, bh = cv2.boundingRect(obj.hull)  # in fixed point
+        for k, (obj, hull) in enumerate(zip(scene.objects, hulls), start=1):
+            x, y, bw, bh = cv2.boundingRect(hull)  # in fixed point
             x0, y0 = max(x >> _SHIFT, 0), max(y >> _SHIFT, 0)
             x1, y1 = min(((x + bw) >> _SHIFT) + 2, w), min(((y + bh) >> _SHIFT) + 2, h)
             if x1 <= x0 or y1 <= y0:
@@ -514,7 +555,7 @@ class DashcamRenderer:
             if not len(cols):
                 continue  # fully occluded
             box = [x0 + cols[0], y0 + rows[0], x0 + cols[-1] + 1, y0 + rows[-1] + 1]
-            if box[2] - box[0] < self.min_box_px or box[3] - box[1] < self.min_box_px:
+            if box[2] - box[0] < min_box or box[3] - box[1] < min_box:
                 continue
             boxes.append(box)
             categories.append(obj.category)
@@ -562,12 +603,22 @@ def _fill(frame: np.ndarray, camera: Camera, polygon_cam: np.ndarray, colour: np
 
 
 def _fill_ground_quads(
-    frame: np.ndarray, camera: Camera, quads: np.ndarray, colour: tuple[int, int, int]
+    frame: np.ndarray,
+    camera: Camera,
+    quads: np.ndarray,
+    colour: tuple[int, int, int],
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> None:
-    """Fill road-plane quads ``(Q, 4, 2)``: the ones wholly ahead in one call, others clipped."""
+    """Fill road-plane quads ``(Q, 4, 2)``: the ones wholly ahead in one call, others clipped.
+    With their ``bounds`` (centres and radii), quads that cannot reach between the near and
+    the far plane are dropped before any projection (a highway has thousands of dashes)."""
+    cfg = camera.config
+    if bounds is not None and len(quads):
+        centres, radii = bounds
+        depth = (centres - camera.origin) @ camera.forward  # of the centres [m]
+        quads = quads[(depth + radii >= cfg.near_m) & (depth - radii < cfg.far_m)]
     if not len(quads):
         return
-    cfg = camera.config
     cam = camera.ground_to_camera(quads)  # (Q, 4, 3)
     z = cam[..., 2]
     ahead = (z >= cfg.near_m).all(1)
