@@ -10,10 +10,11 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
   declares 320x180, the smallest size it was trained on: a quarter of the pixels of
   640x360, and the renderer scales its noise, streaks and blur with the width so that the
   small frame looks like the large one shrunk (``benchmarks.sim_perception`` gives the mAP
-  at both sizes). Boxes, heat maps and the rubric are in that frame's pixels; all three
-  measure relative sizes, and the smallest reported box scales with the width. The rubric, the
+  at both sizes); boxes and heat maps are in that frame's pixels. The rubric, the
   "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
-  same keyframe, whatever the detector (and also without a classifier), so
+  same keyframe in the 640x360 frame the dataset was labelled in, whatever the detector
+  and the dashcam's size (and also without a classifier; the boxes of a 320x180 frame's
+  scene given at 640x360 are exactly the 640x360 renderer's), so
   ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.
 
 At the end of every policy step the keyframes it took (2 or 3) are finished together:
@@ -153,13 +154,17 @@ class ComplexityObservation(gym.Wrapper):
             raise ValueError(
                 f"keyframe_hz * window_s gives no keyframe: {keyframe_hz} * {window_s}"
             )
-        # the rubric's keyframe measurements; the oracle's boxes are its ground truth
+        # the rubric's keyframe measurements; the oracle's boxes are its ground truth, in the
+        # 640x360 frame the dataset was labelled in whatever the dashcam's size
         self._views: deque = deque(maxlen=self.n_keyframes)
+        self._truth_size = DEFAULT_IMAGE_SIZE
         self._oracle: OracleDetector | None = None
         if self._renderer is None and not (
-            self.perceives and isinstance(self.detector, OracleDetector)
+            self.perceives
+            and isinstance(self.detector, OracleDetector)
+            and tuple(self.detector.frame_size) == self._truth_size
         ):
-            self._oracle = OracleDetector(*self.image_size)
+            self._oracle = OracleDetector(*self._truth_size)
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
@@ -218,7 +223,7 @@ class ComplexityObservation(gym.Wrapper):
         pixel detector, the boxes for one that reads the simulator, and the rubric's
         measurement of the oracle's boxes."""
         if self._renderer is not None:  # a pixel detector: the oracle's boxes come along
-            frame, truth = self._renderer.render_with_objects(self.env)
+            frame, truth = self._renderer.render_with_objects(self.env, True, self._truth_size)
             self._pending.append(frame)
         elif self._oracle is None:  # the oracle is the detector
             truth = self.detector.detect_env(self.env)
@@ -227,7 +232,7 @@ class ComplexityObservation(gym.Wrapper):
             truth = self._oracle.detect_env(self.env)
             if self.perceives:
                 self._pending.append(self.detector.detect_env(self.env))
-        self._views.append(keyframe_view(truth.boxes, self.image_size))
+        self._views.append(keyframe_view(truth.boxes, self._truth_size))
         self._next_keyframe_s += 1.0 / self.keyframe_hz
 
     def _finish_keyframes(self) -> None:

@@ -215,5 +215,7 @@ def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights)
             *_, info = env.step(1)
             scores.append(info["complexity_true_score"])
         runs[name] = scores
+        if name == "yolo":  # drawn at the size the shipped YOLO declares, judged at 640x360
+            assert env.get_wrapper_attr("image_size") == (320, 180)
     assert runs["none"] == runs["oracle"] == runs["yolo"]
     assert len(set(runs["none"])) > 1  # the window moves
