@@ -10,7 +10,10 @@ ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box
 and every detection.
 ``map50_*_ci95``: a 95 % bootstrap interval over the images. ``map50_*_drawn_at_320x180``:
 the same episodes drawn at the detector's ``frame_size`` (what ComplexityObservation draws
-for it) rather than at 640x360, and ``render_ms_320x180`` the time of that frame.
+for it) rather than at 640x360, and ``render_ms_320x180`` the time of that frame. The
+detector runs in bfloat16 where the CPU computes it natively (``yolo_precision``); the
+``map50_*`` figures are of the float32 network, ``map50_*_bfloat16`` of the bfloat16 one,
+and ``yolo_ms_float32`` times float32 for scale.
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -33,7 +36,7 @@ from envcomplex.heatmap import heat_map
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.oracle import OracleDetector
-from envcomplex.sim.yolo import YoloDetector, load_model
+from envcomplex.sim.yolo import YoloDetector, YoloNet, for_inference, load_model
 
 HELD_OUT_SEED_START = 200_000
 
@@ -139,13 +142,25 @@ def main(argv: list[str] | None = None) -> dict:
     figures["yolo_fps"] = 1e3 / best[1]
     figures["yolo_fps_batch12"] = 1e3 / best[2]
     torch.set_num_threads(best[0])
+    figures["yolo_precision"] = str(yolo.dtype).removeprefix("torch.")
+    if yolo.dtype != torch.float32:  # the same network in float32, for scale
+        fp32 = YoloDetector(precision="float32")
+        fp32.detect(frames[:12])
+        figures["yolo_ms_float32"] = statistics.median(
+            time_ms(lambda f=f: fp32.detect([f]), number=3, repeat=3) for f in frames[:12]
+        )
+        figures["yolo_ms_batch12_float32"] = (
+            time_ms(lambda: fp32.detect(frames[:12]), number=2, repeat=3) / 12
+        )
 
     from envcomplex.sim.train_detector import FRAME_SIZE, evaluate, make_frames
 
     model = load_model()
     cfg = model.config
 
-    def quality_of_frames(frame_size: tuple[int, int], bootstrap: int = 0) -> dict:
+    def quality_of_frames(
+        frame_size: tuple[int, int], bootstrap: int = 0, net: YoloNet = model
+    ) -> dict:
         """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed."""
         held_out = make_frames(
             range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
@@ -155,11 +170,15 @@ def main(argv: list[str] | None = None) -> dict:
             "heldout",
             frame_sizes=[frame_size],
         )
-        return evaluate(model, held_out, 10.0 * cfg.input_width / 640, bootstrap)
+        return evaluate(net, held_out, 10.0 * cfg.input_width / 640, bootstrap)
 
     quality = quality_of_frames(FRAME_SIZE, args.bootstrap)  # intervals of the main figures
     # the same episodes drawn at the size ComplexityObservation draws for the detector
     quality_native = quality_of_frames(native_size)
+    if yolo.dtype != torch.float32:  # what the detector computes by default here
+        lowp = quality_of_frames(FRAME_SIZE, net=for_inference(load_model(), yolo.dtype))
+        for c in CONDITIONS:
+            figures[f"map50_{c}_{figures['yolo_precision']}"] = lowp.get(f"map50_{c}")
     for c in CONDITIONS:
         figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:

@@ -17,7 +17,9 @@ from envcomplex.sim.yolo import (
     decode,
     letterbox,
     load_model,
+    native_bfloat16,
     postprocess,
+    resolve_precision,
     to_input_boxes,
 )
 
@@ -179,6 +181,35 @@ def test_shipped_weights_find_the_oracle_cars():
     assert found.boxes[:, 2].max() <= 640 and found.boxes[:, 3].max() <= 360
 
 
+def test_precision_names_and_auto():
+    with pytest.raises(ValueError, match="precision"):
+        resolve_precision("float16")
+    assert resolve_precision("float32") == torch.float32
+    assert resolve_precision("auto") == (torch.bfloat16 if native_bfloat16() else torch.float32)
+
+
+def test_bfloat16_finds_what_float32_finds():
+    if not SHIPPED_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+
+    from envcomplex.sim import DashcamRenderer
+    from envcomplex.sim.evaluate import box_iou
+
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=123_457)
+    env.step(1)
+    frame = DashcamRenderer(320, 180).render(env)
+    full = YoloDetector(precision="float32").detect([frame])[0]
+    half = YoloDetector(precision="bfloat16")
+    assert half.model.heads[0].weight.dtype == torch.bfloat16
+    low = half.detect([frame])[0]
+    big = full.boxes[(full.boxes[:, 3] - full.boxes[:, 1] >= 8) & (full.scores > 0.5)]
+    assert len(big) > 0 and low.boxes.dtype == np.float32
+    assert (box_iou(big, low.boxes).max(1) >= 0.9).all()
+
+
 def test_fused_network_gives_the_same_outputs():
     torch.manual_seed(1)
     net = YoloNet(TINY)
@@ -211,3 +242,10 @@ def test_shipped_weights_list_the_runs_that_made_them():
     assert meta["command"] == runs[-1]["command"]
     assert [e["epoch"] for e in meta["log"]] == list(range(1, len(meta["log"]) + 1))
     assert f"--epochs {len(meta['log'])}" in runs[-1]["command"]
+    if meta.get("init"):  # fine-tuned: the runs that made the starting weights, too
+        assert "--init " in meta["command"]
+        init_runs = meta["init"]["runs"]
+        assert init_runs and all(
+            r["command"].startswith("python -m envcomplex.sim.train_detector ") for r in init_runs
+        )
+        assert [r["first_epoch"] for r in init_runs][0] == 1

@@ -54,6 +54,7 @@ from envcomplex.sim.yolo import (
     letterbox,
     load_model,
     postprocess,
+    run_network,
     to_input_boxes,
     to_tensor,
 )
@@ -340,7 +341,7 @@ def predict(
     model.eval()
     with torch.inference_mode():
         for s in range(0, len(images), batch):
-            dec = decode(model(to_tensor(list(images[s : s + batch]))), cfg)
+            dec = decode(run_network(model, to_tensor(list(images[s : s + batch]))), cfg)
             for boxes, cls, score in postprocess(dec, cfg.classes, conf, iou, max_boxes=300):
                 out.append(Detection(boxes, [cfg.classes[c] for c in cls], score))
     return out
