@@ -161,7 +161,8 @@ def main(argv: list[str] | None = None) -> dict:
     def quality_of_frames(
         frame_size: tuple[int, int], bootstrap: int = 0, net: YoloNet = model
     ) -> dict:
-        """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed."""
+        """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed, against the
+        oracle's boxes of the 640x360 frame (exact at any frame size)."""
         held_out = make_frames(
             range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
             14,
@@ -169,6 +170,7 @@ def main(argv: list[str] | None = None) -> dict:
             args.cache,
             "heldout",
             frame_sizes=[frame_size],
+            label_size=FRAME_SIZE,
         )
         return evaluate(net, held_out, 10.0 * cfg.input_width / 640, bootstrap)
 

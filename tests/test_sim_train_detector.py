@@ -97,6 +97,12 @@ def test_frames_can_be_drawn_at_another_size(tmp_path):
     assert small.images.shape == big.images.shape  # both letterboxed to the input
     for a, b in zip(small.boxes, big.boxes):  # the same objects, drawn at another scale
         np.testing.assert_allclose(a, b, atol=1.5)
+    exact = train_detector.make_frames(
+        range(3, 4), 2, cfg, tmp_path, "t", frame_sizes=[(320, 180)], label_size=(640, 360)
+    )
+    np.testing.assert_array_equal(exact.images, small.images)
+    for a, b in zip(exact.boxes, big.boxes):  # labelled in the 640x360 frame: its boxes
+        np.testing.assert_array_equal(a, b)
 
 
 def test_frame_sizes_take_turns_over_each_env_id():

@@ -81,9 +81,11 @@ def _episode(
     config: YoloConfig,
     envs: dict,
     frame_size: tuple[int, int] = FRAME_SIZE,
+    label_size: tuple[int, int] | None = None,
 ):
     """The frames of one episode, drawn at ``frame_size`` then letterboxed to the input;
-    ``envs`` keeps one env per id across episodes."""
+    ``envs`` keeps one env per id across episodes. The oracle's boxes are taken in a frame
+    of ``label_size`` (None: the frame's own) and mapped to the input."""
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
@@ -115,9 +117,11 @@ def _episode(
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if n_obstacles:  # the ego passes them in seconds: keep n_obstacles ahead
             _place_obstacles(env.unwrapped, rng, n_obstacles - _drop_passed(env.unwrapped))
-        frame, det = renderer.render_with_objects(env)
+        frame, det = renderer.render_with_objects(env, True, label_size)
         w, h = config.input_width, config.input_height
         img, scale, ox, oy = letterbox(frame, w, h, config.crop_top)
+        if label_size is not None:  # boxes of a frame label_size[0] / frame_size[0] as wide
+            scale *= frame_size[0] / label_size[0]
         boxes, keep = to_input_boxes(det.boxes, scale, ox, oy, w, h)
         cls = np.array([config.classes.index(c) for c in det.categories], dtype=np.int64)
         out.append((img, boxes[keep], cls[keep], condition))
@@ -167,16 +171,21 @@ def make_frames(
     cache: Path,
     desc: str,
     frame_sizes: Sequence[tuple[int, int]] = (FRAME_SIZE,),
+    label_size: tuple[int, int] | None = None,
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``, each drawn at
     one of ``frame_sizes`` (:func:`episode_frame_size`; 640x360 is the dashcam's default)
-    and letterboxed to the network's input."""
+    and letterboxed to the network's input. ``label_size``: take the oracle's boxes in a
+    frame of that size (e.g. 640x360 boxes for 320x180 frames, free of the coarser pixel
+    grid); None: in each frame's own."""
     frame_sizes = [tuple(int(v) for v in size) for size in frame_sizes]
     if not frame_sizes:
         raise ValueError("make_frames needs at least one frame size")
     settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
     if frame_sizes != [FRAME_SIZE]:
         settings.append(frame_sizes if len(frame_sizes) > 1 else list(frame_sizes[0]))
+    if label_size is not None:
+        settings.append(["labels", *label_size])
     key = hashlib.sha1(json.dumps(settings).encode()).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
@@ -191,7 +200,7 @@ def make_frames(
     items, envs = [], {}
     for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
         size = episode_frame_size(seed, frame_sizes)
-        items.extend(_episode(seed, frames_per_episode, config, envs, size))
+        items.extend(_episode(seed, frames_per_episode, config, envs, size, label_size))
     for env in envs.values():
         env.close()
     images = np.stack([it[0] for it in items])
