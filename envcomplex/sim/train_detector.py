@@ -405,6 +405,18 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument(
+        "--input-height",
+        type=int,
+        default=YoloConfig.input_height,
+        help="network input height [px] (a multiple of 32; the width is 320)",
+    )
+    p.add_argument(
+        "--crop-top",
+        type=float,
+        default=YoloConfig.crop_top,
+        help="share of the frame's rows above what the network sees (the sky; 0: none)",
+    )
+    p.add_argument(
         "--frame-sizes",
         type=parse_frame_size,
         nargs="+",
@@ -431,7 +443,7 @@ def main(argv: list[str] | None = None) -> dict:
     torch.set_num_threads(args.threads)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    config = YoloConfig()
+    config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
     sizes = [tuple(size) for size in args.frame_sizes]
     train = make_frames(
         range(args.train_episodes), args.frames_per_episode, config, out / "cache", "train", sizes
