@@ -134,6 +134,10 @@ def test_init_copies_weights_of_the_same_network_only(tmp_path):
     torch.testing.assert_close(other_input.stages[0][0][0].weight, _weights(path))
     with pytest.raises(ValueError, match="widths"):
         train_detector._load_init(YoloNet(YoloConfig()), path)
+    earlier = [{"command": "python -m envcomplex.sim.train_detector --out y", "first_epoch": 1}]
+    meta = {"config": tiny.to_dict(), "runs": runs, "init": {"weights": "w", "runs": earlier}}
+    path.with_suffix(".json").write_text(json.dumps(meta))  # fine-tuned weights: whole chain
+    assert train_detector._load_init(other_input, path) == earlier + runs
 
 
 def _weights(path):

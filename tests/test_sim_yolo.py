@@ -63,6 +63,12 @@ def test_letterbox_crops_the_sky():
     assert (img == 200).all()
     small, scale, ox, oy = letterbox(frame[::2, ::2].copy(), 320, 128, 104 / 360)
     assert scale == 1.0 and oy == -52.0 and (small == 200).all()  # 320x180: no resize
+    import cv2
+
+    odd = np.random.default_rng(0).integers(0, 256, (270, 480, 3), dtype=np.uint8)
+    img, scale, _, _ = letterbox(odd, 320, 128, 78 / 270)  # shrunk by 2/3: area-averaged
+    want = cv2.resize(odd[78:], (320, 128), interpolation=cv2.INTER_AREA)
+    np.testing.assert_array_equal(img, want)
 
 
 def test_to_input_boxes_maps_and_clips():

@@ -426,6 +426,14 @@ def main(argv: list[str] | None = None) -> dict:
         "is what ComplexityObservation draws for this detector)",
     )
     p.add_argument(
+        "--label-size",
+        type=parse_frame_size,
+        default=None,
+        metavar="WxH",
+        help="take the oracle's boxes in a frame of this size (e.g. 640x360: exact boxes "
+        "for frames drawn smaller); default: each frame's own",
+    )
+    p.add_argument(
         "--init",
         type=Path,
         default=None,
@@ -446,7 +454,13 @@ def main(argv: list[str] | None = None) -> dict:
     config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
     sizes = [tuple(size) for size in args.frame_sizes]
     train = make_frames(
-        range(args.train_episodes), args.frames_per_episode, config, out / "cache", "train", sizes
+        range(args.train_episodes),
+        args.frames_per_episode,
+        config,
+        out / "cache",
+        "train",
+        sizes,
+        args.label_size,
     )
     val = make_frames(
         range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
@@ -455,6 +469,7 @@ def main(argv: list[str] | None = None) -> dict:
         out / "cache",
         "val",
         sizes,
+        args.label_size,
     )
     rng = seed_everything(args.seed)
     model = YoloNet(config)
@@ -543,6 +558,7 @@ def main(argv: list[str] | None = None) -> dict:
         "seed": args.seed,
         "init": None if args.init is None else {"weights": str(args.init), "runs": init_runs},
         "frame_sizes": [list(size) for size in sizes],
+        "label_size": None if args.label_size is None else list(args.label_size),
         "train_seeds": [0, args.train_episodes - 1],
         "val_seeds": [VAL_SEED_START, VAL_SEED_START + args.val_episodes - 1],
         "train_frames": len(train.images),
@@ -560,7 +576,7 @@ def main(argv: list[str] | None = None) -> dict:
 
 def _load_init(model: YoloNet, path: Path) -> list[dict]:
     """Copy the weights of ``path`` into ``model`` and return the runs that made them (from
-    its ``.json``): the convolutions do not depend on the input size, so only the input
+    its ``.json``, the runs of the weights it was itself started from first): the convolutions do not depend on the input size, so only the input
     geometry may differ between the two configs."""
     init = load_model(path)
     mine, theirs = model.config.to_dict(), init.config.to_dict()
@@ -570,7 +586,8 @@ def _load_init(model: YoloNet, path: Path) -> list[dict]:
         raise ValueError(f"--init {path}: its config differs in {differ}; only {geometry} may")
     model.load_state_dict(init.state_dict())
     meta = json.loads(path.with_suffix(".json").read_text())
-    return meta.get("runs", [{"command": meta.get("command"), "first_epoch": 1}])
+    before = (meta.get("init") or {}).get("runs", [])  # weights that were fine-tuned, too
+    return before + meta.get("runs", [{"command": meta.get("command"), "first_epoch": 1}])
 
 
 def _to_bytes(obj: object) -> bytes:

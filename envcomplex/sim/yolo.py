@@ -261,7 +261,9 @@ def letterbox(
     nw, nh = int(round(w0 * scale)), int(round(h0 * scale))
     pad_x, pad_y = (width - nw) // 2, (height - nh) // 2
     out = np.full((height, width, 3), PAD_VALUE, dtype=np.uint8)
-    resized = frame if (nw, nh) == (w0, h0) else cv2.resize(frame, (nw, nh), cv2.INTER_AREA)
+    resized = (
+        frame if (nw, nh) == (w0, h0) else cv2.resize(frame, (nw, nh), interpolation=cv2.INTER_AREA)
+    )
     out[pad_y : pad_y + nh, pad_x : pad_x + nw] = resized
     return out, scale, float(pad_x), pad_y - top * scale
 
