@@ -158,13 +158,16 @@ class ComplexityObservation(gym.Wrapper):
         # 640x360 frame the dataset was labelled in whatever the dashcam's size
         self._views: deque = deque(maxlen=self.n_keyframes)
         self._truth_size = DEFAULT_IMAGE_SIZE
-        self._oracle: OracleDetector | None = None
-        if self._renderer is None and not (
-            self.perceives
-            and isinstance(self.detector, OracleDetector)
-            and tuple(self.detector.frame_size) == self._truth_size
-        ):
-            self._oracle = OracleDetector(*self._truth_size)
+        if self._renderer is not None:  # the frame's own scene gives them, if 16:9 too
+            w, h = self.image_size
+            reuse = round(h * self._truth_size[0] / w) == self._truth_size[1]
+        else:  # the oracle detector's boxes are them, if in that frame
+            reuse = (
+                self.perceives
+                and isinstance(self.detector, OracleDetector)
+                and tuple(self.detector.frame_size) == self._truth_size
+            )
+        self._oracle = None if reuse else OracleDetector(*self._truth_size)
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
@@ -223,7 +226,10 @@ class ComplexityObservation(gym.Wrapper):
         pixel detector, the boxes for one that reads the simulator, and the rubric's
         measurement of the oracle's boxes."""
         if self._renderer is not None:  # a pixel detector: the oracle's boxes come along
-            frame, truth = self._renderer.render_with_objects(self.env, True, self._truth_size)
+            if self._oracle is None:
+                frame, truth = self._renderer.render_with_objects(self.env, True, self._truth_size)
+            else:  # a frame of another shape
+                frame, truth = self._renderer.render(self.env), self._oracle.detect_env(self.env)
             self._pending.append(frame)
         elif self._oracle is None:  # the oracle is the detector
             truth = self.detector.detect_env(self.env)

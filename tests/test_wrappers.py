@@ -205,6 +205,7 @@ def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights)
         "none": {"classifier": None},
         "oracle": {"classifier": weights},
         "yolo": {"classifier": weights, "detector": "yolo"},
+        "yolo_4_3": {"classifier": weights, "detector": "yolo", "image_size": (480, 360)},
     }.items():
         env = gym.make("ComplexityHighway-v0", **kwargs)
         _, info = env.reset(seed=5)
@@ -217,5 +218,5 @@ def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights)
         runs[name] = scores
         if name == "yolo":  # drawn at the size the shipped YOLO declares, judged at 640x360
             assert env.get_wrapper_attr("image_size") == (320, 180)
-    assert runs["none"] == runs["oracle"] == runs["yolo"]
+    assert runs["none"] == runs["oracle"] == runs["yolo"] == runs["yolo_4_3"]
     assert len(set(runs["none"])) > 1  # the window moves
