@@ -484,30 +484,20 @@ class DashcamRenderer:
         corners_px = _fixed(camera.project(obj.corners)) if whole else None
         for name, face in obj.faces:
             colour = c.fade(base * _SHADE[name], obj.distance_m)
-            if whole:
-                _paint(frame, corners_px[list(_FACES[name])], colour)
-            else:
-                _fill(frame, camera, face, colour)
+            _fill(frame, camera, face, colour, corners_px[list(_FACES[name])] if whole else None)
             if not is_car or name not in ("rear", "front") or obj.height_px < 8 * self.scale:
                 continue
             # windows (the upper part of the rear / front face, inset) and two lamps
-            glass_patch, *lamp_patches = _face_patches(face)
-            if whole:
-                patches_px = _fixed(camera.project(np.stack([glass_patch, *lamp_patches])))
+            patches = _face_patches(face)  # glass, lamp, lamp
+            patches_px = _fixed(camera.project(patches)) if whole else [None] * len(patches)
             glass = c.fade(np.array([60.0, 45.0, 40.0]) * max(c.vehicle_gain, 0.4), obj.distance_m)
-            if whole:
-                _paint(frame, patches_px[0], glass)
-            else:
-                _fill(frame, camera, glass_patch, glass)
+            _fill(frame, camera, patches[0], glass, patches_px[0])
             lamp = (40.0, 40.0, 200.0) if name == "rear" else (200.0, 235.0, 240.0)
             lamp_colour = c.fade(np.array(lamp) * (1.0 if c.lamps else 0.7), obj.distance_m)
-            for k, patch in enumerate(lamp_patches, start=1):
+            for patch, patch_px in zip(patches[1:], patches_px[1:]):
                 if c.lamps:
                     self._glow(frame, camera, patch, np.array(lamp), obj.distance_m)
-                if whole:
-                    _paint(frame, patches_px[k], lamp_colour)
-                else:
-                    _fill(frame, camera, patch, lamp_colour)
+                _fill(frame, camera, patch, lamp_colour, patch_px)
 
     def _glow(
         self, frame: np.ndarray, camera: Camera, patch: np.ndarray, lamp: np.ndarray, dist: float
@@ -589,17 +579,23 @@ def _face_patches(face: np.ndarray) -> np.ndarray:
     return o + _PATCH_A * across + _PATCH_B * up
 
 
-def _paint(frame: np.ndarray, polygon_px: np.ndarray, colour: np.ndarray) -> None:
-    """Fill one fixed-point polygon with a BGR float colour (anti-aliased)."""
+def _fill(
+    frame: np.ndarray,
+    camera: Camera,
+    polygon_cam: np.ndarray,
+    colour: np.ndarray,
+    polygon_px: np.ndarray | None = None,
+) -> None:
+    """Fill a camera-frame polygon, clipped at the near plane, with a BGR float colour
+    (anti-aliased); ``polygon_px``: its fixed-point projection, already made (the polygon
+    lies wholly beyond the near plane)."""
+    if polygon_px is None:
+        clipped = clip_near(polygon_cam, camera.config.near_m)
+        if len(clipped) < 3:
+            return
+        polygon_px = _fixed(camera.project(clipped))
     colour = tuple(float(x) for x in np.clip(colour, 0, 255))
     cv2.fillPoly(frame, [polygon_px], colour, cv2.LINE_AA, _SHIFT)
-
-
-def _fill(frame: np.ndarray, camera: Camera, polygon_cam: np.ndarray, colour: np.ndarray) -> None:
-    """Fill a camera-frame polygon, clipped at the near plane."""
-    clipped = clip_near(polygon_cam, camera.config.near_m)
-    if len(clipped) >= 3:
-        _paint(frame, _fixed(camera.project(clipped)), colour)
 
 
 def _fill_ground_quads(
