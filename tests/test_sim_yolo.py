@@ -165,19 +165,26 @@ def test_detector_rejects_bad_frames_and_thresholds():
     assert det.detect([]) == []
 
 
-def test_shipped_weights_find_the_oracle_cars():
-    """On a day frame of a held-out seed, YOLO finds the large cars the oracle sees."""
+def _held_out_state(seed: int):
+    """highway-fast-v0 one step after reset with a seed no training run used; skips the test
+    without shipped weights."""
     if not SHIPPED_WEIGHTS.is_file():
         pytest.skip("no shipped weights")
     import gymnasium as gym
     import highway_env  # noqa: F401
 
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=seed)
+    env.step(1)
+    return env
+
+
+def test_shipped_weights_find_the_oracle_cars():
+    """On a day frame of a held-out seed, YOLO finds the large cars the oracle sees."""
     from envcomplex.sim import DashcamRenderer
     from envcomplex.sim.evaluate import box_iou
 
-    env = gym.make("highway-fast-v0")
-    env.reset(seed=123_456)
-    env.step(1)
+    env = _held_out_state(123_456)
     frame, truth = DashcamRenderer(condition="day").render_with_objects(env)
     found = YoloDetector().detect([frame])[0]
     big = truth.boxes[(truth.boxes[:, 3] - truth.boxes[:, 1]) >= 15]
@@ -195,17 +202,10 @@ def test_precision_names_and_auto():
 
 
 def test_bfloat16_finds_what_float32_finds():
-    if not SHIPPED_WEIGHTS.is_file():
-        pytest.skip("no shipped weights")
-    import gymnasium as gym
-    import highway_env  # noqa: F401
-
     from envcomplex.sim import DashcamRenderer
     from envcomplex.sim.evaluate import box_iou
 
-    env = gym.make("highway-fast-v0")
-    env.reset(seed=123_457)
-    env.step(1)
+    env = _held_out_state(123_457)
     frame = DashcamRenderer(320, 180).render(env)
     full = YoloDetector(precision="float32").detect([frame])[0]
     half = YoloDetector(precision="bfloat16")

@@ -52,6 +52,7 @@ from envcomplex.sim.yolo import (
     YoloNet,
     decode,
     letterbox,
+    load_meta,
     load_model,
     postprocess,
     run_network,
@@ -576,16 +577,17 @@ def main(argv: list[str] | None = None) -> dict:
 
 def _load_init(model: YoloNet, path: Path) -> list[dict]:
     """Copy the weights of ``path`` into ``model`` and return the runs that made them (from
-    its ``.json``, the runs of the weights it was itself started from first): the convolutions do not depend on the input size, so only the input
-    geometry may differ between the two configs."""
-    init = load_model(path)
+    its ``.json``, the runs of the weights it was itself started from first): the
+    convolutions do not depend on the input size, so only the input geometry may differ
+    between the two configs."""
+    meta = load_meta(path)
+    init = load_model(path, meta)
     mine, theirs = model.config.to_dict(), init.config.to_dict()
     geometry = ("input_width", "input_height", "crop_top")
     differ = [k for k in mine if k not in geometry and mine[k] != theirs[k]]
     if differ:
         raise ValueError(f"--init {path}: its config differs in {differ}; only {geometry} may")
     model.load_state_dict(init.state_dict())
-    meta = json.loads(path.with_suffix(".json").read_text())
     before = (meta.get("init") or {}).get("runs", [])  # weights that were fine-tuned, too
     return before + meta.get("runs", [{"command": meta.get("command"), "first_epoch": 1}])
 

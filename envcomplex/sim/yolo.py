@@ -330,11 +330,13 @@ def load_meta(path: str | Path = SHIPPED_WEIGHTS) -> dict[str, Any]:
     return meta
 
 
-def load_model(path: str | Path = SHIPPED_WEIGHTS) -> YoloNet:
-    """A ``YoloNet`` with the weights in ``path`` (and its config from the ``.json`` beside it)."""
+def load_model(path: str | Path = SHIPPED_WEIGHTS, meta: dict[str, Any] | None = None) -> YoloNet:
+    """A ``YoloNet`` with the weights in ``path`` (and its config from the ``.json`` beside it,
+    or from ``meta``, that file already read)."""
     from safetensors.torch import load_file
 
-    model = YoloNet(YoloConfig.from_dict(load_meta(path)["config"]))
+    meta = load_meta(path) if meta is None else meta
+    model = YoloNet(YoloConfig.from_dict(meta["config"]))
     model.load_state_dict(load_file(str(path)))
     return model.eval()
 
@@ -380,10 +382,11 @@ class YoloDetector:
             torch.set_num_threads(int(threads))
         weights = SHIPPED_WEIGHTS if weights is None else weights
         self.dtype = resolve_precision(precision)
-        self.model = for_inference(load_model(weights), self.dtype)
+        meta = load_meta(weights)
+        self.model = for_inference(load_model(weights, meta), self.dtype)
         self.config = self.model.config
         # the frame to draw for it: the smallest it was trained on (it sees them alike)
-        sizes = load_meta(weights).get("frame_sizes", [[640, 360]])
+        sizes = meta.get("frame_sizes", [[640, 360]])
         self.frame_size: tuple[int, int] = tuple(min(sizes, key=lambda s: s[0] * s[1]))
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
