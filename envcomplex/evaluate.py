@@ -8,12 +8,16 @@ the baselines on each training part. It prints the paper's Table IV layout per f
 pooled over folds, and mean ± std over folds of accuracy, macro recall and quadratic
 weighted kappa; it writes ``report.json``, ``report.md``, one confusion-matrix PNG per
 method and each fold's training run under ``fold-<k>/``. ``--resume`` reuses the folds'
-finished or interrupted runs.
+finished or interrupted runs. ``--workers N`` trains N folds at a time in spawned processes
+of ``threads / N`` torch threads each (small networks use two processes of one thread better
+than one of two); the weights can then differ from a one-process run in the last digits, as
+a thread count changes the order of float sums.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import statistics
 import time
 from dataclasses import asdict, replace
@@ -28,7 +32,9 @@ from envcomplex.data.samples import SampleStore
 from envcomplex.folds import grouped_holdout, grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
+from envcomplex.model import ComplexityConfig
 from envcomplex.train import (
+    TrainConfig,
     add_train_arguments,
     class_weights,
     configs_from_args,
@@ -84,6 +90,40 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _fit_in_worker(task: tuple) -> str:
+    """One training run of ``--workers``, in a spawned process; the main process then
+    finds it finished in its folder."""
+    root, train_idx, val_idx, model_config, train_config, folder, resume, threads = task
+    torch.set_num_threads(threads)
+    fit(
+        SampleStore(root),
+        train_idx,
+        val_idx,
+        ComplexityConfig.from_dict(model_config),
+        TrainConfig.from_dict(train_config),
+        folder,
+        resume=resume,
+        progress=False,
+    )
+    return str(folder)
+
+
+def _train_in_workers(store: SampleStore, runs: list[tuple], args, tc: TrainConfig) -> int:
+    """Train ``runs`` (train, val, config, folder) in ``args.workers`` processes; returns
+    the torch threads each used."""
+    threads = max(1, torch.get_num_threads() // args.workers)
+    tasks = [
+        (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), args.resume, threads)
+        for t, v, c, f in runs
+    ]
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(min(args.workers, len(tasks))) as pool:
+        done = pool.imap_unordered(_fit_in_worker, tasks)
+        for _ in tqdm(done, total=len(tasks), desc="training runs", unit="run"):
+            pass
+    return threads
+
+
 def evaluate(
     store: SampleStore,
     args: argparse.Namespace,
@@ -95,6 +135,24 @@ def evaluate(
     splits = grouped_stratified_folds(store.labels, store.groups, args.folds, tc.seed)
     features = clip_features(store)
     variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
+    inner = [
+        grouped_holdout(store.labels[tr], store.groups[tr], tc.val_fraction, tc.seed + k)
+        for k, (tr, _) in enumerate(splits)
+    ]
+    workers = getattr(args, "workers", 1)
+    threads = torch.get_num_threads()
+    if workers > 1:
+        runs = [
+            (
+                tr[inner[k][0]],
+                tr[inner[k][1]],
+                replace(model_config, branches=variant),
+                out_dir / f"fold-{k}" / variant,
+            )
+            for k, (tr, _) in enumerate(splits)
+            for variant in variants
+        ]
+        threads = _train_in_workers(store, runs, args, tc)
     methods = [ABLATIONS[v] for v in variants] + [
         b.name for b in make_baselines(n_classes, tc.seed)
     ]
@@ -104,19 +162,18 @@ def evaluate(
     started = time.perf_counter()
     for k, (train_idx, test_idx) in enumerate(tqdm(splits, desc="folds", unit="fold")):
         y_train, y_test = store.labels[train_idx], store.labels[test_idx]
-        inner_train, inner_val = grouped_holdout(
-            y_train, store.groups[train_idx], tc.val_fraction, tc.seed + k
-        )
+        inner_train, inner_val = inner[k]
         fold_dir = out_dir / f"fold-{k}"
         for variant in variants:
-            result = fit(
+            result = fit(  # with workers: loads the finished run
                 store,
                 train_idx[inner_train],
                 train_idx[inner_val],
                 replace(model_config, branches=variant),
                 tc,
                 fold_dir / variant,
-                resume=args.resume,
+                resume=args.resume or workers > 1,
+                progress=workers == 1,
             )
             predictions[ABLATIONS[variant]][test_idx] = predict_indices(
                 result.model, store, test_idx
@@ -150,7 +207,8 @@ def evaluate(
         "train_config": asdict(tc),
         "features": list(FEATURE_NAMES),
         "box_counts_estimated_from_heat": features.n_estimated_boxes,
-        "threads": torch.get_num_threads(),
+        "threads": threads,
+        "workers": workers,
         "wall_s": time.perf_counter() - started,
         "summary": summary,
         "per_fold": {m: [r.to_dict() for r in reps] for m, reps in per_fold.items()},
@@ -208,8 +266,13 @@ def main(argv: list[str] | None = None) -> dict:
         help="also train camera-only and dynamics-only networks on the same folds",
     )
     p.add_argument("--resume", action="store_true", help="reuse the folds' runs in --out")
+    p.add_argument(
+        "--workers", type=int, default=1, help="training runs at a time, in spawned processes"
+    )
     add_train_arguments(p)
     args, store = parse_with_store(p, argv)
+    if args.workers < 1:
+        p.error(f"--workers must be >= 1, got {args.workers}")
     store.verify()
     report = evaluate(store, args, args.out)
     if report["box_counts_estimated_from_heat"]:

@@ -32,6 +32,16 @@ it is kept):
 * **Normalisation.** "Add & norm" after each sub-layer (post-norm), as the paper describes.
   The 6th layer's 3-layer MLP maps to 200 dimensions and its residual goes through a linear
   projection to match; the 12 tokens are averaged into the 200-d branch output.
+  ``norm_first`` makes the layers pre-norm instead (x + attn(norm(x))), with one norm of
+  the tokens' mean at the end: the residual stream then carries quantities such as the
+  share of the image covered unnormalised from the embedding to the mean.
+* **Keyframe deltas** (``keyframe_deltas``, not in the paper). Each keyframe token gets a
+  learned linear map of its change since the keyframe before added (zero for the first of
+  the window). The embedding is linear, so the change of a token is the embedding of the
+  change of the heat map: traffic closing in, which makes a scene complex, reaches the
+  transformer as a quantity of its own instead of a difference it must learn to take
+  between two attended positions. Both are off by default (the paper's network) and on in
+  the shipped simulator classifier, where they took one held-out split from 91.3 to 93.3 %.
 * **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
   three 1D convolutions (kernel 5; strides 1, 2, 2, so 40 steps at 10 Hz become 10 tokens
   of 0.4 s) and ``dynamics_layers`` = 2 transformer layers built like the camera's (the
@@ -89,6 +99,8 @@ class ComplexityConfig:
     branch_dim: int = 200  # output of each branch (the 6th layer's feed-forward)
     dropout: float = 0.1
     branches: str = "both"  # "both", "camera" or "dynamics" (ablations)
+    keyframe_deltas: bool = False  # add each keyframe token's change from the one before
+    norm_first: bool = False  # pre-norm layers (the paper's "add & norm" is post-norm)
 
     def __post_init__(self) -> None:
         ints = {f.name: getattr(self, f.name) for f in fields(self) if f.type == "int"}
@@ -202,7 +214,8 @@ class MLP(nn.Module):
 
 
 class Block(nn.Module):
-    """A post-norm transformer layer: x = norm(x + attn(x)); x = norm(skip(x) + mlp(x))."""
+    """A post-norm transformer layer: x = norm(x + attn(x)); x = norm(skip(x) + mlp(x));
+    with ``norm_first``, pre-norm: x = x + attn(norm(x)); x = skip(x) + mlp(norm(x))."""
 
     def __init__(self, config: ComplexityConfig, d_out: int | None = None) -> None:
         super().__init__()
@@ -211,9 +224,13 @@ class Block(nn.Module):
         self.norm1 = nn.LayerNorm(d)
         self.mlp = MLP(d, config.mlp_hidden, d_out, config.dropout)
         self.skip = nn.Identity() if d_out == d else nn.Linear(d, d_out, bias=False)
-        self.norm2 = nn.LayerNorm(d_out)
+        self.norm_first = config.norm_first
+        self.norm2 = nn.LayerNorm(d if self.norm_first else d_out)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.norm_first:
+            x = x + self.attn(self.norm1(x))  # (B, T, C)
+            return self.skip(x) + self.mlp(self.norm2(x))  # (B, T, C_out)
         x = self.norm1(x + self.attn(x))  # (B, T, C)
         return self.norm2(self.skip(x) + self.mlp(x))  # (B, T, C_out)
 
@@ -227,12 +244,15 @@ class TemporalEncoder(nn.Module):
         self.blocks = nn.ModuleList(
             [Block(config) for _ in range(n_layers - 1)] + [Block(config, config.branch_dim)]
         )
+        # pre-norm layers leave their sum unnormalised: one norm of the tokens' mean (as
+        # ViT's average pooling does), so the tokens are summed as they are
+        self.norm = nn.LayerNorm(config.branch_dim) if config.norm_first else nn.Identity()
 
     def forward(self, tokens: torch.Tensor) -> torch.Tensor:
         x = tokens + self.position  # (B, T, C)
         for block in self.blocks:
             x = block(x)
-        return x.mean(dim=1)  # (B, branch_dim)
+        return self.norm(x.mean(dim=1))  # (B, branch_dim)
 
 
 _KERNELS = ((3, 1), (1, 3), (3, 3), (5, 5))  # (kh, kw) of the four parallel convolutions
@@ -274,6 +294,8 @@ class CameraBranch(nn.Module):
         self.inception = InceptionResidual(config)
         h, w = config.spatial_size
         self.embed = nn.Linear(h * w, config.d_model)
+        d = config.d_model
+        self.motion = nn.Linear(d, d) if config.keyframe_deltas else None
         self.temporal = TemporalEncoder(config, config.n_keyframes, config.camera_layers)
 
     def frame_tokens(self, frames: torch.Tensor) -> torch.Tensor:
@@ -288,10 +310,23 @@ class CameraBranch(nn.Module):
             x = F.avg_pool2d(x, self.config.output_pool)
         return self.embed(x.flatten(1))  # (N, d_model); 18 x 32 -> d_model at 72 x 128
 
+    def encode_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        """The window's frame tokens ``(B, 12, C)`` -> the branch output ``(B, branch_dim)``.
+
+        With ``keyframe_deltas`` each token first gets a learned map of its change since
+        the keyframe before (zero for the first): the embedding is linear, so that is the
+        embedding of the change in the heat map, and what grows from one keyframe to the
+        next (traffic closing in) reaches the transformer as a quantity of its own.
+        """
+        if self.motion is not None:
+            deltas = torch.diff(tokens, dim=1, prepend=tokens[:, :1])  # (B, 12, C)
+            tokens = tokens + self.motion(deltas)
+        return self.temporal(tokens)
+
     def forward(self, heatmaps: torch.Tensor) -> torch.Tensor:
         b, k, h, w = heatmaps.shape  # (B, 12, H, W)
         tokens = self.frame_tokens(heatmaps.reshape(b * k, h, w))  # (B*12, C)
-        return self.temporal(tokens.view(b, k, -1))  # (B, branch_dim)
+        return self.encode_tokens(tokens.view(b, k, -1))  # (B, branch_dim)
 
 
 class DynamicsBranch(nn.Module):
@@ -582,7 +617,7 @@ class IncrementalEncoder:
                 f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
                 f"heatmap's B, got {tuple(dynamics.shape)}"
             )
-        camera = model.camera.temporal(self._tokens) if model.camera is not None else None
+        camera = model.camera.encode_tokens(self._tokens) if model.camera is not None else None
         dyn_out = model.dynamics(dyn) if model.dynamics else None
         probs = model.fuse(camera, dyn_out).softmax(dim=-1).numpy()  # (B, n_classes)
         return probs[0] if single else probs

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from envcomplex.data.samples import SampleStore
+from envcomplex.data.samples import DYNAMICS_COLUMNS, SampleStore
 from envcomplex.folds import grouped_holdout
 from envcomplex.io import atomic_directory, atomic_write_json, atomic_write_text
 from envcomplex.metrics import classification_report, plot_confusion
@@ -73,6 +73,20 @@ class TrainConfig:
         default=False,
         metadata={"help": "bfloat16 autocast for training steps (not faster on the dev CPU)"},
     )
+    ema: float = field(
+        default=0.0,
+        metadata={
+            "help": "decay of a moving average of the weights, which is validated and kept "
+            "instead of the weights themselves (0: off)"
+        },
+    )
+    mirror: float = field(
+        default=0.0,
+        metadata={
+            "help": "share of training samples mirrored left-right each epoch (heat maps "
+            "flipped, a_y and yaw rate negated)"
+        },
+    )
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "patience", "lr_patience"):
@@ -97,6 +111,10 @@ class TrainConfig:
             )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"TrainConfig.seed must be an int >= 0, got {self.seed!r}")
+        if not 0.0 <= self.ema < 1.0:
+            raise ValueError(f"TrainConfig.ema must be in [0, 1), got {self.ema}")
+        if not 0.0 <= self.mirror <= 1.0:
+            raise ValueError(f"TrainConfig.mirror must be in [0, 1], got {self.mirror}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
@@ -134,6 +152,46 @@ def class_weights(labels: np.ndarray, n_classes: int, mode: str) -> np.ndarray:
     weights[present] = (counts.sum() / counts[present]) ** power
     weights /= (weights * counts).sum() / counts.sum()
     return weights.astype(np.float32)
+
+
+_LATERAL = [DYNAMICS_COLUMNS.index("a_y"), DYNAMICS_COLUMNS.index("yaw_rate")]
+
+
+def mirror(heat: torch.Tensor, dyn: torch.Tensor, which: torch.Tensor) -> None:
+    """Mirror the samples ``which`` (a bool mask over the batch) left-right, in place.
+
+    A mirrored clip is another clip of the same complexity: the heat map of mirrored
+    boxes is the heat map mirrored, exactly (the cells of ``heatmap`` are symmetric about
+    the image's centre), and the ego turns and accelerates sideways the other way, so
+    ``a_y`` and the yaw rate change sign while ``a_x`` and ``v`` stay.
+    """
+    if which.any():
+        heat[which] = heat[which].flip(-1)
+        lateral = dyn[which]
+        lateral[..., _LATERAL] *= -1
+        dyn[which] = lateral
+
+
+class WeightAverage:
+    """An exponential moving average of a model's weights and buffers.
+
+    The decay ramps up as ``min(decay, (1 + n) / (10 + n))`` over the first updates ``n``
+    (as timm's ``ModelEmaV2`` warm-up), so the average soon forgets the initialisation.
+    """
+
+    def __init__(self, model: torch.nn.Module, decay: float, state=None, updates: int = 0):
+        self.decay, self.updates = decay, updates
+        self.state = state or {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        decay = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for key, value in model.state_dict().items():
+            if value.dtype.is_floating_point:
+                self.state[key].lerp_(value, 1.0 - decay)
+            else:
+                self.state[key].copy_(value)
+        self.updates += 1
 
 
 def input_statistics(
@@ -195,6 +253,9 @@ def predict_indices(
     return np.concatenate(out) if out else np.zeros((0, model.config.n_classes), np.float32)
 
 
+_STORE_SHAPED = ("n_keyframes", "heatmap_size", "dynamics_steps", "dynamics_channels", "n_classes")
+
+
 def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
     """A ComplexityConfig whose input shapes are the store's, plus ``overrides``."""
     k, h, w = store.spec.heatmap_shape
@@ -217,7 +278,9 @@ def _fingerprint(indices: np.ndarray) -> str:
 # Checkpoints: safetensors for tensors, JSON for everything else
 
 
-def _save_checkpoint(folder: Path, model, optimizer, best_state, state: dict) -> None:
+def _save_checkpoint(
+    folder: Path, model, optimizer, best_state, state: dict, average: WeightAverage | None
+) -> None:
     from safetensors.torch import save_file
 
     opt = optimizer.state_dict()
@@ -230,11 +293,14 @@ def _save_checkpoint(folder: Path, model, optimizer, best_state, state: dict) ->
         )
         save_file(best_state, tmp / "best.safetensors")
         save_file(opt_tensors, tmp / "optimizer.safetensors")
+        if average is not None:
+            save_file(average.state, tmp / "average.safetensors")
+            state = {**state, "average_updates": average.updates}
         groups = [{**g, "betas": list(g["betas"])} for g in opt["param_groups"]]
         (tmp / "state.json").write_text(json.dumps({**state, "param_groups": groups}, indent=1))
 
 
-def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict]:
+def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict, dict | None]:
     from safetensors.torch import load_file
 
     try:
@@ -242,6 +308,9 @@ def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict]:
         model.load_state_dict(load_file(folder / "model.safetensors"))
         best_state = load_file(folder / "best.safetensors")
         flat = load_file(folder / "optimizer.safetensors")
+        average = None
+        if "average_updates" in state:
+            average = load_file(folder / "average.safetensors")
     except (OSError, ValueError, RuntimeError) as e:
         raise ValueError(f"checkpoint {folder} is damaged: {e}") from None
     per_param: dict[int, dict[str, torch.Tensor]] = {}
@@ -250,7 +319,7 @@ def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict]:
         per_param.setdefault(int(i), {})[name] = value
     groups = [{**g, "betas": tuple(g["betas"])} for g in state.pop("param_groups")]
     optimizer.load_state_dict({"state": per_param, "param_groups": groups})
-    return state, best_state
+    return state, best_state, average
 
 
 # ---------------------------------------------------------------------------------------
@@ -300,7 +369,7 @@ def fit(
     if (ckpt / "state.json").exists():
         if not resume:
             raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
-        state, best_state = _load_checkpoint(ckpt, model, optimizer)
+        state, best_state, average_state = _load_checkpoint(ckpt, model, optimizer)
         for key, value in identity.items():
             if state["identity"].get(key) != value:
                 raise ValueError(
@@ -310,6 +379,7 @@ def fit(
     else:
         model.set_normalization(*input_statistics(store, train_idx))
         best_state = {k: v.clone() for k, v in model.state_dict().items()}
+        average_state = None
         state = {
             "identity": identity,
             "epoch": -1,
@@ -318,13 +388,17 @@ def fit(
             "bad_epochs": 0,
             "history": [],
         }
+    average = None
+    if tc.ema > 0:
+        average = WeightAverage(model, tc.ema, average_state, state.get("average_updates", 0))
     writer = SummaryWriter(str(out_dir / "tb"), purge_step=state["epoch"] + 1)
     try:
         for epoch in range(state["epoch"] + 1, tc.epochs):
             if state["bad_epochs"] >= tc.patience:
                 break  # stopped early
             torch.manual_seed(tc.seed * 100_003 + epoch)  # this epoch's dropout, replayable
-            order = np.random.default_rng([tc.seed, epoch]).permutation(train_idx)
+            rng = np.random.default_rng([tc.seed, epoch])
+            order = rng.permutation(train_idx)
             model.train()
             loss_sum = correct = seen = 0.0
             started = time.perf_counter()
@@ -337,6 +411,8 @@ def fit(
                 unit="batch",
             )
             for heat, dyn, labels in bar:
+                if tc.mirror > 0:
+                    mirror(heat, dyn, torch.from_numpy(rng.random(len(labels)) < tc.mirror))
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
                     logits, loss = model(heat, dyn, labels, class_weights=weights)
                 optimizer.zero_grad(set_to_none=True)
@@ -344,11 +420,16 @@ def fit(
                 if tc.grad_clip > 0:
                     torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
                 optimizer.step()
+                if average is not None:
+                    average.update(model)
                 loss_sum += float(loss.detach()) * len(labels)
                 correct += float((logits.argmax(-1) == labels).sum())
                 seen += len(labels)
                 bar.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.3f}")
             train_s = time.perf_counter() - started
+            if average is not None:  # validate (and keep) the average instead
+                current = {k: v.detach().clone() for k, v in model.state_dict().items()}
+                model.load_state_dict(average.state)
             probs = predict_indices(model, store, val_idx)
             y_val = torch.from_numpy(store.labels[val_idx])
             val_loss = float(
@@ -376,8 +457,10 @@ def fit(
                 if state["bad_epochs"] % tc.lr_patience == 0:  # a plateau: a smaller step
                     for group in optimizer.param_groups:
                         group["lr"] *= tc.lr_decay
+            if average is not None:
+                model.load_state_dict(current)
             state["epoch"] = epoch
-            _save_checkpoint(ckpt, model, optimizer, best_state, state)
+            _save_checkpoint(ckpt, model, optimizer, best_state, state, average)
             for key, tag in (
                 ("train_loss", "losses/train"),
                 ("val_loss", "losses/val"),
@@ -432,7 +515,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--model-config",
         type=Path,
         default=None,
-        help="JSON file of ComplexityConfig fields to override",
+        help="JSON file of ComplexityConfig fields to override, or a saved model's .json "
+        "(e.g. envcomplex/weights/complexity-sim.json) to train its config",
     )
     parser.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default: all)"
@@ -444,6 +528,8 @@ def configs_from_args(
 ) -> tuple[ComplexityConfig, TrainConfig]:
     """The model and training configs the parsed flags describe."""
     overrides = json.loads(args.model_config.read_text()) if args.model_config else {}
+    if isinstance(overrides.get("config"), dict):  # a saved model's .json: its sizes
+        overrides = {k: v for k, v in overrides["config"].items() if k not in _STORE_SHAPED}
     overrides.setdefault("branches", args.branches)
     tc = TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
     return model_config_for(store, **overrides), tc
@@ -501,12 +587,14 @@ if __name__ == "__main__":
 __all__ = [
     "FitResult",
     "TrainConfig",
+    "WeightAverage",
     "add_train_arguments",
     "class_weights",
     "configs_from_args",
     "fit",
     "input_statistics",
     "iterate_batches",
+    "mirror",
     "model_config_for",
     "predict_indices",
     "write_report",

@@ -81,6 +81,13 @@ def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> N
     assert f"wrote {out}" in capsys.readouterr().out
     again = main([*args, "--resume"])  # finished folds are reused, not retrained
     assert again["per_fold"][NETWORK] == report["per_fold"][NETWORK]
+    # two processes of one thread each: the same runs, so the same predictions
+    parallel = main([*args, "--out", str(tmp_path / "parallel"), "--workers", "2"])
+    assert parallel["workers"] == 2 and parallel["threads"] == 1
+    for method in methods[:3]:
+        assert parallel["per_fold"][method] == report["per_fold"][method], method
+    with pytest.raises(FileExistsError, match="pass --resume"):  # workers refuse old runs too
+        main([*args, "--out", str(tmp_path / "parallel"), "--workers", "2"])
 
 
 def test_damaged_store_names_the_shard(store, tmp_path) -> None:

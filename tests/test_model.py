@@ -76,9 +76,13 @@ def test_config_dict_round_trip_rejects_unknown_keys() -> None:
         ComplexityConfig.from_dict({"vehicle_count": 3})
 
 
-@pytest.mark.parametrize("branches", ["both", "camera", "dynamics"])
-def test_shapes_and_gradients_reach_every_parameter(branches) -> None:
-    net = make_net(branches=branches)
+@pytest.mark.parametrize(
+    "branches, deltas, pre",
+    [("both", 0, 0), ("camera", 0, 0), ("dynamics", 0, 0), ("both", 1, 0), ("both", 1, 1)],
+)
+def test_shapes_and_gradients_reach_every_parameter(branches, deltas, pre) -> None:
+    net = make_net(branches=branches, keyframe_deltas=bool(deltas), norm_first=bool(pre))
+    assert (net.camera is not None and net.camera.motion is not None) == deltas
     heat, dyn = inputs(3)
     logits, loss = net(heat, dyn, targets=torch.tensor([0, 2, 4]))
     assert logits.shape == (3, 5) and loss.shape == ()
@@ -200,9 +204,14 @@ def test_from_pretrained_errors_name_the_file(tmp_path) -> None:
         make_net().save_pretrained(tmp_path / "a.pt")
 
 
-@pytest.mark.parametrize("branches", ["both", "camera"])
-def test_incremental_encoder_equals_the_full_window(branches) -> None:
-    net = make_net(seed=1, branches=branches)
+@pytest.mark.parametrize(
+    "branches, deltas, pre",
+    [("both", 0, 0), ("camera", 0, 0), ("both", 1, 0), ("camera", 1, 0), ("both", 1, 1)],
+)
+def test_incremental_encoder_equals_the_full_window(branches, deltas, pre) -> None:
+    """Also with keyframe deltas: the oldest token of a window has no change, whatever
+    keyframe came before it in the stream."""
+    net = make_net(seed=1, branches=branches, keyframe_deltas=bool(deltas), norm_first=bool(pre))
     net.set_normalization(2.0, 1.5, [0.0, 20.0, 0.0, 0.0], [1.0, 2.0, 1.0, 1.0])
     heat, dyn = inputs(1, seed=5)
     frames = torch.cat([heat[0], 5 * torch.rand(6, 16, 32)])  # 18 keyframes in a row
@@ -238,8 +247,9 @@ def test_extend_equals_one_add_per_keyframe(pad) -> None:
         batched.extend(frames[0])
 
 
-def test_incremental_encoder_padding_and_batches() -> None:
-    net = make_net(seed=2)
+@pytest.mark.parametrize("deltas", [False, True])
+def test_incremental_encoder_padding_and_batches(deltas) -> None:
+    net = make_net(seed=2, keyframe_deltas=deltas)
     heat, dyn = inputs(2, seed=7)
     padded = IncrementalEncoder(net, pad_with_first=True)
     first = padded.push(heat[:, 0], dyn)  # (B, H, W) keyframes of two streams

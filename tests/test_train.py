@@ -13,13 +13,16 @@ from safetensors.torch import load_file
 from envcomplex.data import StoreSpec
 from envcomplex.data.toy import make_toy_store
 from envcomplex.folds import grouped_holdout
+from envcomplex.heatmap import heat_map
 from envcomplex.model import ComplexityNet
 from envcomplex.train import (
     TrainConfig,
+    WeightAverage,
     class_weights,
     fit,
     input_statistics,
     main,
+    mirror,
     model_config_for,
     predict_indices,
 )
@@ -57,6 +60,47 @@ def test_class_weights() -> None:
         class_weights(labels, 3, "focal")
 
 
+def test_mirror_is_the_heat_map_of_mirrored_boxes() -> None:
+    rng = np.random.default_rng(0)
+    size, boxes = (640, 360), []
+    for _ in range(2):  # two clips of 3 keyframes, boxes at arbitrary sub-cell positions
+        x1, y1 = rng.uniform(-20, 600, (3, 4)), rng.uniform(100, 300, (3, 4))
+        w, h = rng.uniform(3, 90, (3, 4)), rng.uniform(3, 60, (3, 4))
+        boxes.append(np.stack([x1, y1, x1 + w, y1 + h], -1))
+    kinds = ["car", "car", "obstacle", "car"]
+
+    def heat(clip):
+        return np.stack([heat_map(frame, kinds, size) for frame in clip])
+
+    heat_t = torch.from_numpy(np.stack([heat(clip) for clip in boxes]))
+    dyn = torch.from_numpy(rng.normal(size=(2, 40, 4)).astype(np.float32))
+    dyn0 = dyn.clone()
+    mirror(heat_t, dyn, torch.tensor([False, True]))
+    flipped = boxes[1].copy()
+    flipped[..., [0, 2]] = size[0] - boxes[1][..., [2, 0]]
+    np.testing.assert_allclose(heat_t[1].numpy(), heat(flipped), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(heat_t[0].numpy(), heat(boxes[0]))  # not selected
+    assert torch.equal(dyn[0], dyn0[0])
+    assert torch.equal(dyn[1, :, :2], dyn0[1, :, :2])  # a_x and v stay
+    assert torch.equal(dyn[1, :, 2:], -dyn0[1, :, 2:])  # a_y and yaw rate change sign
+
+
+def test_weight_average_ramps_its_decay_up() -> None:
+    net = torch.nn.Linear(2, 1)
+    with torch.no_grad():
+        net.weight.fill_(0.0)
+    average = WeightAverage(net, decay=0.5)
+    want = 0.0
+    for n, value in enumerate([10.0, 20.0, 30.0, 40.0]):
+        with torch.no_grad():
+            net.weight.fill_(value)
+        average.update(net)
+        decay = min(0.5, (1 + n) / (10 + n))  # 0.1, 0.18, 0.25, 0.31: not yet 0.5
+        want = decay * want + (1 - decay) * value
+        assert average.state["weight"][0, 0].item() == pytest.approx(want)
+    assert average.updates == 4 and net.weight[0, 0].item() == 40.0  # the model is untouched
+
+
 def test_input_statistics_match_numpy(toy) -> None:
     idx = np.arange(0, len(toy), 3)
     heat, dyn, _ = toy.batch(idx)
@@ -77,6 +121,10 @@ def test_train_config_rejects_bad_values() -> None:
         TrainConfig(epochs=0)
     with pytest.raises(ValueError, match="lr_decay must be in"):
         TrainConfig(lr_decay=0.0)
+    with pytest.raises(ValueError, match="mirror must be in"):
+        TrainConfig(mirror=1.5)
+    with pytest.raises(ValueError, match="ema must be in"):
+        TrainConfig(ema=1.0)
 
 
 def test_the_learning_rate_drops_on_every_plateau(toy, tmp_path) -> None:
@@ -117,14 +165,15 @@ def _weights(path):
 def test_resume_continues_from_the_saved_epoch_and_matches_one_run(toy, tmp_path) -> None:
     train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=1)
     config = model_config_for(toy, **SMALL)
-    tc = TrainConfig(epochs=3, patience=10, seed=1)
+    # mirrored samples and the weights' average replay too
+    tc = TrainConfig(epochs=3, patience=10, seed=1, mirror=0.5, ema=0.9)
     whole = fit(toy, train_idx, val_idx, config, tc, tmp_path / "whole", progress=False)
     first = fit(
         toy,
         train_idx,
         val_idx,
         config,
-        TrainConfig(epochs=1, patience=10, seed=1),
+        TrainConfig(epochs=1, patience=10, seed=1, mirror=0.5, ema=0.9),
         tmp_path / "parts",
         progress=False,
     )
@@ -200,6 +249,12 @@ def test_command_line_writes_its_outputs(toy, tmp_path, capsys) -> None:
     assert len(json.loads((out / "history.json").read_text())) == 3
     with pytest.raises(SystemExit):
         main(["--data", str(toy.root), "--out", str(out), "--class-weighting", "bogus"])
+    # a saved model's .json as --model-config trains its config again
+    like = tmp_path / "like"
+    main(["--data", str(toy.root), "--out", str(like), "--model-config", str(out / "model.json"),
+          "--epochs", "1"])  # fmt: skip
+    config = json.loads((out / "model.json").read_text())["config"]
+    assert json.loads((like / "model.json").read_text())["config"] == config
 
 
 def test_bf16_autocast_trains_close_to_float32(toy, tmp_path) -> None:
