@@ -11,6 +11,8 @@ Times, on the paper's sizes (12 keyframes of 128x72, 40 x 4 dynamics):
   ``torch.compile``d step (``--compile``).
 
 Each figure is the median of ``--repeat`` rounds; ``threads`` is ``torch.get_num_threads()``.
+``--model-config envcomplex/weights/complexity-sim.json`` times the shipped classifier's
+sizes instead of the paper's.
 
     python -m benchmarks.classifier_speed --json runs/classifier_speed.json
 """
@@ -19,12 +21,14 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
 
 from benchmarks._common import finish, parser, time_ms
 from envcomplex.model import ComplexityConfig, ComplexityNet, IncrementalEncoder
+from envcomplex.train import model_overrides
 
 
 def train_step_fn(model: torch.nn.Module, batch: int, seed: int, bf16: bool = False):
@@ -61,13 +65,22 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--compile", action="store_true", help="also time a torch.compile'd step")
     p.add_argument("--skip-direct", action="store_true", help="skip the slow direct baseline")
     p.add_argument("--seed", type=int, default=0, help="seed of weights and inputs")
+    p.add_argument(
+        "--model-config",
+        default=None,
+        help="JSON file of ComplexityConfig fields, or a saved model's .json "
+        "(envcomplex/weights/complexity-sim.json: the shipped classifier's sizes); "
+        "default: the paper's sizes",
+    )
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
-    config = ComplexityConfig()
+    overrides = model_overrides(args.model_config) if args.model_config else {}
+    config = ComplexityConfig.from_dict(overrides)
     model = ComplexityNet(config)
     figures: dict = {"threads": torch.get_num_threads(), "batch": args.batch}
+    figures["model_config"] = config.to_dict()
     figures["parameters"] = sum(p.numel() for p in model.parameters())
     step = train_step_fn(model, args.batch, args.seed)
     figures["train_samples_per_s"] = samples_per_s(step, args.batch, 3, args.repeat)
@@ -89,7 +102,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     if not args.skip_direct:
         torch.manual_seed(args.seed)
-        direct = ComplexityNet(ComplexityConfig(input_pool=1, output_pool=4))
+        direct = ComplexityNet(replace(config, input_pool=1, output_pool=4, stem_channels=0))
         rate = samples_per_s(
             train_step_fn(direct, args.batch, args.seed),
             args.batch,

@@ -40,8 +40,15 @@ it is kept):
   the window). The embedding is linear, so the change of a token is the embedding of the
   change of the heat map: traffic closing in, which makes a scene complex, reaches the
   transformer as a quantity of its own instead of a difference it must learn to take
-  between two attended positions. Both are off by default (the paper's network) and on in
-  the shipped simulator classifier, where they took one held-out split from 91.3 to 93.3 %.
+  between two attended positions.
+* **Patch stem** (``stem_channels``, not in the paper). The 4x average pooling keeps a
+  patch's sum but not where in the 20x20 pixels it lies, which is what tells a far car's
+  height (a car under 1/36 of the image height counts in proportion to it). A learned
+  linear map of each 4x4 patch's 16 cells to ``stem_channels`` features (the same function
+  as a 4x4 convolution of stride 4, 5x faster to train as a matrix product) goes into the
+  parallel convolutions beside the pooled map; the residual path stays the pooled map.
+* These three options are off by default (the paper's network) and on in the shipped
+  simulator classifier (README, "The shipped classifier", has the measurements).
 * **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
   three 1D convolutions (kernel 5; strides 1, 2, 2, so 40 steps at 10 Hz become 10 tokens
   of 0.4 s) and ``dynamics_layers`` = 2 transformer layers built like the camera's (the
@@ -101,12 +108,16 @@ class ComplexityConfig:
     branches: str = "both"  # "both", "camera" or "dynamics" (ablations)
     keyframe_deltas: bool = False  # add each keyframe token's change from the one before
     norm_first: bool = False  # pre-norm layers (the paper's "add & norm" is post-norm)
+    stem_channels: int = 0  # learned input_pool x input_pool patch features beside the pooling
 
     def __post_init__(self) -> None:
         ints = {f.name: getattr(self, f.name) for f in fields(self) if f.type == "int"}
         for name, value in ints.items():
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"ComplexityConfig.{name} must be an int >= 1, got {value!r}")
+            least = 0 if name == "stem_channels" else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(
+                    f"ComplexityConfig.{name} must be an int >= {least}, got {value!r}"
+                )
         size = tuple(self.heatmap_size)
         if len(size) != 2 or any(not isinstance(v, int) or v < 1 for v in size):
             raise ValueError(f"ComplexityConfig.heatmap_size must be (H, W), got {size!r}")
@@ -267,17 +278,19 @@ class InceptionResidual(nn.Module):
 
     def __init__(self, config: ComplexityConfig) -> None:
         super().__init__()
-        c = config.branch_channels
-        self.conv = nn.Conv2d(1, 4 * c, 5, padding=2)
-        mask = torch.zeros(4 * c, 1, 5, 5)
+        c, c_in = config.branch_channels, 1 + config.stem_channels
+        self.conv = nn.Conv2d(c_in, 4 * c, 5, padding=2)
+        mask = torch.zeros(4 * c, c_in, 5, 5)
         for g, (kh, kw) in enumerate(_KERNELS):
             top, left = (5 - kh) // 2, (5 - kw) // 2
             mask[g * c : (g + 1) * c, :, top : top + kh, left : left + kw] = 1.0
         self.register_buffer("mask", mask, persistent=False)
         self.merge = nn.Conv2d(4 * c, 1, 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = F.relu(F.conv2d(x, self.conv.weight * self.mask, self.conv.bias, padding=2))
+    def forward(self, x: torch.Tensor, patches: torch.Tensor | None = None) -> torch.Tensor:
+        """``x`` (N, 1, H, W), and the stem's ``patches`` (N, stem_channels, H, W) or None."""
+        inputs = x if patches is None else torch.cat([x, patches], dim=1)
+        y = F.relu(F.conv2d(inputs, self.conv.weight * self.mask, self.conv.bias, padding=2))
         # the 1x1 merge as a weighted channel sum: same function, 2x faster than oneDNN's
         # 1x1 convolution to a single channel on CPU (forward + backward)
         merged = (y * self.merge.weight).sum(1, keepdim=True) + self.merge.bias  # (N, 1, H, W)
@@ -291,6 +304,10 @@ class CameraBranch(nn.Module):
         super().__init__()
         self.config = config
         self.normalize = Standardize(1)  # one heat statistic for every keyframe position
+        p, stem = config.input_pool, config.stem_channels
+        # a p x p convolution of stride p, as a linear map of each patch's p*p pixels (the
+        # same function; oneDNN's strided one-channel convolution is 5x slower to train)
+        self.stem = nn.Linear(p * p, stem) if stem else None
         self.inception = InceptionResidual(config)
         h, w = config.spatial_size
         self.embed = nn.Linear(h * w, config.d_model)
@@ -305,7 +322,14 @@ class CameraBranch(nn.Module):
         affine) on 1/16 of the pixels. This is the part the incremental encoder caches.
         """
         x = F.avg_pool2d(frames.unsqueeze(1), self.config.input_pool)  # (N, 1, H/4, W/4)
-        x = self.inception(self.normalize(x.squeeze(1)).unsqueeze(1))  # (N, 1, H/4, W/4)
+        patches = None
+        if self.stem is not None:  # what the pooling averages away inside each 4x4 patch
+            n, h, w = frames.shape
+            p = self.config.input_pool
+            cells = self.normalize(frames).view(n, h // p, p, w // p, p).transpose(2, 3)
+            patches = F.relu(self.stem(cells.reshape(n, h // p, w // p, p * p)))
+            patches = patches.permute(0, 3, 1, 2)  # (N, stem_channels, H/4, W/4)
+        x = self.inception(self.normalize(x.squeeze(1)).unsqueeze(1), patches)  # (N, 1, H/4, W/4)
         if self.config.output_pool > 1:
             x = F.avg_pool2d(x, self.config.output_pool)
         return self.embed(x.flatten(1))  # (N, d_model); 18 x 32 -> d_model at 72 x 128

@@ -256,6 +256,23 @@ def predict_indices(
 _STORE_SHAPED = ("n_keyframes", "heatmap_size", "dynamics_steps", "dynamics_channels", "n_classes")
 
 
+def model_overrides(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ComplexityConfig fields a ``--model-config`` file sets: a JSON object of fields,
+    or a saved model's ``.json``, whose config minus the store-shaped sizes it gives."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"--model-config {path}: not a readable JSON file ({e})") from None
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"--model-config {path}: expected a JSON object, got {type(data).__name__}"
+        )
+    if isinstance(data.get("config"), dict):  # a saved model's .json
+        return {k: v for k, v in data["config"].items() if k not in _STORE_SHAPED}
+    return data
+
+
 def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
     """A ComplexityConfig whose input shapes are the store's, plus ``overrides``."""
     k, h, w = store.spec.heatmap_shape
@@ -527,9 +544,7 @@ def configs_from_args(
     args: argparse.Namespace, store: SampleStore
 ) -> tuple[ComplexityConfig, TrainConfig]:
     """The model and training configs the parsed flags describe."""
-    overrides = json.loads(args.model_config.read_text()) if args.model_config else {}
-    if isinstance(overrides.get("config"), dict):  # a saved model's .json: its sizes
-        overrides = {k: v for k, v in overrides["config"].items() if k not in _STORE_SHAPED}
+    overrides = model_overrides(args.model_config) if args.model_config else {}
     overrides.setdefault("branches", args.branches)
     tc = TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
     return model_config_for(store, **overrides), tc
@@ -596,6 +611,7 @@ __all__ = [
     "iterate_batches",
     "mirror",
     "model_config_for",
+    "model_overrides",
     "predict_indices",
     "write_report",
 ]

@@ -62,6 +62,7 @@ def test_defaults_follow_the_paper() -> None:
         ({"camera_layers": 0}, "camera_layers must be an int >= 1"),
         ({"heatmap_size": (70, 128)}, "divisible by input_pool"),
         ({"dropout": 1.0}, "dropout must be in"),
+        ({"stem_channels": -1}, "stem_channels must be an int >= 0"),
     ],
 )
 def test_config_rejects_bad_values(change, message) -> None:
@@ -76,12 +77,18 @@ def test_config_dict_round_trip_rejects_unknown_keys() -> None:
         ComplexityConfig.from_dict({"vehicle_count": 3})
 
 
+# the options beyond the paper: keyframe deltas, pre-norm layers, a patch stem
+OPTIONS = {"keyframe_deltas": True, "norm_first": True, "stem_channels": 2}
+
+
 @pytest.mark.parametrize(
-    "branches, deltas, pre",
-    [("both", 0, 0), ("camera", 0, 0), ("dynamics", 0, 0), ("both", 1, 0), ("both", 1, 1)],
+    "branches, options",
+    [("both", {}), ("camera", {}), ("dynamics", {}), ("both", {"keyframe_deltas": True})]
+    + [("both", OPTIONS)],
 )
-def test_shapes_and_gradients_reach_every_parameter(branches, deltas, pre) -> None:
-    net = make_net(branches=branches, keyframe_deltas=bool(deltas), norm_first=bool(pre))
+def test_shapes_and_gradients_reach_every_parameter(branches, options) -> None:
+    net = make_net(branches=branches, **options)
+    deltas = options.get("keyframe_deltas", False)
     assert (net.camera is not None and net.camera.motion is not None) == deltas
     heat, dyn = inputs(3)
     logits, loss = net(heat, dyn, targets=torch.tensor([0, 2, 4]))
@@ -104,6 +111,19 @@ def test_ablated_branch_ignores_its_input() -> None:
     both = make_net().eval()
     assert not torch.allclose(both(heat, dyn)[0], both(heat, dyn * 3)[0])
     assert not torch.allclose(both(heat, dyn)[0], both(heat * 3, dyn)[0])
+
+
+def test_stem_is_a_strided_patch_convolution() -> None:
+    """The stem's linear map of each 4x4 patch is a 4x4 convolution of stride 4."""
+    net = make_net(stem_channels=3, heatmap_size=(16, 32))
+    frames = torch.rand(2, 16, 32)
+    captured = {}
+    net.camera.inception.register_forward_hook(lambda m, args, out: captured.update(p=args[1]))
+    net.camera.frame_tokens(frames)
+    stem = net.camera.stem
+    weight = stem.weight.view(3, 1, 4, 4)
+    want = F.relu(F.conv2d(net.camera.normalize(frames).unsqueeze(1), weight, stem.bias, stride=4))
+    torch.testing.assert_close(captured["p"], want)
 
 
 def test_masked_convolution_equals_four_parallel_convolutions() -> None:
@@ -205,13 +225,13 @@ def test_from_pretrained_errors_name_the_file(tmp_path) -> None:
 
 
 @pytest.mark.parametrize(
-    "branches, deltas, pre",
-    [("both", 0, 0), ("camera", 0, 0), ("both", 1, 0), ("camera", 1, 0), ("both", 1, 1)],
+    "branches, options",
+    [("both", {}), ("camera", {}), ("camera", {"keyframe_deltas": True}), ("both", OPTIONS)],
 )
-def test_incremental_encoder_equals_the_full_window(branches, deltas, pre) -> None:
+def test_incremental_encoder_equals_the_full_window(branches, options) -> None:
     """Also with keyframe deltas: the oldest token of a window has no change, whatever
     keyframe came before it in the stream."""
-    net = make_net(seed=1, branches=branches, keyframe_deltas=bool(deltas), norm_first=bool(pre))
+    net = make_net(seed=1, branches=branches, **options)
     net.set_normalization(2.0, 1.5, [0.0, 20.0, 0.0, 0.0], [1.0, 2.0, 1.0, 1.0])
     heat, dyn = inputs(1, seed=5)
     frames = torch.cat([heat[0], 5 * torch.rand(6, 16, 32)])  # 18 keyframes in a row
@@ -247,9 +267,9 @@ def test_extend_equals_one_add_per_keyframe(pad) -> None:
         batched.extend(frames[0])
 
 
-@pytest.mark.parametrize("deltas", [False, True])
-def test_incremental_encoder_padding_and_batches(deltas) -> None:
-    net = make_net(seed=2, keyframe_deltas=deltas)
+@pytest.mark.parametrize("options", [{}, OPTIONS])
+def test_incremental_encoder_padding_and_batches(options) -> None:
+    net = make_net(seed=2, **options)
     heat, dyn = inputs(2, seed=7)
     padded = IncrementalEncoder(net, pad_with_first=True)
     first = padded.push(heat[:, 0], dyn)  # (B, H, W) keyframes of two streams

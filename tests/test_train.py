@@ -24,6 +24,7 @@ from envcomplex.train import (
     main,
     mirror,
     model_config_for,
+    model_overrides,
     predict_indices,
 )
 
@@ -255,6 +256,11 @@ def test_command_line_writes_its_outputs(toy, tmp_path, capsys) -> None:
           "--epochs", "1"])  # fmt: skip
     config = json.loads((out / "model.json").read_text())["config"]
     assert json.loads((like / "model.json").read_text())["config"] == config
+    assert "heatmap_size" not in model_overrides(out / "model.json")  # the store's shapes
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"bad\.json: expected a JSON object"):
+        model_overrides(bad)
 
 
 def test_bf16_autocast_trains_close_to_float32(toy, tmp_path) -> None:
