@@ -141,6 +141,7 @@ def evaluate(
     ]
     workers = getattr(args, "workers", 1)
     threads = torch.get_num_threads()
+    started = time.perf_counter()
     if workers > 1:
         runs = [
             (
@@ -159,7 +160,6 @@ def evaluate(
     per_fold: dict[str, list[ClassificationReport]] = {m: [] for m in methods}
     predictions: dict[str, np.ndarray] = {m: np.full(len(store), -1, np.int64) for m in methods}
     fold_info = []
-    started = time.perf_counter()
     for k, (train_idx, test_idx) in enumerate(tqdm(splits, desc="folds", unit="fold")):
         y_train, y_test = store.labels[train_idx], store.labels[test_idx]
         inner_train, inner_val = inner[k]
