@@ -45,8 +45,11 @@ it is kept):
   patch's sum but not where in the 20x20 pixels it lies, which is what tells a far car's
   height (a car under 1/36 of the image height counts in proportion to it). A learned
   linear map of each 4x4 patch's 16 cells to ``stem_channels`` features (the same function
-  as a 4x4 convolution of stride 4, 5x faster to train as a matrix product) goes into the
-  parallel convolutions beside the pooled map; the residual path stays the pooled map.
+  as a 4x4 convolution of stride 4, which made a training step 5x slower as oneDNN's
+  convolution) goes into the parallel convolutions beside the pooled map; the residual
+  path stays the pooled map. With 4 channels the network trains about 1.8x slower (145
+  against 266 samples/s on one thread beside another job) and classifies a policy step of
+  the env 0.4 ms slower.
 * These three options are off by default (the paper's network) and on in the shipped
   simulator classifier (README, "The shipped classifier", has the measurements).
 * **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
@@ -306,7 +309,7 @@ class CameraBranch(nn.Module):
         self.normalize = Standardize(1)  # one heat statistic for every keyframe position
         p, stem = config.input_pool, config.stem_channels
         # a p x p convolution of stride p, as a linear map of each patch's p*p pixels (the
-        # same function; oneDNN's strided one-channel convolution is 5x slower to train)
+        # same function; oneDNN's strided one-channel convolution made training 5x slower)
         self.stem = nn.Linear(p * p, stem) if stem else None
         self.inception = InceptionResidual(config)
         h, w = config.spatial_size
