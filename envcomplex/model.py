@@ -47,9 +47,9 @@ it is kept):
   linear map of each 4x4 patch's 16 cells to ``stem_channels`` features (the same function
   as a 4x4 convolution of stride 4, which made a training step 5x slower as oneDNN's
   convolution) goes into the parallel convolutions beside the pooled map; the residual
-  path stays the pooled map. With 4 channels the network trains about 1.8x slower (145
-  against 266 samples/s on one thread beside another job) and classifies a policy step of
-  the env 0.4 ms slower.
+  path stays the pooled map. With 4 channels the network trains at half the speed (202
+  against 402 samples/s on one thread, ``benchmarks.classifier_speed``) and takes about
+  0.4 ms more a policy step of the env.
 * These three options are off by default (the paper's network) and on in the shipped
   simulator classifier (README, "The shipped classifier", has the measurements).
 * **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
