@@ -10,7 +10,9 @@ each epoch's shuffle and dropout are seeded from (seed, epoch), gives the same w
 run that was never interrupted. The output folder holds ``model.safetensors`` +
 ``model.json`` (the best epoch, loadable with ``ComplexityNet.from_pretrained``),
 ``history.json``, ``val_report.{json,md}``, ``val_confusion.png`` and TensorBoard scalars
-under ``tb/``.
+under ``tb/``. Optional: ``--ema`` validates and keeps a moving average of the weights
+(checkpointed with them), ``--mirror`` mirrors a share of the clips left-right each epoch.
+A checkpoint made before a setting existed resumes as if it had that setting's default.
 """
 
 from __future__ import annotations
@@ -287,6 +289,14 @@ def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
     return ComplexityConfig.from_dict({**base, **overrides})
 
 
+def _defaults(cls) -> dict[str, Any]:
+    """A config dataclass's defaults as JSON would hold them (tuples as lists)."""
+    out = {}
+    for f in fields(cls):
+        out[f.name] = list(f.default) if isinstance(f.default, tuple) else f.default
+    return out
+
+
 def _fingerprint(indices: np.ndarray) -> str:
     return hashlib.sha256(np.asarray(indices, np.int64).tobytes()).hexdigest()[:16]
 
@@ -387,10 +397,18 @@ def fit(
         if not resume:
             raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
         state, best_state, average_state = _load_checkpoint(ckpt, model, optimizer)
+        saved = dict(state["identity"])
+        if isinstance(saved.get("train_config"), dict):  # settings added since: defaults
+            saved["train_config"] = {**_defaults(TrainConfig), **saved["train_config"]}
+            saved["train_config"] = {
+                k: v for k, v in saved["train_config"].items() if k in identity["train_config"]
+            }
+        if isinstance(saved.get("model_config"), dict):
+            saved["model_config"] = {**_defaults(ComplexityConfig), **saved["model_config"]}
         for key, value in identity.items():
-            if state["identity"].get(key) != value:
+            if saved.get(key) != value:
                 raise ValueError(
-                    f"{ckpt} was made with another {key}: {state['identity'].get(key)!r}, now {value!r}"
+                    f"{ckpt} was made with another {key}: {saved.get(key)!r}, now {value!r}"
                 )
         log.info("resuming %s after epoch %d", out_dir, state["epoch"])
     else:

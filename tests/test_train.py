@@ -207,6 +207,27 @@ def test_resume_continues_from_the_saved_epoch_and_matches_one_run(toy, tmp_path
     )
 
 
+def test_resume_reads_a_checkpoint_made_before_newer_settings(toy, tmp_path) -> None:
+    """A checkpoint whose identity lacks settings added since (as ``ema``, ``mirror``,
+    ``stem_channels``) resumes as if they had their defaults, and only then."""
+    train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
+    config = model_config_for(toy, **SMALL)
+    fit(toy, train_idx, val_idx, config, TrainConfig(epochs=1), tmp_path, progress=False)
+    path = tmp_path / "checkpoint" / "state.json"
+    state = json.loads(path.read_text())
+    for key in ("ema", "mirror"):
+        del state["identity"]["train_config"][key]
+    for key in ("keyframe_deltas", "norm_first", "stem_channels"):
+        del state["identity"]["model_config"][key]
+    path.write_text(json.dumps(state))
+    again = fit(toy, train_idx, val_idx, config, TrainConfig(epochs=2), tmp_path, resume=True,
+                progress=False)  # fmt: skip
+    assert [r["epoch"] for r in again.history] == [0, 1]
+    with pytest.raises(ValueError, match="another train_config"):
+        fit(toy, train_idx, val_idx, config, TrainConfig(epochs=3, mirror=0.5), tmp_path,
+            resume=True, progress=False)  # fmt: skip
+
+
 def test_checkpoint_round_trip_gives_identical_logits(toy, tmp_path) -> None:
     train_idx, val_idx = grouped_holdout(toy.labels, toy.groups, 0.2, seed=0)
     result = fit(
