@@ -36,7 +36,7 @@ from envcomplex.heatmap import heat_map
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.oracle import OracleDetector
-from envcomplex.sim.yolo import YoloDetector, YoloNet, for_inference, load_model
+from envcomplex.sim.yolo import YoloDetector, YoloNet, load_model
 
 HELD_OUT_SEED_START = 200_000
 
@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> dict:
     # the same episodes drawn at the size ComplexityObservation draws for the detector
     quality_native = quality_of_frames(native_size)
     if yolo.dtype != torch.float32:  # what the detector computes by default here
-        lowp = quality_of_frames(FRAME_SIZE, net=for_inference(load_model(), yolo.dtype))
+        lowp = quality_of_frames(FRAME_SIZE, net=yolo.model)  # the detector's own network
         for c in CONDITIONS:
             figures[f"map50_{c}_{figures['yolo_precision']}"] = lowp.get(f"map50_{c}")
     for c in CONDITIONS:

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from envcomplex.detection.base import Detection
-from envcomplex.sim.camera import Camera, CameraConfig, clip_near
+from envcomplex.sim.camera import Camera, CameraConfig, clip_near, project_polygon
 from envcomplex.sim.conditions import Condition, get_condition
 
 VEHICLE_HEIGHT_M = 1.5
@@ -190,7 +190,7 @@ class _Object:
     colour: np.ndarray  # BGR float, before shading and fog
     corners: np.ndarray  # (8, 3) camera frame
     faces: list[tuple[str, np.ndarray]] = field(default_factory=list)  # visible, camera frame
-    px: np.ndarray | None = None  # (K, 2) float projected silhouette points [px]
+    px: np.ndarray | None = None  # (K, 2) float [px]: the 8 corners, or the clipped faces
     hull: np.ndarray | None = None  # (K, 2) int32 fixed-point silhouette
     height_px: float = 0.0  # apparent height [px]
 
@@ -479,9 +479,9 @@ class DashcamRenderer:
         c = self._condition
         base = obj.colour * c.vehicle_gain
         is_car = obj.category == "car"
-        # wholly beyond the near plane (the usual case): project the 8 corners once
+        # wholly beyond the near plane (the usual case): the scene projected its 8 corners
         whole = obj.corners[:, 2].min() >= camera.config.near_m
-        corners_px = _fixed(camera.project(obj.corners)) if whole else None
+        corners_px = _fixed(obj.px) if whole else None
         for name, face in obj.faces:
             colour = c.fade(base * _SHADE[name], obj.distance_m)
             _fill(frame, camera, face, colour, corners_px[list(_FACES[name])] if whole else None)
@@ -590,10 +590,10 @@ def _fill(
     (anti-aliased); ``polygon_px``: its fixed-point projection, already made (the polygon
     lies wholly beyond the near plane)."""
     if polygon_px is None:
-        clipped = clip_near(polygon_cam, camera.config.near_m)
-        if len(clipped) < 3:
+        projected = project_polygon(camera, polygon_cam)
+        if projected is None:
             return
-        polygon_px = _fixed(camera.project(clipped))
+        polygon_px = _fixed(projected)
     colour = tuple(float(x) for x in np.clip(colour, 0, 255))
     cv2.fillPoly(frame, [polygon_px], colour, cv2.LINE_AA, _SHIFT)
 
@@ -603,13 +603,13 @@ def _fill_ground_quads(
     camera: Camera,
     quads: np.ndarray,
     colour: tuple[int, int, int],
-    bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    bounds: tuple[np.ndarray, np.ndarray],
 ) -> None:
     """Fill road-plane quads ``(Q, 4, 2)``: the ones wholly ahead in one call, others clipped.
     With their ``bounds`` (centres and radii), quads that cannot reach between the near and
     the far plane are dropped before any projection (a highway has thousands of dashes)."""
     cfg = camera.config
-    if bounds is not None and len(quads):
+    if len(quads):
         centres, radii = bounds
         depth = (centres - camera.origin) @ camera.forward  # of the centres [m]
         quads = quads[(depth + radii >= cfg.near_m) & (depth - radii < cfg.far_m)]
@@ -627,9 +627,9 @@ def _fill_ground_quads(
         on = ~((u < 0).all(1) | (u >= cfg.width).all(1) | (v >= cfg.height).all(1))
         polys.extend(_fixed(px[on]))
     for quad in cam[crossing]:
-        clipped = clip_near(quad, cfg.near_m)
-        if len(clipped) >= 3:
-            polys.append(_fixed(camera.project(clipped)))
+        projected = project_polygon(camera, quad)
+        if projected is not None:
+            polys.append(_fixed(projected))
     if polys:
         cv2.fillPoly(frame, polys, colour, cv2.LINE_8, _SHIFT)
 
