@@ -89,6 +89,19 @@ def test_obstacles_are_kept_ahead_as_the_ego_passes_them():
     assert len(ahead()) == 3
 
 
+def test_obstacle_settings_change_the_episodes_and_their_cache(tmp_path):
+    cfg = YoloConfig()
+    obstacle = cfg.classes.index("obstacle")
+    none = train_detector.make_frames(range(0, 1), 3, cfg, tmp_path, "t", obstacles=(0.0, 0, 0))
+    many = train_detector.make_frames(range(0, 1), 3, cfg, tmp_path, "t", obstacles=(1.0, 6, 6))
+    assert train_detector.ENV_IDS[0].startswith("highway")  # seed 0 drives the highway
+    assert len(list(tmp_path.glob("t-*.npz"))) == 2  # cached apart
+    assert not any((c == obstacle).any() for c in none.classes)
+    assert any((c == obstacle).any() for c in many.classes)
+    with pytest.raises(ValueError, match="obstacles must be"):
+        train_detector.make_frames(range(0, 1), 3, cfg, tmp_path, "t", obstacles=(0.5, 3, 2))
+
+
 def test_frames_can_be_drawn_at_another_size(tmp_path):
     cfg = YoloConfig()
     small = train_detector.make_frames(range(3, 4), 2, cfg, tmp_path, "t", frame_sizes=[(320, 180)])

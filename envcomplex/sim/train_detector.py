@@ -2,9 +2,9 @@
 
     python -m envcomplex.sim.train_detector --out runs/yolo-sim
 
-1. Frames: episodes of highway-fast-v0 (random lane count and density; in 80 % of them 2-5
-   obstacles on the lanes ahead, topped up as the ego passes them, since merge-v0's single
-   obstacle alone is too rare), merge-v0 and
+1. Frames: episodes of highway-fast-v0 (random lane count and density; in 80 % of them
+   (``--obstacle-share``) 2-5 obstacles (``--obstacles``) on the lanes ahead, topped up as
+   the ego passes them, since merge-v0's single obstacle alone is too rare), merge-v0 and
    roundabout-v0 with random meta-actions, one condition (day/night/rain) per episode,
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
    episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Episodes are drawn at
@@ -63,6 +63,7 @@ from envcomplex.sim.yolo import (
 FRAME_SIZE = (640, 360)
 VAL_SEED_START = 100_000
 ENV_IDS = ("highway-fast-v0", "highway-fast-v0", "merge-v0", "roundabout-v0")
+OBSTACLES = (0.8, 2, 5)  # share of highway episodes with obstacles ahead; least, most
 
 
 # ------------------------------------------------------------------------------ frames
@@ -83,10 +84,13 @@ def _episode(
     envs: dict,
     frame_size: tuple[int, int] = FRAME_SIZE,
     label_size: tuple[int, int] | None = None,
+    obstacles: tuple[float, int, int] = OBSTACLES,
 ):
     """The frames of one episode, drawn at ``frame_size`` then letterboxed to the input;
     ``envs`` keeps one env per id across episodes. The oracle's boxes are taken in a frame
-    of ``label_size`` (None: the frame's own) and mapped to the input."""
+    of ``label_size`` (None: the frame's own) and mapped to the input. ``obstacles``:
+    ``(share, least, most)``, the share of highway episodes with obstacles placed ahead
+    and how many, drawn uniformly from ``least..most``."""
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
@@ -108,8 +112,9 @@ def _episode(
     env.unwrapped.configure(env_config)  # applied by the next reset
     env.reset(seed=seed)
     n_obstacles = 0
-    if env_id.startswith("highway") and rng.random() < 0.8:
-        n_obstacles = int(rng.integers(2, 6))
+    share, least, most = obstacles
+    if env_id.startswith("highway") and rng.random() < share:
+        n_obstacles = int(rng.integers(least, most + 1))
         _place_obstacles(env.unwrapped, rng, n_obstacles)
     env.action_space.seed(seed)
     renderer = DashcamRenderer(*frame_size, condition=condition, seed=seed)
@@ -173,20 +178,28 @@ def make_frames(
     desc: str,
     frame_sizes: Sequence[tuple[int, int]] = (FRAME_SIZE,),
     label_size: tuple[int, int] | None = None,
+    obstacles: tuple[float, int, int] = OBSTACLES,
 ) -> FrameSet:
     """Render (or load from ``cache``) the frames of the episodes ``seeds``, each drawn at
     one of ``frame_sizes`` (:func:`episode_frame_size`; 640x360 is the dashcam's default)
     and letterboxed to the network's input. ``label_size``: take the oracle's boxes in a
     frame of that size (e.g. 640x360 boxes for 320x180 frames, free of the coarser pixel
-    grid); None: in each frame's own."""
+    grid); None: in each frame's own. ``obstacles``: see ``_episode``."""
     frame_sizes = [tuple(int(v) for v in size) for size in frame_sizes]
     if not frame_sizes:
         raise ValueError("make_frames needs at least one frame size")
+    share, least, most = obstacles
+    if not (0.0 <= share <= 1.0 and 0 <= least <= most):
+        raise ValueError(
+            f"obstacles must be (share in [0, 1], least >= 0, most >= least), got {obstacles}"
+        )
     settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
     if frame_sizes != [FRAME_SIZE]:
         settings.append(frame_sizes if len(frame_sizes) > 1 else list(frame_sizes[0]))
     if label_size is not None:
         settings.append(["labels", *label_size])
+    if tuple(obstacles) != OBSTACLES:
+        settings.append(["obstacles", float(share), int(least), int(most)])
     key = hashlib.sha1(json.dumps(settings).encode()).hexdigest()[:12]
     path = cache / f"{desc}-{key}.npz"
     if path.is_file():
@@ -201,7 +214,7 @@ def make_frames(
     items, envs = [], {}
     for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
         size = episode_frame_size(seed, frame_sizes)
-        items.extend(_episode(seed, frames_per_episode, config, envs, size, label_size))
+        items.extend(_episode(seed, frames_per_episode, config, envs, size, label_size, obstacles))
     for env in envs.values():
         env.close()
     images = np.stack([it[0] for it in items])
@@ -435,6 +448,20 @@ def main(argv: list[str] | None = None) -> dict:
         "for frames drawn smaller); default: each frame's own",
     )
     p.add_argument(
+        "--obstacles",
+        type=int,
+        nargs=2,
+        default=list(OBSTACLES[1:]),
+        metavar=("LEAST", "MOST"),
+        help="obstacles placed on the lanes ahead in a highway episode, drawn from LEAST..MOST",
+    )
+    p.add_argument(
+        "--obstacle-share",
+        type=float,
+        default=OBSTACLES[0],
+        help="share of highway episodes with obstacles (merge-v0 has its own one)",
+    )
+    p.add_argument(
         "--init",
         type=Path,
         default=None,
@@ -449,6 +476,12 @@ def main(argv: list[str] | None = None) -> dict:
         "don't-care in map50_*",
     )
     args = p.parse_args(argv)
+    obstacles = (args.obstacle_share, *args.obstacles)
+    if not (0.0 <= args.obstacle_share <= 1.0 and 0 <= args.obstacles[0] <= args.obstacles[1]):
+        p.error(
+            f"--obstacles LEAST MOST needs 0 <= LEAST <= MOST and --obstacle-share a value in "
+            f"[0, 1], got {args.obstacles} and {args.obstacle_share}"
+        )
     torch.set_num_threads(args.threads)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -462,6 +495,7 @@ def main(argv: list[str] | None = None) -> dict:
         "train",
         sizes,
         args.label_size,
+        obstacles,
     )
     val = make_frames(
         range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
@@ -471,6 +505,7 @@ def main(argv: list[str] | None = None) -> dict:
         "val",
         sizes,
         args.label_size,
+        obstacles,
     )
     rng = seed_everything(args.seed)
     model = YoloNet(config)
@@ -560,6 +595,7 @@ def main(argv: list[str] | None = None) -> dict:
         "init": None if args.init is None else {"weights": str(args.init), "runs": init_runs},
         "frame_sizes": [list(size) for size in sizes],
         "label_size": None if args.label_size is None else list(args.label_size),
+        "obstacles": {"share": obstacles[0], "least": obstacles[1], "most": obstacles[2]},
         "train_seeds": [0, args.train_episodes - 1],
         "val_seeds": [VAL_SEED_START, VAL_SEED_START + args.val_episodes - 1],
         "train_frames": len(train.images),
