@@ -67,6 +67,17 @@ OBSTACLES = (0.8, 2, 5)  # share of highway episodes with obstacles ahead; least
 
 
 # ------------------------------------------------------------------------------ frames
+def check_obstacles(obstacles: tuple[float, int, int]) -> None:
+    """Refuse obstacle settings ``(share, least, most)`` outside ``[0, 1]``, ``0 <= least
+    <= most``, by name."""
+    share, least, most = obstacles
+    if not (0.0 <= share <= 1.0 and 0 <= least <= most):
+        raise ValueError(
+            f"obstacles must be (share in [0, 1], least >= 0, most >= least), got {obstacles} "
+            "(--obstacle-share, --obstacles LEAST MOST)"
+        )
+
+
 @dataclass
 class FrameSet:
     """Letterboxed frames and their oracle boxes (in input px)."""
@@ -188,11 +199,8 @@ def make_frames(
     frame_sizes = [tuple(int(v) for v in size) for size in frame_sizes]
     if not frame_sizes:
         raise ValueError("make_frames needs at least one frame size")
+    check_obstacles(obstacles)
     share, least, most = obstacles
-    if not (0.0 <= share <= 1.0 and 0 <= least <= most):
-        raise ValueError(
-            f"obstacles must be (share in [0, 1], least >= 0, most >= least), got {obstacles}"
-        )
     settings = [seeds.start, seeds.stop, frames_per_episode, config.to_dict(), 5]
     if frame_sizes != [FRAME_SIZE]:
         settings.append(frame_sizes if len(frame_sizes) > 1 else list(frame_sizes[0]))
@@ -477,11 +485,10 @@ def main(argv: list[str] | None = None) -> dict:
     )
     args = p.parse_args(argv)
     obstacles = (args.obstacle_share, *args.obstacles)
-    if not (0.0 <= args.obstacle_share <= 1.0 and 0 <= args.obstacles[0] <= args.obstacles[1]):
-        p.error(
-            f"--obstacles LEAST MOST needs 0 <= LEAST <= MOST and --obstacle-share a value in "
-            f"[0, 1], got {args.obstacles} and {args.obstacle_share}"
-        )
+    try:  # before any frame is drawn
+        check_obstacles(obstacles)
+    except ValueError as e:
+        p.error(str(e))
     torch.set_num_threads(args.threads)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
