@@ -8,12 +8,17 @@ traffic), and at states along the same episodes the per-frame time of the 640x36
 counts ground-truth boxes and detections at least 10 px high (at 640x360) and treats smaller
 ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px)
 and every detection.
-``map50_*_ci95``: a 95 % bootstrap interval over the images. ``map50_*_drawn_at_320x180``:
-the same episodes drawn at the detector's ``frame_size`` (what ComplexityObservation draws
-for it) rather than at 640x360, and ``render_ms_320x180`` the time of that frame. The
-detector runs in bfloat16 where the CPU computes it natively (``yolo_precision``); the
-``map50_*`` figures are of the float32 network, ``map50_*_bfloat16`` of the bfloat16 one,
-and ``yolo_ms_float32`` times float32 for scale.
+``map50_*_ci95``: a 95 % bootstrap interval over the images. The detector is scored as it
+runs (``YoloDetector`` with evaluation thresholds: score >= 0.001, NMS at 0.6, 300 boxes),
+on the frames as drawn: at 640x360 it makes its telephoto second pass (``yolo_zoom``; see
+``envcomplex.sim.yolo``), and ``map50_*_single_pass`` is the same network without it.
+``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's ``frame_size`` (what
+ComplexityObservation draws for it; one pass) rather than at 640x360, and
+``render_ms_320x180`` the time of that frame. The detector runs in bfloat16 where the CPU
+computes it natively (``yolo_precision``); the ``map50_*`` figures are of the float32
+network, ``map50_*_bfloat16`` of the bfloat16 one, and ``yolo_ms_float32`` times float32
+for scale. ``yolo_ms`` and ``yolo_ms_batch12`` time the detector as it runs on 640x360
+frames (both passes), ``yolo_ms_single_pass`` without the second.
 
     python -m benchmarks.sim_perception --json runs/sim_perception.json
 
@@ -25,7 +30,6 @@ from __future__ import annotations
 
 import statistics
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import highway_env  # noqa: F401
@@ -36,7 +40,7 @@ from envcomplex.heatmap import heat_map
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.oracle import OracleDetector
-from envcomplex.sim.yolo import YoloDetector, YoloNet, load_model
+from envcomplex.sim.yolo import YoloDetector
 
 HELD_OUT_SEED_START = 200_000
 
@@ -82,12 +86,6 @@ def main(argv: list[str] | None = None) -> dict:
         type=int,
         default=200,
         help="image resamples for the 95 %% interval of each map50_* (0: none)",
-    )
-    p.add_argument(
-        "--cache",
-        type=Path,
-        default=Path("runs/sim_perception_cache"),
-        help="where held-out frames are cached",
     )
     args = p.parse_args(argv)
 
@@ -141,8 +139,17 @@ def main(argv: list[str] | None = None) -> dict:
     figures["yolo_threads"], figures["yolo_ms"], figures["yolo_ms_batch12"] = best
     figures["yolo_fps"] = 1e3 / best[1]
     figures["yolo_fps_batch12"] = 1e3 / best[2]
+    figures["yolo_zoom"] = yolo.zoom
     torch.set_num_threads(best[0])
     figures["yolo_precision"] = str(yolo.dtype).removeprefix("torch.")
+    one_pass = YoloDetector(zoom=None)
+    one_pass.detect(frames[:12])
+    figures["yolo_ms_single_pass"] = statistics.median(
+        time_ms(lambda f=f: one_pass.detect([f]), number=3, repeat=3) for f in frames[:12]
+    )
+    figures["yolo_ms_batch12_single_pass"] = (
+        time_ms(lambda: one_pass.detect(frames[:12]), number=2, repeat=3) / 12
+    )
     if yolo.dtype != torch.float32:  # the same network in float32, for scale
         fp32 = YoloDetector(precision="float32")
         fp32.detect(frames[:12])
@@ -153,45 +160,42 @@ def main(argv: list[str] | None = None) -> dict:
             time_ms(lambda: fp32.detect(frames[:12]), number=2, repeat=3) / 12
         )
 
-    from envcomplex.sim.train_detector import FRAME_SIZE, evaluate, make_frames
+    from envcomplex.sim.train_detector import EVAL_THRESHOLDS, FRAME_SIZE, evaluate_detectors
 
-    model = load_model()
-    cfg = model.config
-
-    def quality_of_frames(
-        frame_size: tuple[int, int], bootstrap: int = 0, net: YoloNet = model
-    ) -> dict:
-        """mAP of the held-out episodes drawn at ``frame_size`` and letterboxed, against the
-        oracle's boxes of the 640x360 frame (exact at any frame size)."""
-        held_out = make_frames(
-            range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes),
-            14,
-            cfg,
-            args.cache,
-            "heldout",
-            frame_sizes=[frame_size],
-            label_size=FRAME_SIZE,
-        )
-        return evaluate(net, held_out, 10.0 * cfg.input_width / 640, bootstrap)
-
-    quality = quality_of_frames(FRAME_SIZE, args.bootstrap)  # intervals of the main figures
-    # the same episodes drawn at the size ComplexityObservation draws for the detector
-    quality_native = quality_of_frames(native_size)
+    held_out = range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes)
+    scored = {  # suffix of the figures -> the detector as it runs, at evaluation thresholds
+        "": YoloDetector(precision="float32", **EVAL_THRESHOLDS),
+        "_single_pass": YoloDetector(precision="float32", zoom=None, **EVAL_THRESHOLDS),
+    }
     if yolo.dtype != torch.float32:  # what the detector computes by default here
-        lowp = quality_of_frames(FRAME_SIZE, net=yolo.model)  # the detector's own network
+        scored[f"_{figures['yolo_precision']}"] = YoloDetector(
+            precision=figures["yolo_precision"], **EVAL_THRESHOLDS
+        )
+    quality = evaluate_detectors(
+        scored, held_out, FRAME_SIZE, bootstrap=args.bootstrap, desc="held-out 640x360"
+    )
+    # the same episodes drawn at the size ComplexityObservation draws for the detector
+    (native,) = evaluate_detectors(
+        {"": scored[""]}, held_out, native_size, desc=f"held-out {size}"
+    ).values()
+    main_quality = quality.pop("")
+    for suffix, q in quality.items():
         for c in CONDITIONS:
-            figures[f"map50_{c}_{figures['yolo_precision']}"] = lowp.get(f"map50_{c}")
+            figures[f"map50_{c}{suffix}"] = q.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:
-        figures[f"map50_{c}_drawn_at_{size}"] = quality_native.get(f"map50_{c}", float("nan"))
+        figures[f"map50_{c}_drawn_at_{size}"] = native.get(f"map50_{c}", float("nan"))
     for c in CONDITIONS:
-        figures[f"map50_{c}"] = quality.get(f"map50_{c}", float("nan"))
-        if f"map50_{c}_ci95" in quality:
-            figures[f"map50_{c}_ci95"] = quality[f"map50_{c}_ci95"]
-        figures[f"map50_{c}_all_sizes"] = quality.get(f"map50_{c}_all_sizes", float("nan"))
-        for cls in model.config.classes:
-            figures[f"ap50_{c}_{cls}"] = quality.get(f"ap50_{c}_{cls}", float("nan"))
-        figures[f"frames_{c}"] = quality.get(f"frames_{c}", 0)
-        figures[f"boxes_{c}"] = quality.get(f"boxes_{c}", 0)
+        figures[f"map50_{c}"] = main_quality.get(f"map50_{c}", float("nan"))
+        if f"map50_{c}_ci95" in main_quality:
+            figures[f"map50_{c}_ci95"] = main_quality[f"map50_{c}_ci95"]
+        figures[f"map50_{c}_all_sizes"] = main_quality.get(f"map50_{c}_all_sizes", float("nan"))
+        for cls in yolo.config.classes:
+            figures[f"ap50_{c}_{cls}"] = main_quality.get(f"ap50_{c}_{cls}", float("nan"))
+            figures[f"ap50_{c}_{cls}_single_pass"] = quality["_single_pass"].get(
+                f"ap50_{c}_{cls}", float("nan")
+            )
+        figures[f"frames_{c}"] = main_quality.get(f"frames_{c}", 0)
+        figures[f"boxes_{c}"] = main_quality.get(f"boxes_{c}", 0)
     figures["targets_met"] = bool(
         figures["perception_over_step"] <= 0.3
         and figures["yolo_fps"] >= 50

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from envcomplex.detection.base import Detection
 from envcomplex.sim import train_detector
 from envcomplex.sim.yolo import YoloConfig, YoloDetector
 
@@ -157,3 +158,24 @@ def _weights(path):
     from safetensors.torch import load_file
 
     return load_file(str(path))["stages.0.0.0.weight"]
+
+
+def test_evaluate_detectors_scores_each_detector_on_the_same_frames():
+    from envcomplex.sim.yolo import SHIPPED_WEIGHTS, YoloDetector
+
+    if not SHIPPED_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+
+    class Blind:
+        def detect(self, frames):
+            return [Detection(np.zeros((0, 4)), []) for _ in frames]
+
+    seeds = range(200_000, 200_003)
+    yolo = YoloDetector(precision="float32", **train_detector.EVAL_THRESHOLDS)
+    result = train_detector.evaluate_detectors({"yolo": yolo, "blind": Blind()}, seeds)
+    assert result["yolo"]["frames_all"] == result["blind"]["frames_all"] > 10
+    assert result["yolo"]["boxes_all"] == result["blind"]["boxes_all"] > 0
+    assert result["blind"]["map50_all"] == 0.0
+    assert result["yolo"]["map50_all"] > 0.5
+    small = train_detector.evaluate_detectors({"yolo": yolo}, seeds, (320, 180))["yolo"]
+    assert small["frames_all"] == result["yolo"]["frames_all"]

@@ -21,6 +21,7 @@ from envcomplex.sim.yolo import (
     postprocess,
     resolve_precision,
     to_input_boxes,
+    zoom_window,
 )
 
 TINY = YoloConfig(input_width=64, input_height=32, widths=(4, 8, 8, 16, 16), blocks=(0, 1, 1, 1, 1))
@@ -259,3 +260,69 @@ def test_shipped_weights_list_the_runs_that_made_them():
             r["command"].startswith("python -m envcomplex.sim.train_detector ") for r in init_runs
         )
         assert [r["first_epoch"] for r in init_runs][0] == 1
+
+
+def _horizon_centre(geometry, w0, h0):
+    scale, ox, oy = geometry
+    return np.array([w0 / 2 * scale + ox, h0 / 2 * scale + oy])
+
+
+@pytest.mark.parametrize("size", [(640, 360), (1280, 720), (960, 540)])
+def test_zoom_window_keeps_the_horizon_centre_at_twice_the_scale(size):
+    """The telephoto window puts the horizon's centre on the input point the full pass puts
+    it on, at twice its scale, and a box in the frame lands where its geometry says."""
+    cfg = YoloConfig()
+    w0, h0 = size
+    frame = np.zeros((h0, w0, 3), np.uint8)
+    box = np.array([w0 * 0.45, h0 * 0.47, w0 * 0.55, h0 * 0.56])  # near the horizon's centre
+    x1, y1, x2, y2 = box.astype(int)
+    frame[y1:y2, x1:x2] = 255
+    _, *full = letterbox(frame, cfg.input_width, cfg.input_height, cfg.crop_top)
+    window, *zoom = zoom_window(frame, cfg.input_width, cfg.input_height, cfg.crop_top, 2.0)
+    assert window.shape == (cfg.input_height, cfg.input_width, 3)
+    assert zoom[0] == pytest.approx(2 * full[0], rel=0.01)
+    np.testing.assert_allclose(
+        _horizon_centre(zoom, w0, h0), _horizon_centre(full, w0, h0), atol=1.0
+    )
+    ys, xs = np.nonzero(window[..., 0] > 127)
+    expected = np.array([x1, y1, x2, y2]) * zoom[0] + np.array([zoom[1], zoom[2]] * 2)
+    np.testing.assert_allclose([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], expected, atol=1.5)
+
+
+def test_zoom_window_at_640x360_is_a_slice_and_none_without_spare_pixels():
+    cfg = YoloConfig()
+    frame = np.random.default_rng(0).integers(0, 255, (360, 640, 3), dtype=np.uint8)
+    window, scale, ox, oy = zoom_window(frame, 320, 128, cfg.crop_top, 2.0)
+    assert (scale, ox, oy) == (1.0, -160.0, -142.0)
+    np.testing.assert_array_equal(window, frame[142:270, 160:480])
+    assert zoom_window(frame[::2, ::2], 320, 128, cfg.crop_top, 2.0) is None  # would upsample
+    assert zoom_window(frame[:, :200], 320, 128, cfg.crop_top, 2.0) is None  # reaches outside
+
+
+def test_zoom_must_magnify():
+    with pytest.raises(ValueError, match="zoom"):
+        YoloDetector(zoom=1.0)
+    with pytest.raises(ValueError, match="max_boxes"):
+        YoloDetector(max_boxes=0)
+
+
+def test_zoom_pass_adds_to_the_first_and_skips_small_frames():
+    """At 640x360 the detector keeps what one pass finds and may add far objects; at
+    320x180 (no pixels to spare) it is exactly one pass."""
+    from envcomplex.sim import DashcamRenderer
+    from envcomplex.sim.evaluate import box_iou
+
+    env = _held_out_state(123_458)
+    small = DashcamRenderer(320, 180).render(env)
+    two, one = YoloDetector(precision="float32"), YoloDetector(precision="float32", zoom=None)
+    a, b = two.detect([small])[0], one.detect([small])[0]
+    np.testing.assert_array_equal(a.boxes, b.boxes)
+    assert a.categories == b.categories
+    frame = DashcamRenderer(640, 360).render(env)
+    halved = np.ascontiguousarray(frame[::2, ::2])
+    (zoomed, single), (alone, half) = two.detect([frame, halved]), one.detect([frame, halved])
+    sure = alone.boxes[alone.scores > 0.5]
+    assert len(sure) > 0
+    assert (box_iou(sure, zoomed.boxes).max(1) >= 0.7).all()  # the sharper of two may stay
+    assert len(zoomed) >= len(sure)
+    np.testing.assert_allclose(single.boxes, half.boxes, atol=1e-3)  # a batch mixes sizes

@@ -32,7 +32,7 @@ import math
 import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,20 +88,19 @@ class FrameSet:
     conditions: np.ndarray  # (N,) str
 
 
-def _episode(
+def episode_frames(
     seed: int,
     frames_per_episode: int,
-    config: YoloConfig,
     envs: dict,
     frame_size: tuple[int, int] = FRAME_SIZE,
     label_size: tuple[int, int] | None = None,
     obstacles: tuple[float, int, int] = OBSTACLES,
-):
-    """The frames of one episode, drawn at ``frame_size`` then letterboxed to the input;
-    ``envs`` keeps one env per id across episodes. The oracle's boxes are taken in a frame
-    of ``label_size`` (None: the frame's own) and mapped to the input. ``obstacles``:
-    ``(share, least, most)``, the share of highway episodes with obstacles placed ahead
-    and how many, drawn uniformly from ``least..most``."""
+) -> Iterator[tuple[np.ndarray, Detection, str]]:
+    """The frames of episode ``seed``, drawn at ``frame_size``, with the oracle's boxes taken
+    in a frame of ``label_size`` (None: the frame's own) and the episode's condition; ``envs``
+    keeps one env per id across episodes. ``obstacles``: ``(share, least, most)``, the share
+    of highway episodes with obstacles placed ahead and how many, drawn uniformly from
+    ``least..most``."""
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
@@ -129,12 +128,30 @@ def _episode(
         _place_obstacles(env.unwrapped, rng, n_obstacles)
     env.action_space.seed(seed)
     renderer = DashcamRenderer(*frame_size, condition=condition, seed=seed)
-    out = []
     for _ in range(frames_per_episode):
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if n_obstacles:  # the ego passes them in seconds: keep n_obstacles ahead
             _place_obstacles(env.unwrapped, rng, n_obstacles - _drop_passed(env.unwrapped))
         frame, det = renderer.render_with_objects(env, True, label_size)
+        yield frame, det, condition
+        if terminated or truncated:
+            break
+
+
+def _episode(
+    seed: int,
+    frames_per_episode: int,
+    config: YoloConfig,
+    envs: dict,
+    frame_size: tuple[int, int] = FRAME_SIZE,
+    label_size: tuple[int, int] | None = None,
+    obstacles: tuple[float, int, int] = OBSTACLES,
+):
+    """:func:`episode_frames` letterboxed to the input, their boxes mapped to it."""
+    out = []
+    for frame, det, condition in episode_frames(
+        seed, frames_per_episode, envs, frame_size, label_size, obstacles
+    ):
         w, h = config.input_width, config.input_height
         img, scale, ox, oy = letterbox(frame, w, h, config.crop_top)
         if label_size is not None:  # boxes of a frame label_size[0] / frame_size[0] as wide
@@ -142,8 +159,6 @@ def _episode(
         boxes, keep = to_input_boxes(det.boxes, scale, ox, oy, w, h)
         cls = np.array([config.classes.index(c) for c in det.categories], dtype=np.int64)
         out.append((img, boxes[keep], cls[keep], condition))
-        if terminated or truncated:
-            break
     return out
 
 
@@ -364,16 +379,21 @@ class EMA:
                     v.copy_(src[k])
 
 
-def predict(
-    model: YoloNet, images: np.ndarray, conf: float = 0.001, iou: float = 0.6, batch: int = 32
-) -> list[Detection]:
-    """Detections (input px) of letterboxed ``images`` for evaluation."""
+# what mAP is computed at: nearly every detection, NMS at 0.6, up to 300 per frame
+EVAL_THRESHOLDS = {"conf_threshold": 0.001, "iou_threshold": 0.6, "max_boxes": 300}
+
+
+def predict(model: YoloNet, images: np.ndarray, batch: int = 32) -> list[Detection]:
+    """Detections (input px) of letterboxed ``images`` at ``EVAL_THRESHOLDS``."""
     cfg, out = model.config, []
+    conf, iou = EVAL_THRESHOLDS["conf_threshold"], EVAL_THRESHOLDS["iou_threshold"]
     model.eval()
     with torch.inference_mode():
         for s in range(0, len(images), batch):
             dec = decode(run_network(model, to_tensor(list(images[s : s + batch]))), cfg)
-            for boxes, cls, score in postprocess(dec, cfg.classes, conf, iou, max_boxes=300):
+            for boxes, cls, score in postprocess(
+                dec, cfg.classes, conf, iou, EVAL_THRESHOLDS["max_boxes"]
+            ):
                 out.append(Detection(boxes, [cfg.classes[c] for c in cls], score))
     return out
 
@@ -389,9 +409,22 @@ def evaluate(
         Detection(b, [cfg.classes[c] for c in k], np.ones(len(b)))
         for b, k in zip(frames.boxes, frames.classes)
     ]
+    return maps_by_condition(preds, gts, frames.conditions, min_height_px, bootstrap)
+
+
+def maps_by_condition(
+    preds: Sequence[Detection],
+    gts: Sequence[Detection],
+    conditions: Sequence[str],
+    min_height_px: float,
+    bootstrap: int = 0,
+) -> dict[str, float]:
+    """``map50_<condition>`` (boxes lower than ``min_height_px`` ignored), ``..._all_sizes``
+    (none ignored), ``ap50_<condition>_<class>``, ``frames_*``, ``boxes_*`` and with
+    ``bootstrap`` resamples ``map50_<condition>_ci95``, for each condition and ``all``."""
     result = {}
     for cond in [*CONDITIONS, "all"]:
-        sel = [i for i, c in enumerate(frames.conditions) if cond in ("all", c)]
+        sel = [i for i, c in enumerate(conditions) if cond in ("all", c)]
         if not sel:
             continue
         p, g = [preds[i] for i in sel], [gts[i] for i in sel]
@@ -408,6 +441,40 @@ def evaluate(
         result[f"frames_{cond}"] = len(sel)
         result[f"boxes_{cond}"] = int(sum(strict.n_ground_truth.values()))
     return result
+
+
+def evaluate_detectors(
+    detectors: dict[str, object],
+    seeds: range,
+    frame_size: tuple[int, int] = FRAME_SIZE,
+    frames_per_episode: int = 14,
+    min_height_px: float = 10.0,
+    bootstrap: int = 0,
+    desc: str = "episodes",
+) -> dict[str, dict[str, float]]:
+    """mAP@0.5 (:func:`maps_by_condition`) of each detector (``detect(frames)``, e.g. a
+    ``YoloDetector`` with its evaluation thresholds) on the frames of episodes ``seeds``
+    drawn at ``frame_size``, against the oracle's boxes of the 640x360 frame scaled to it;
+    ``min_height_px`` is at 640x360. Nothing is cached: the frames pass through once."""
+    preds: dict[str, list[Detection]] = {name: [] for name in detectors}
+    gts, conditions, envs = [], [], {}
+    to_frame = frame_size[0] / FRAME_SIZE[0]
+    for seed in tqdm(seeds, desc=f"detecting {desc}", unit="ep"):
+        items = list(episode_frames(seed, frames_per_episode, envs, frame_size, FRAME_SIZE))
+        if not items:
+            continue
+        frames = [frame for frame, _, _ in items]
+        for name, detector in detectors.items():
+            preds[name].extend(detector.detect(frames))
+        for _, det, condition in items:
+            gts.append(Detection(det.boxes * to_frame, det.categories, np.ones(len(det))))
+            conditions.append(condition)
+    for env in envs.values():
+        env.close()
+    height = min_height_px * to_frame
+    return {
+        name: maps_by_condition(p, gts, conditions, height, bootstrap) for name, p in preds.items()
+    }
 
 
 def main(argv: list[str] | None = None) -> dict:

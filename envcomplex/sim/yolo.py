@@ -14,6 +14,16 @@ the input size (640x360 -> rows 104.. -> 320x128, scale 0.5; 320x180 -> rows 52.
 320x128, scale 1): a third less compute than the whole 16:9 frame at 320x192. Boxes are
 mapped back to the frame.
 
+A frame with at least ``zoom`` times the pixels the input needs (640x360 for ``zoom=2``) also
+gets a telephoto pass: the window of the input's size around the horizon's centre, at
+``zoom`` times the first pass's scale (at 640x360 a plain 320x128 slice of the frame). For a
+pinhole camera a zoom about the vanishing point shows the scene as it would look with
+everything nearer by that factor (a ground point's row and an object's size both scale
+with one over its distance), so the same network reads it; far objects get twice the
+pixels. Its detections lower than ``zoom_max_height`` input px that do not touch the
+window's edge join the first pass's, and class-aware NMS merges the two. 320x180 frames (what
+``ComplexityObservation`` draws) have no pixels to spare and get one pass.
+
 Shipped weights: ``envcomplex/weights/yolo-sim.safetensors`` with ``yolo-sim.json`` (config,
 the exact training command, seed and held-out mAP@0.5 per condition), made by
 ``python -m envcomplex.sim.train_detector``.
@@ -268,6 +278,33 @@ def letterbox(
     return out, scale, float(pad_x), pad_y - top * scale
 
 
+def zoom_window(
+    frame: np.ndarray, width: int, height: int, crop_top: float, zoom: float
+) -> tuple[np.ndarray, float, float, float] | None:
+    """The telephoto pass's input: the ``width`` x ``height`` window whose centre-of-horizon
+    point is where ``letterbox`` puts it, at ``zoom`` times letterbox's scale. Returns the
+    image, ``scale`` and offsets as ``letterbox`` does, or None where that would upsample
+    the frame or reach outside it."""
+    h0, w0 = frame.shape[:2]
+    top = int(round(h0 * crop_top))
+    base = min(width / w0, height / (h0 - top))
+    scale = base * zoom
+    if scale > 1.0 + 1e-9:
+        return None
+    # letterbox maps the horizon's centre (w0 / 2, h0 / 2) to this input point
+    pad_y = (height - int(round((h0 - top) * base))) // 2
+    hx, hy = width / 2.0, pad_y + (h0 / 2.0 - top) * base
+    x0, y0 = int(round(w0 / 2.0 - hx / scale)), int(round(h0 / 2.0 - hy / scale))
+    cw, ch = int(round(width / scale)), int(round(height / scale))
+    if x0 < 0 or y0 < 0 or x0 + cw > w0 or y0 + ch > h0:
+        return None
+    window = frame[y0 : y0 + ch, x0 : x0 + cw]
+    if (cw, ch) != (width, height):
+        window = cv2.resize(window, (width, height), interpolation=cv2.INTER_AREA)
+        scale = width / cw  # the rounded window's own (equal to height / ch within a pixel)
+    return np.ascontiguousarray(window), scale, -x0 * scale, -y0 * scale
+
+
 def to_input_boxes(
     boxes: np.ndarray, scale: float, off_x: float, off_y: float, width: int, height: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -354,6 +391,12 @@ class YoloDetector:
             within 0.003 on the validation frames), float32 elsewhere. Detections differ
             slightly between the two, so results are reproducible per precision.
 
+        max_boxes: most detections per frame.
+        zoom: magnification of the telephoto pass for frames with the pixels for it (see
+            the module doc; 2: at 640x360 and larger); None: one pass on every frame.
+        zoom_max_height: the telephoto pass's detections at least this high (input px) are
+            left to the first pass, which sees them whole and was better on them.
+
     ``frame_size`` is the smallest frame size it was trained on (``frame_sizes`` in the
     weights' ``.json``; 640x360 if not listed): what ``ComplexityObservation`` draws for it.
 
@@ -373,7 +416,14 @@ class YoloDetector:
         iou_threshold: float = 0.45,
         threads: int | None = None,
         precision: str = "auto",
+        max_boxes: int = 100,
+        zoom: float | None = 2.0,
+        zoom_max_height: float = 40.0,
     ) -> None:
+        if zoom is not None and not zoom > 1.0:
+            raise ValueError(f"zoom must be > 1 or None (one pass), got {zoom!r}")
+        if max_boxes < 1:
+            raise ValueError(f"max_boxes must be >= 1, got {max_boxes!r}")
         if not 0.0 <= conf_threshold <= 1.0:
             raise ValueError(f"conf_threshold must be in [0, 1], got {conf_threshold!r}")
         if not 0.0 < iou_threshold <= 1.0:
@@ -390,29 +440,76 @@ class YoloDetector:
         self.frame_size: tuple[int, int] = tuple(min(sizes, key=lambda s: s[0] * s[1]))
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
+        self.max_boxes = int(max_boxes)
+        self.zoom = zoom
+        self.zoom_max_height = float(zoom_max_height)
 
     def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
         """One ``Detection`` per frame, boxes in the frame's own pixels."""
         if not len(frames):
             return []
-        cfg, boxed, geometry = self.config, [], []
+        cfg, boxed, passes = self.config, [], []  # passes: per frame, (image slot, geometry)
         for i, frame in enumerate(frames):
             if not (isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.shape[2] == 3):
                 shape = getattr(frame, "shape", type(frame).__name__)
                 raise ValueError(f"frame {i} must be an (H, W, 3) BGR image, got {shape}")
-            img, scale, px, py = letterbox(frame, cfg.input_width, cfg.input_height, cfg.crop_top)
+            img, *geometry = letterbox(frame, cfg.input_width, cfg.input_height, cfg.crop_top)
             boxed.append(img)
-            geometry.append((scale, px, py, frame.shape[1], frame.shape[0]))
+            passes.append([(len(boxed) - 1, geometry)])
+            if self.zoom is not None:
+                window = zoom_window(
+                    frame, cfg.input_width, cfg.input_height, cfg.crop_top, self.zoom
+                )
+                if window is not None:
+                    boxed.append(window[0])
+                    passes[-1].append((len(boxed) - 1, window[1:]))
         with torch.inference_mode():
             decoded = decode(run_network(self.model, to_tensor(boxed)), cfg)
+        found = postprocess(
+            decoded, cfg.classes, self.conf_threshold, self.iou_threshold, self.max_boxes
+        )
         out = []
-        for (boxes, cls, score), (scale, px, py, w, h) in zip(
-            postprocess(decoded, cfg.classes, self.conf_threshold, self.iou_threshold), geometry
-        ):
-            boxes = (boxes - np.array([px, py, px, py], np.float32)) / scale
-            boxes = np.clip(boxes, 0, [w, h, w, h]).astype(np.float32)
+        for frame, ((slot, geometry), *zoom) in zip(frames, passes):
+            dets = _to_frame(found[slot], geometry, frame)
+            for slot, geometry in zoom:
+                boxes, cls, score = found[slot]
+                keep = (
+                    (boxes[:, 0] > 2.0)
+                    & (boxes[:, 1] > 2.0)
+                    & (boxes[:, 2] < cfg.input_width - 2.0)
+                    & (boxes[:, 3] < cfg.input_height - 2.0)
+                    & (boxes[:, 3] - boxes[:, 1] < self.zoom_max_height)
+                )  # objects cut by the window's edge, and large ones, are the first pass's
+                extra = _to_frame((boxes[keep], cls[keep], score[keep]), geometry, frame)
+                dets = self._merge(dets, extra)
+            boxes, cls, score = dets
             out.append(Detection(boxes, [cfg.classes[c] for c in cls], score))
         return out
+
+    def _merge(self, a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Class-aware NMS over the union of two passes' ``(boxes, class ids, scores)``."""
+        boxes, cls, score = (np.concatenate([x, y]) for x, y in zip(a, b))
+        if not len(boxes):
+            return boxes, cls, score
+        xywh = np.concatenate([boxes[:, :2], boxes[:, 2:] - boxes[:, :2]], 1)
+        idx = cv2.dnn.NMSBoxesBatched(
+            xywh.tolist(), score.tolist(), cls.tolist(), 0.0, self.iou_threshold
+        )
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)[: self.max_boxes]
+        return boxes[idx], cls[idx], score[idx]
+
+
+def _to_frame(
+    found: tuple[np.ndarray, np.ndarray, np.ndarray],
+    geometry: tuple[float, float, float],
+    frame: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One pass's ``(boxes, class ids, scores)`` from input px to ``frame``'s px (clipped)."""
+    boxes, cls, score = found
+    scale, px, py = geometry
+    h, w = frame.shape[:2]
+    boxes = (boxes - np.array([px, py, px, py], np.float32)) / scale
+    return np.clip(boxes, 0, [w, h, w, h]).astype(np.float32).reshape(-1, 4), cls, score
 
 
 __all__ = [
@@ -432,4 +529,5 @@ __all__ = [
     "run_network",
     "to_input_boxes",
     "to_tensor",
+    "zoom_window",
 ]
