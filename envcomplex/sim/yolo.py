@@ -390,7 +390,6 @@ class YoloDetector:
             computes it natively (AVX512-BF16 or AMX: about 2x faster, the same mAP@0.5
             within 0.003 on the validation frames), float32 elsewhere. Detections differ
             slightly between the two, so results are reproducible per precision.
-
         max_boxes: most detections per frame.
         zoom: magnification of the telephoto pass for frames with the pixels for it (see
             the module doc; 2: at 640x360 and larger); None: one pass on every frame.
