@@ -10,7 +10,8 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
   declares 320x180, the smallest size it was trained on: a quarter of the pixels of
   640x360, and the renderer scales its noise, streaks and blur with the width so that the
   small frame looks like the large one shrunk (``benchmarks.sim_perception`` gives the mAP
-  at both sizes); boxes and heat maps are in that frame's pixels. The rubric, the
+  at both sizes; at 320x180 YOLO makes one pass, at 640x360 and above also its telephoto
+  pass, see :mod:`envcomplex.sim.yolo`); boxes and heat maps are in that frame's pixels. The rubric, the
   "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
   same keyframe in the 640x360 frame the dataset was labelled in, whatever the detector
   and the dashcam's size (and also without a classifier; the boxes of a 320x180 frame's
