@@ -278,7 +278,7 @@ def test_zoom_window_keeps_the_horizon_centre_at_twice_the_scale(size):
     x1, y1, x2, y2 = box.astype(int)
     frame[y1:y2, x1:x2] = 255
     _, *full = letterbox(frame, cfg.input_width, cfg.input_height, cfg.crop_top)
-    window, *zoom = zoom_window(frame, cfg.input_width, cfg.input_height, cfg.crop_top, 2.0)
+    window, *zoom = zoom_window(frame, cfg.input_width, cfg.input_height, full, 2.0)
     assert window.shape == (cfg.input_height, cfg.input_width, 3)
     assert zoom[0] == pytest.approx(2 * full[0], rel=0.01)
     np.testing.assert_allclose(
@@ -292,11 +292,16 @@ def test_zoom_window_keeps_the_horizon_centre_at_twice_the_scale(size):
 def test_zoom_window_at_640x360_is_a_slice_and_none_without_spare_pixels():
     cfg = YoloConfig()
     frame = np.random.default_rng(0).integers(0, 255, (360, 640, 3), dtype=np.uint8)
-    window, scale, ox, oy = zoom_window(frame, 320, 128, cfg.crop_top, 2.0)
+
+    def window(f):
+        _, *geometry = letterbox(f, 320, 128, cfg.crop_top)
+        return zoom_window(f, 320, 128, geometry, 2.0)
+
+    image, scale, ox, oy = window(frame)
     assert (scale, ox, oy) == (1.0, -160.0, -142.0)
-    np.testing.assert_array_equal(window, frame[142:270, 160:480])
-    assert zoom_window(frame[::2, ::2], 320, 128, cfg.crop_top, 2.0) is None  # would upsample
-    assert zoom_window(frame[:, :200], 320, 128, cfg.crop_top, 2.0) is None  # reaches outside
+    np.testing.assert_array_equal(image, frame[142:270, 160:480])
+    assert window(frame[::2, ::2]) is None  # would upsample
+    assert window(frame[:, :200]) is None  # reaches outside
 
 
 def test_zoom_must_magnify():

@@ -138,21 +138,17 @@ def episode_frames(
             break
 
 
-def _episode(
-    seed: int,
-    frames_per_episode: int,
+def _letterboxed(
+    frames: Iterator[tuple[np.ndarray, Detection, str]],
     config: YoloConfig,
-    envs: dict,
-    frame_size: tuple[int, int] = FRAME_SIZE,
-    label_size: tuple[int, int] | None = None,
-    obstacles: tuple[float, int, int] = OBSTACLES,
-):
-    """:func:`episode_frames` letterboxed to the input, their boxes mapped to it."""
+    frame_size: tuple[int, int],
+    label_size: tuple[int, int] | None,
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
+    """:func:`episode_frames`' frames letterboxed to the input, their boxes (taken in a frame
+    of ``label_size``, None: the frame's own) mapped to it and their classes as ids."""
     out = []
-    for frame, det, condition in episode_frames(
-        seed, frames_per_episode, envs, frame_size, label_size, obstacles
-    ):
-        w, h = config.input_width, config.input_height
+    w, h = config.input_width, config.input_height
+    for frame, det, condition in frames:
         img, scale, ox, oy = letterbox(frame, w, h, config.crop_top)
         if label_size is not None:  # boxes of a frame label_size[0] / frame_size[0] as wide
             scale *= frame_size[0] / label_size[0]
@@ -210,7 +206,7 @@ def make_frames(
     one of ``frame_sizes`` (:func:`episode_frame_size`; 640x360 is the dashcam's default)
     and letterboxed to the network's input. ``label_size``: take the oracle's boxes in a
     frame of that size (e.g. 640x360 boxes for 320x180 frames, free of the coarser pixel
-    grid); None: in each frame's own. ``obstacles``: see ``_episode``."""
+    grid); None: in each frame's own. ``obstacles``: see ``episode_frames``."""
     frame_sizes = [tuple(int(v) for v in size) for size in frame_sizes]
     if not frame_sizes:
         raise ValueError("make_frames needs at least one frame size")
@@ -237,7 +233,8 @@ def make_frames(
     items, envs = [], {}
     for seed in tqdm(seeds, desc=f"rendering {desc} episodes", unit="ep"):
         size = episode_frame_size(seed, frame_sizes)
-        items.extend(_episode(seed, frames_per_episode, config, envs, size, label_size, obstacles))
+        frames = episode_frames(seed, frames_per_episode, envs, size, label_size, obstacles)
+        items.extend(_letterboxed(frames, config, size, label_size))
     for env in envs.values():
         env.close()
     images = np.stack([it[0] for it in items])

@@ -279,21 +279,19 @@ def letterbox(
 
 
 def zoom_window(
-    frame: np.ndarray, width: int, height: int, crop_top: float, zoom: float
+    frame: np.ndarray, width: int, height: int, geometry: tuple[float, float, float], zoom: float
 ) -> tuple[np.ndarray, float, float, float] | None:
-    """The telephoto pass's input: the ``width`` x ``height`` window whose centre-of-horizon
-    point is where ``letterbox`` puts it, at ``zoom`` times letterbox's scale. Returns the
-    image, ``scale`` and offsets as ``letterbox`` does, or None where that would upsample
-    the frame or reach outside it."""
+    """The telephoto pass's input: the ``width`` x ``height`` window at ``zoom`` times the
+    scale of ``geometry`` (``letterbox``'s scale and offsets for this frame) that keeps the
+    horizon's centre on the input point ``letterbox`` puts it on. Returns the image,
+    ``scale`` and offsets as ``letterbox`` does, or None where that would upsample the
+    frame or reach outside it."""
     h0, w0 = frame.shape[:2]
-    top = int(round(h0 * crop_top))
-    base = min(width / w0, height / (h0 - top))
+    base, off_x, off_y = geometry
     scale = base * zoom
     if scale > 1.0 + 1e-9:
         return None
-    # letterbox maps the horizon's centre (w0 / 2, h0 / 2) to this input point
-    pad_y = (height - int(round((h0 - top) * base))) // 2
-    hx, hy = width / 2.0, pad_y + (h0 / 2.0 - top) * base
+    hx, hy = w0 / 2.0 * base + off_x, h0 / 2.0 * base + off_y  # the horizon's centre, input px
     x0, y0 = int(round(w0 / 2.0 - hx / scale)), int(round(h0 / 2.0 - hy / scale))
     cw, ch = int(round(width / scale)), int(round(height / scale))
     if x0 < 0 or y0 < 0 or x0 + cw > w0 or y0 + ch > h0:
@@ -456,9 +454,7 @@ class YoloDetector:
             boxed.append(img)
             passes.append([(len(boxed) - 1, geometry)])
             if self.zoom is not None:
-                window = zoom_window(
-                    frame, cfg.input_width, cfg.input_height, cfg.crop_top, self.zoom
-                )
+                window = zoom_window(frame, cfg.input_width, cfg.input_height, geometry, self.zoom)
                 if window is not None:
                     boxed.append(window[0])
                     passes[-1].append((len(boxed) - 1, window[1:]))
