@@ -3,7 +3,8 @@
     python -m envcomplex.evaluate --data runs/toy-store --folds 5 --out runs/eval-toy [--ablations]
 
 On the same folds it trains the network (and, with ``--ablations``, its camera-only and
-dynamics-only variants; early stopping on a grouped split of each training part) and fits
+dynamics-only variants; early stopping on a grouped split of each training part, or with
+``--schedule cosine --val-fraction 0`` a fixed schedule on all of it) and fits
 the baselines on each training part. It prints the paper's Table IV layout per fold and
 pooled over folds, and mean ± std over folds of accuracy, macro recall and quadratic
 weighted kappa; it writes ``report.json``, ``report.md``, one confusion-matrix PNG per
@@ -29,7 +30,7 @@ from tqdm import tqdm
 
 from envcomplex.baselines import FEATURE_NAMES, clip_features, make_baselines
 from envcomplex.data.samples import SampleStore
-from envcomplex.folds import grouped_holdout, grouped_stratified_folds
+from envcomplex.folds import grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
 from envcomplex.model import ComplexityConfig
@@ -41,6 +42,7 @@ from envcomplex.train import (
     fit,
     parse_with_store,
     predict_indices,
+    validation_split,
 )
 
 NETWORK = "ComplexityNet"
@@ -135,10 +137,7 @@ def evaluate(
     splits = grouped_stratified_folds(store.labels, store.groups, args.folds, tc.seed)
     features = clip_features(store)
     variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
-    inner = [
-        grouped_holdout(store.labels[tr], store.groups[tr], tc.val_fraction, tc.seed + k)
-        for k, (tr, _) in enumerate(splits)
-    ]
+    inner = [validation_split(store, tr, tc, tc.seed + k) for k, (tr, _) in enumerate(splits)]
     workers = getattr(args, "workers", 1)
     threads = torch.get_num_threads()
     started = time.perf_counter()

@@ -1,5 +1,5 @@
 """Train ComplexityNet on a sample store: AdamW, class weights, a learning rate that drops on
-plateaus, early stopping, checkpoints.
+plateaus with early stopping, or a fixed cosine schedule; checkpoints.
 
     python -m envcomplex.train --data runs/toy-store --out runs/train-toy
 
@@ -10,7 +10,9 @@ each epoch's shuffle and dropout are seeded from (seed, epoch), gives the same w
 run that was never interrupted. The output folder holds ``model.safetensors`` +
 ``model.json`` (the best epoch, loadable with ``ComplexityNet.from_pretrained``),
 ``history.json``, ``val_report.{json,md}``, ``val_confusion.png`` and TensorBoard scalars
-under ``tb/``. Optional: ``--ema`` validates and keeps a moving average of the weights
+under ``tb/``. ``--schedule cosine`` trains exactly ``--epochs`` epochs with the learning
+rate falling as a half cosine and keeps the last epoch; with ``--val-fraction 0`` it trains
+on every video of the store (no validation, no val report). Optional: ``--ema`` validates and keeps a moving average of the weights
 (checkpointed with them), ``--mirror`` mirrors a share of the clips left-right each epoch.
 A checkpoint made before a setting existed resumes as if it had that setting's default.
 """
@@ -21,6 +23,7 @@ import argparse
 import hashlib
 import json
 import logging
+import math
 import os
 import time
 from collections.abc import Iterator
@@ -42,13 +45,16 @@ from envcomplex.seeding import seed_everything
 
 log = logging.getLogger(__name__)
 WEIGHTINGS = ("none", "inverse", "sqrt_inverse")
+SCHEDULES = ("plateau", "cosine")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """Optimisation settings; every field is also a command-line flag."""
 
-    epochs: int = field(default=40, metadata={"help": "most epochs to train"})
+    epochs: int = field(
+        default=40, metadata={"help": "most epochs to train (cosine: exactly this many)"}
+    )
     batch_size: int = field(default=64, metadata={"help": "samples per step"})
     lr: float = field(default=1e-3, metadata={"help": "AdamW learning rate"})
     weight_decay: float = field(default=0.05, metadata={"help": "AdamW weight decay"})
@@ -63,7 +69,20 @@ class TrainConfig:
         default=2, metadata={"help": "epochs without a better val loss that make a plateau"}
     )
     val_fraction: float = field(
-        default=0.15, metadata={"help": "share of videos held out for early stopping"}
+        default=0.15,
+        metadata={
+            "help": "share of videos held out for early stopping (cosine: for monitoring "
+            "only, and 0 trains on every video)"
+        },
+    )
+    schedule: str = field(
+        default="plateau",
+        metadata={
+            "help": "plateau: the learning rate drops on validation plateaus and the best "
+            "epoch is kept (early stopping); cosine: lr * (1 + cos(pi * epoch / epochs)) / 2 "
+            "each epoch, every epoch trained, the last one kept",
+            "choices": SCHEDULES,
+        },
     )
     class_weighting: str = field(
         default="sqrt_inverse",
@@ -102,9 +121,15 @@ class TrainConfig:
                 f"TrainConfig needs lr > 0, weight_decay >= 0, grad_clip >= 0, got "
                 f"{self.lr}, {self.weight_decay}, {self.grad_clip}"
             )
-        if not 0.0 < self.val_fraction < 0.5:
+        if self.schedule not in SCHEDULES:
             raise ValueError(
-                f"TrainConfig.val_fraction must be in (0, 0.5), got {self.val_fraction}"
+                f"TrainConfig.schedule must be one of {SCHEDULES}, got {self.schedule!r}"
+            )
+        cosine = self.schedule == "cosine"  # needs no validation; plateaus do
+        if not (0.0 <= self.val_fraction < 0.5 and (cosine or self.val_fraction > 0)):
+            raise ValueError(
+                f"TrainConfig.val_fraction must be in {'[0' if cosine else '(0'}, 0.5) with "
+                f"schedule {self.schedule!r}, got {self.val_fraction}"
             )
         if self.class_weighting not in WEIGHTINGS:
             raise ValueError(
@@ -289,6 +314,18 @@ def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
     return ComplexityConfig.from_dict({**base, **overrides})
 
 
+def validation_split(
+    store: SampleStore, indices: np.ndarray, train_config: TrainConfig, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions in ``indices`` of the (training, validation) samples: a grouped,
+    stratified hold-out of ``val_fraction`` of the videos, or all and none for 0."""
+    indices = np.asarray(indices, np.int64)
+    if train_config.val_fraction == 0:
+        return np.arange(len(indices)), np.zeros(0, np.int64)
+    labels, groups = store.labels[indices], store.groups[indices]
+    return grouped_holdout(labels, groups, train_config.val_fraction, seed)
+
+
 def _defaults(cls) -> dict[str, Any]:
     """A config dataclass's defaults as JSON would hold them (tuples as lists)."""
     out = {}
@@ -353,6 +390,21 @@ def _load_checkpoint(folder: Path, model, optimizer) -> tuple[dict, dict, dict |
 # The loop
 
 
+def _validate(
+    model: ComplexityNet, store: SampleStore, val_idx: np.ndarray, weights: torch.Tensor
+) -> dict[str, float]:
+    """Weighted cross entropy, accuracy and macro recall of ``model`` on ``val_idx``."""
+    probs = predict_indices(model, store, val_idx)
+    y_val = torch.from_numpy(store.labels[val_idx])
+    log_probs = torch.from_numpy(probs).clamp_min(1e-12).log()
+    report = classification_report(y_val.numpy(), probs.argmax(1), model.config.n_classes)
+    return {
+        "val_loss": float(F.cross_entropy(log_probs, y_val, weight=weights)),
+        "val_accuracy": report.accuracy,
+        "val_macro_recall": report.macro_recall,
+    }
+
+
 def fit(
     store: SampleStore,
     train_idx: np.ndarray,
@@ -365,6 +417,9 @@ def fit(
 ) -> FitResult:
     """Train on ``train_idx``, early-stop on ``val_idx``, checkpoint under ``out_dir``.
 
+    With ``schedule="cosine"`` every epoch is trained and the last is kept; ``val_idx`` is
+    then only monitored, and may be empty.
+
     Raises:
         FileExistsError: ``out_dir`` holds a checkpoint and ``resume`` is False.
         ValueError: the checkpoint was made with other data or settings, or is damaged.
@@ -373,9 +428,11 @@ def fit(
     from tqdm import tqdm
 
     train_idx, val_idx = np.asarray(train_idx, np.int64), np.asarray(val_idx, np.int64)
-    if len(train_idx) == 0 or len(val_idx) == 0:
+    cosine = train_config.schedule == "cosine"
+    if len(train_idx) == 0 or (len(val_idx) == 0 and not cosine):
         raise ValueError(
-            f"need training and validation samples, got {len(train_idx)}, {len(val_idx)}"
+            f"need training and validation samples, got {len(train_idx)}, {len(val_idx)} "
+            "(only schedule 'cosine' trains without validation)"
         )
     out_dir, tc = Path(out_dir), train_config
     ckpt = out_dir / "checkpoint"
@@ -384,8 +441,13 @@ def fit(
         "train": _fingerprint(train_idx),
         "val": _fingerprint(val_idx),
         "model_config": model_config.to_dict(),
-        # epochs and patience may change between runs: a resume can extend training
-        "train_config": {k: v for k, v in asdict(tc).items() if k not in ("epochs", "patience")},
+        # epochs and patience may change between runs: a resume can extend training (not
+        # a cosine one, whose schedule the epochs set)
+        "train_config": {
+            k: v
+            for k, v in asdict(tc).items()
+            if k not in (("patience",) if cosine else ("epochs", "patience"))
+        },
     }
     seed_everything(tc.seed)
     model = ComplexityNet(model_config)
@@ -429,8 +491,11 @@ def fit(
     writer = SummaryWriter(str(out_dir / "tb"), purge_step=state["epoch"] + 1)
     try:
         for epoch in range(state["epoch"] + 1, tc.epochs):
-            if state["bad_epochs"] >= tc.patience:
+            if state["bad_epochs"] >= tc.patience and not cosine:
                 break  # stopped early
+            if cosine:  # this epoch's rate, from the epoch alone (a resume recomputes it)
+                for group in optimizer.param_groups:
+                    group["lr"] = tc.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / tc.epochs))
             torch.manual_seed(tc.seed * 100_003 + epoch)  # this epoch's dropout, replayable
             rng = np.random.default_rng([tc.seed, epoch])
             order = rng.permutation(train_idx)
@@ -465,27 +530,21 @@ def fit(
             if average is not None:  # validate (and keep) the average instead
                 current = {k: v.detach().clone() for k, v in model.state_dict().items()}
                 model.load_state_dict(average.state)
-            probs = predict_indices(model, store, val_idx)
-            y_val = torch.from_numpy(store.labels[val_idx])
-            val_loss = float(
-                F.cross_entropy(
-                    torch.from_numpy(probs).clamp_min(1e-12).log(), y_val, weight=weights
-                )
-            )
-            report = classification_report(y_val.numpy(), probs.argmax(1), model_config.n_classes)
             row = {
                 "epoch": epoch,
                 "train_loss": loss_sum / seen,
                 "train_accuracy": correct / seen,
-                "val_loss": val_loss,
-                "val_accuracy": report.accuracy,
-                "val_macro_recall": report.macro_recall,
                 "samples_per_s": seen / train_s,
                 "lr": optimizer.param_groups[0]["lr"],  # this epoch's
             }
+            if len(val_idx):
+                row.update(_validate(model, store, val_idx, weights))
             state["history"].append(row)
-            if state["best_val_loss"] is None or val_loss < state["best_val_loss"] - 1e-6:
-                state.update(best_val_loss=val_loss, best_epoch=epoch, bad_epochs=0)
+            if cosine:  # the schedule decides: every epoch is the best so far
+                state.update(best_val_loss=row.get("val_loss"), best_epoch=epoch)
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            elif state["best_val_loss"] is None or row["val_loss"] < state["best_val_loss"] - 1e-6:
+                state.update(best_val_loss=row["val_loss"], best_epoch=epoch, bad_epochs=0)
                 best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
             else:
                 state["bad_epochs"] += 1
@@ -504,7 +563,8 @@ def fit(
                 ("val_macro_recall", "eval/val_macro_recall"),
                 ("samples_per_s", "charts/samples_per_s"),
             ):
-                writer.add_scalar(tag, row[key], epoch)
+                if key in row:
+                    writer.add_scalar(tag, row[key], epoch)
             log.info("epoch %d: %s", epoch, row)
     finally:
         writer.close()
@@ -596,12 +656,15 @@ def main(argv: list[str] | None = None) -> FitResult:
     add_train_arguments(p)
     args, store = parse_with_store(p, argv)
     model_config, tc = configs_from_args(args, store)
-    train_idx, val_idx = grouped_holdout(store.labels, store.groups, tc.val_fraction, tc.seed)
+    train_idx, val_idx = validation_split(store, np.arange(len(store)), tc, tc.seed)
     print(
         f"{len(train_idx)} training and {len(val_idx)} validation samples "
         f"({len(set(store.groups[val_idx]))} held-out videos), {torch.get_num_threads()} threads"
     )
     result = fit(store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume)
+    if len(val_idx) == 0:
+        print(f"trained {tc.epochs} epochs on every video (no validation); wrote {args.out}")
+        return result
     probs = predict_indices(result.model, store, val_idx)
     report = classification_report(store.labels[val_idx], probs.argmax(1), model_config.n_classes)
     write_report(report, args.out, "val_report", f"validation, best epoch {result.best_epoch}")
@@ -631,5 +694,6 @@ __all__ = [
     "model_config_for",
     "model_overrides",
     "predict_indices",
+    "validation_split",
     "write_report",
 ]

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
 
+import envcomplex.train as train_module
 from envcomplex.data import StoreSpec
 from envcomplex.data.toy import make_toy_store
 from envcomplex.folds import grouped_holdout
@@ -26,6 +28,7 @@ from envcomplex.train import (
     model_config_for,
     model_overrides,
     predict_indices,
+    validation_split,
 )
 
 SMALL = dict(
@@ -126,6 +129,15 @@ def test_train_config_rejects_bad_values() -> None:
         TrainConfig(mirror=1.5)
     with pytest.raises(ValueError, match="ema must be in"):
         TrainConfig(ema=1.0)
+    with pytest.raises(ValueError, match="schedule must be one of"):
+        TrainConfig(schedule="linear")
+    with pytest.raises(
+        ValueError, match=r"val_fraction must be in \(0, 0.5\) with schedule 'plateau'"
+    ):
+        TrainConfig(val_fraction=0.0)
+    with pytest.raises(ValueError, match=r"val_fraction must be in \[0, 0.5\)"):
+        TrainConfig(schedule="cosine", val_fraction=0.5)
+    assert TrainConfig(schedule="cosine", val_fraction=0.0).val_fraction == 0.0
 
 
 def test_the_learning_rate_drops_on_every_plateau(toy, tmp_path) -> None:
@@ -157,6 +169,50 @@ def test_learns_the_toy_store_to_95_percent_on_held_out_videos(toy, tmp_path) ->
     )
     stats = result.model.camera.normalize
     assert stats.mean.item() == pytest.approx(input_statistics(toy, train_idx)[0], rel=1e-5)
+
+
+def test_cosine_trains_every_epoch_on_every_video_and_keeps_the_last(
+    toy, tmp_path, monkeypatch
+) -> None:
+    """``schedule="cosine"``: the rate of epoch e is lr * (1 + cos(pi e / E)) / 2, all E
+    epochs run (no early stopping), the last epoch's weights are the model, and with
+    ``val_fraction=0`` there is no validation at all; an interrupted run resumes to the
+    same weights, and a resume may not change the epochs (they set the schedule)."""
+    tc = TrainConfig(epochs=4, patience=1, lr=5e-3, schedule="cosine", val_fraction=0.0, seed=2)
+    train_idx, val_idx = validation_split(toy, np.arange(len(toy)), tc, seed=2)
+    assert len(train_idx) == len(toy) and len(val_idx) == 0
+    config = model_config_for(toy, **SMALL)
+    whole = fit(toy, train_idx, val_idx, config, tc, tmp_path / "whole", progress=False)
+    lrs = [5e-3 * (1 + math.cos(math.pi * e / 4)) / 2 for e in range(4)]
+    assert [r["lr"] for r in whole.history] == pytest.approx(lrs)
+    assert whole.best_epoch == 3 and "val_loss" not in whole.history[-1]
+    last = _weights(tmp_path / "whole" / "checkpoint" / "model.safetensors")
+    kept = _weights(tmp_path / "whole" / "model.safetensors")
+    for key in kept:
+        torch.testing.assert_close(kept[key], last[key], rtol=0, atol=0, msg=key)
+    accuracy = (predict_indices(whole.model, toy, train_idx).argmax(1) == toy.labels).mean()
+    assert accuracy > 0.5  # it learnt (5 balanced classes: chance is 0.2)
+    parts, save = tmp_path / "parts", train_module._save_checkpoint
+
+    def save_then_stop(folder, model, optimizer, best, state, average):
+        save(folder, model, optimizer, best, state, average)
+        if state["epoch"] == 1:
+            raise KeyboardInterrupt  # stopped after 2 of 4 epochs
+
+    monkeypatch.setattr(train_module, "_save_checkpoint", save_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        fit(toy, train_idx, val_idx, config, tc, parts, progress=False)
+    monkeypatch.setattr(train_module, "_save_checkpoint", save)
+    with pytest.raises(ValueError, match="another train_config"):  # the epochs set the rates
+        fit(toy, train_idx, val_idx, config, replace(tc, epochs=6), parts, resume=True,
+            progress=False)  # fmt: skip
+    resumed = fit(toy, train_idx, val_idx, config, tc, parts, resume=True, progress=False)
+    assert [r["lr"] for r in resumed.history] == pytest.approx(lrs)
+    again = _weights(parts / "model.safetensors")
+    for key in kept:
+        torch.testing.assert_close(again[key], kept[key], rtol=0, atol=1e-6, msg=key)
+    with pytest.raises(ValueError, match="need training and validation samples"):
+        fit(toy, train_idx, val_idx, config, TrainConfig(epochs=1), tmp_path / "p", progress=False)
 
 
 def _weights(path):
