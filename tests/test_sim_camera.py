@@ -36,6 +36,15 @@ def test_heading_rotates_the_view():
     assert pts[1, 0] > 0  # -x is to the right of a vehicle facing +y
 
 
+def test_a_stacked_camera_maps_each_group_with_its_own_pose():
+    cfg = CameraConfig()
+    cams = [Camera(cfg, np.array([10.0, 4.0]), 0.3), Camera(cfg, np.array([-2.0, 7.0]), -1.2)]
+    pts = np.random.default_rng(0).normal(0, 20, (5, 8, 3))  # groups 0-1: cams[0], 2-4: cams[1]
+    got = Camera.stacked(cams, [2, 3]).to_camera(pts)
+    np.testing.assert_array_equal(got[:2], cams[0].to_camera(pts[:2]))
+    np.testing.assert_array_equal(got[2:], cams[1].to_camera(pts[2:]))
+
+
 def test_clip_near_cuts_at_the_plane():
     quad = np.array([[-1, 1, -5], [1, 1, -5], [1, 1, 10], [-1, 1, 10]], dtype=float)
     out = clip_near(quad, 0.5)

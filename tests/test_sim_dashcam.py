@@ -88,6 +88,29 @@ def test_boxes_for_another_frame_size_are_that_renderer_s(env_id):
         small.render_with_objects(env, objects_size=(640, 480))
 
 
+def test_snapshots_detected_together_give_each_state_s_boxes():
+    """``visible_objects_of`` several snapshots equals ``visible_objects`` of each state as it
+    was when its snapshot was taken, including a state with nothing in view."""
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=4)
+    env.action_space.seed(4)
+    renderer = DashcamRenderer()
+    snapshots, want = [], []
+    for _ in range(5):
+        env.step(env.action_space.sample())
+        snapshots.append(renderer.snapshot(env))
+        want.append(renderer.visible_objects(env))
+    empty = _empty_highway()
+    snapshots.insert(2, renderer.snapshot(empty))
+    want.insert(2, renderer.visible_objects(empty))
+    got = renderer.visible_objects_of(snapshots)
+    assert len(got) == 6 and len(got[2]) == 0 and sum(len(d) for d in got) > 5
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g.boxes, w.boxes)
+        assert g.categories == w.categories
+    assert renderer.visible_objects_of([]) == []
+
+
 def test_box_of_a_vehicle_ahead_is_its_projection():
     env = _empty_highway()
     _add(env, 20.0, 0.0)

@@ -82,14 +82,26 @@ class Camera:
         """The dashcam of a highway-env vehicle (its ``position`` and ``heading``)."""
         return cls(config, np.asarray(vehicle.position, dtype=np.float64), float(vehicle.heading))
 
+    @classmethod
+    def stacked(cls, cameras: list[Camera], counts: list[int]) -> Camera:
+        """One camera of many poses: ``cameras[j]``'s pose for the next ``counts[j]`` groups
+        of points. Its ``to_camera`` maps ``(sum(counts), K, 3)`` points, each group with
+        its own camera's pose, in one go (the intrinsics are ``cameras[0]``'s)."""
+        out = cls.__new__(cls)
+        out.config = cameras[0].config
+        for name in ("forward", "right", "origin"):
+            poses = np.stack([getattr(c, name) for c in cameras])
+            setattr(out, name, np.repeat(poses, counts, axis=0)[:, None, :])  # (M, 1, 2)
+        return out
+
     def to_camera(self, world: np.ndarray) -> np.ndarray:
         """World points ``(..., 3)`` ``[x, y, z_up]`` [m] -> camera ``(..., 3)`` ``[X, Y, Z]``."""
         world = np.asarray(world, dtype=np.float64)
         d = world[..., :2] - self.origin
         out = np.empty(world.shape, dtype=np.float64)
-        out[..., 0] = d @ self.right
+        out[..., 0] = d[..., 0] * self.right[..., 0] + d[..., 1] * self.right[..., 1]
         out[..., 1] = self.config.mount_height_m - world[..., 2]
-        out[..., 2] = d @ self.forward
+        out[..., 2] = d[..., 0] * self.forward[..., 0] + d[..., 1] * self.forward[..., 1]
         return out
 
     def ground_to_camera(self, ground: np.ndarray) -> np.ndarray:

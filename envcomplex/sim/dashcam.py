@@ -201,6 +201,15 @@ class _Scene:
     objects: list[_Object]  # far to near
 
 
+@dataclass(frozen=True)
+class Snapshot:
+    """What a dashcam view depends on, read from the simulator at one instant."""
+
+    camera: Camera  # the dashcam's pose
+    objects: list[tuple[object, str]]  # every vehicle and obstacle but the ego, and its category
+    state: np.ndarray  # (N, 5) float64: x, y [m], heading [rad], length, width [m] of each
+
+
 class DashcamRenderer:
     """A forward dashcam on the ego vehicle of a highway-env environment.
 
@@ -341,9 +350,10 @@ class DashcamRenderer:
             self._geometry_key = weakref.ref(network)
         return self._geometry
 
-    def _scene(self, env: object, shaded: bool = True) -> _Scene:
-        """The objects in view, far to near; without ``shaded`` only their silhouettes
-        (what ``visible_objects`` needs: no faces, no colours)."""
+    def snapshot(self, env: object) -> Snapshot:
+        """What the view of ``env``'s current state depends on, without computing it: the
+        dashcam's pose and every vehicle's and obstacle's pose and size. Cheap; the views of
+        several snapshots are then computed together (:meth:`visible_objects_of`)."""
         base = getattr(env, "unwrapped", env)
         ego = getattr(base, "vehicle", None)
         road = getattr(base, "road", None)
@@ -351,28 +361,46 @@ class DashcamRenderer:
             raise RuntimeError(
                 f"{type(base).__name__} has no ego vehicle or road yet: call env.reset() first"
             )
-        camera = Camera.on_vehicle(self.camera_config, ego)
-        cfg = self.camera_config
         others = [
             (o, cat)
             for o in list(road.vehicles) + list(road.objects)
             if o is not ego and (cat := _category(o)) is not None
         ]
-        if not others:
-            return _Scene(camera, [])
-        pos = np.array([o.position for o, _ in others], dtype=np.float64)  # (N, 2)
-        heading = np.array([o.heading for o, _ in others], dtype=np.float64)
-        length = np.array([getattr(o, "LENGTH", 5.0) for o, _ in others], dtype=np.float64)
-        width = np.array([getattr(o, "WIDTH", 2.0) for o, _ in others], dtype=np.float64)
+        state = np.array(
+            [
+                (*o.position, o.heading, getattr(o, "LENGTH", 5.0), getattr(o, "WIDTH", 2.0))
+                for o, _ in others
+            ],
+            dtype=np.float64,
+        ).reshape(-1, 5)
+        return Snapshot(Camera.on_vehicle(self.camera_config, ego), others, state)
+
+    def _scene(self, env: object, shaded: bool = True) -> _Scene:
+        """The objects in view, far to near; without ``shaded`` only their silhouettes
+        (what ``visible_objects`` needs: no faces, no colours)."""
+        return self._scenes([self.snapshot(env)], shaded)[0]
+
+    def _scenes(self, snapshots: list[Snapshot], shaded: bool) -> list[_Scene]:
+        """The scenes of several snapshots, their geometry computed in one pass."""
+        scenes = [_Scene(snap.camera, []) for snap in snapshots]
+        counts = [len(snap.state) for snap in snapshots]
+        if not sum(counts):
+            return scenes
+        cfg = self.camera_config
+        camera = Camera.stacked([snap.camera for snap in snapshots], counts)
+        owner = np.repeat(np.arange(len(snapshots)), counts)  # (N,) the snapshot of each
+        others = [item for snap in snapshots for item in snap.objects]
+        state = np.concatenate([snap.state for snap in snapshots])  # (N, 5)
+        pos, heading = state[:, :2], state[:, 2]
         fwd = np.stack([np.cos(heading), np.sin(heading)], 1)  # (N, 2)
         right = np.stack([-fwd[:, 1], fwd[:, 0]], 1)
-        sx = np.array([-1, -1, 1, 1])[None, :, None] * (length / 2)[:, None, None]
-        sy = np.array([-1, 1, 1, -1])[None, :, None] * (width / 2)[:, None, None]
+        sx = np.array([-1, -1, 1, 1])[None, :, None] * (state[:, 3] / 2)[:, None, None]
+        sy = np.array([-1, 1, 1, -1])[None, :, None] * (state[:, 4] / 2)[:, None, None]
         ground = pos[:, None, :] + sx * fwd[:, None, :] + sy * right[:, None, :]  # (N, 4, 2)
         corners = np.concatenate(
             [
-                np.concatenate([ground, np.zeros((len(others), 4, 1))], 2),
-                np.concatenate([ground, np.full((len(others), 4, 1), VEHICLE_HEIGHT_M)], 2),
+                np.concatenate([ground, np.zeros((len(state), 4, 1))], 2),
+                np.concatenate([ground, np.full((len(state), 4, 1), VEHICLE_HEIGHT_M)], 2),
             ],
             1,
         )  # (N, 8, 3) world
@@ -382,28 +410,30 @@ class DashcamRenderer:
         distance = np.linalg.norm(centre, axis=1)
         keep = (z.max(1) > cfg.near_m) & (distance < cfg.far_m)
         if shaded:  # outward normals of the faces in the camera frame, (N, 5, 3), _FACES order
-            f_cam = camera.to_camera(np.concatenate([pos + fwd, np.zeros((len(pos), 1))], 1))
-            f_cam -= camera.to_camera(np.concatenate([pos, np.zeros((len(pos), 1))], 1))
+            zeros = np.zeros((len(pos), 1, 1))
+            f_cam = camera.to_camera(np.concatenate([(pos + fwd)[:, None], zeros], 2))[:, 0]
+            f_cam -= camera.to_camera(np.concatenate([pos[:, None], zeros], 2))[:, 0]
             r_cam = np.stack([f_cam[:, 2], np.zeros(len(pos)), -f_cam[:, 0]], 1)  # (Z, -X)
             up = np.broadcast_to(np.array([0.0, -1.0, 0.0]), f_cam.shape)
             normals = np.stack([-f_cam, f_cam, r_cam, -r_cam, up], 1)
             first = cam[:, [idx[0] for idx in _FACES.values()]]  # (N, 5, 3)
             seen = np.einsum("nfk,nfk->nf", normals, -first) > 0  # the camera is outside
-        objects = []
         names = list(_FACES)
-        order = np.flatnonzero(keep)[np.argsort(-distance[keep])]  # far to near
+        kept = np.flatnonzero(keep)
+        order = kept[np.lexsort((-distance[kept], owner[kept]))]  # by snapshot, far to near
         whole = z[order].min(1) >= cfg.near_m  # wholly beyond the near plane: project at once
         with np.errstate(divide="ignore", invalid="ignore"):
-            px_all = camera.project(cam[order])  # (K, 8, 2), used where whole
-        for k, i in enumerate(order):
-            if whole[k]:
-                px = px_all[k]
-            else:
-                clipped = [clip_near(cam[i, list(idx)], cfg.near_m) for idx in _FACES.values()]
-                px = camera.project(np.concatenate(clipped))
-            lo, hi = px.min(0), px.max(0)
-            if hi[0] < 0 or lo[0] >= cfg.width or hi[1] < 0 or lo[1] >= cfg.height:
-                continue
+            px_all = camera.project(cam[order])  # (K, 8, 2), kept where whole
+            lo, hi = px_all.min(1), px_all.max(1)  # (K, 2)
+        pxs, fixed = list(px_all), list(_fixed(np.where(whole[:, None, None], px_all, 0.0)))
+        for k in np.flatnonzero(~whole):  # crossing the near plane: clip each face first
+            clipped = [clip_near(cam[order[k], list(idx)], cfg.near_m) for idx in _FACES.values()]
+            pxs[k] = camera.project(np.concatenate(clipped))
+            fixed[k], lo[k], hi[k] = _fixed(pxs[k]), pxs[k].min(0), pxs[k].max(0)
+        in_frame = (hi[:, 0] >= 0) & (lo[:, 0] < cfg.width) & (hi[:, 1] >= 0)
+        in_frame &= lo[:, 1] < cfg.height
+        for k in np.flatnonzero(in_frame):
+            i = order[k]
             obj, cat = others[i]
             o = _Object(cat, float(distance[i]), _NO_COLOUR, cam[i])
             if shaded:
@@ -411,10 +441,10 @@ class DashcamRenderer:
                 o.faces = [
                     (names[f], cam[i, list(_FACES[names[f]])]) for f in np.flatnonzero(seen[i])
                 ]
-            o.px, o.hull = px, cv2.convexHull(_fixed(px))
-            o.height_px = float(hi[1] - lo[1])
-            objects.append(o)
-        return _Scene(camera, objects)
+            o.px, o.hull = pxs[k], cv2.convexHull(fixed[k])
+            o.height_px = float(hi[k, 1] - lo[k, 1])
+            scenes[owner[i]].objects.append(o)
+        return scenes
 
     # ------------------------------------------------------------------------------- render
     def render(self, env: object) -> np.ndarray:
@@ -425,6 +455,11 @@ class DashcamRenderer:
     def visible_objects(self, env: object) -> Detection:
         """The visible extent of every vehicle and obstacle in the frame ``render`` draws."""
         return self._visible(self._scene(env, shaded=False))
+
+    def visible_objects_of(self, snapshots: list[Snapshot]) -> list[Detection]:
+        """``visible_objects`` of the states several :meth:`snapshot` calls kept, computed
+        together: the same boxes as one call per state, at a fraction of the cost."""
+        return [self._visible(scene) for scene in self._scenes(list(snapshots), shaded=False)]
 
     def render_with_objects(
         self, env: object, objects: bool = True, objects_size: tuple[int, int] | None = None
@@ -540,11 +575,11 @@ class DashcamRenderer:
             x1, y1 = min(((x + bw) >> _SHIFT) + 2, w), min(((y + bh) >> _SHIFT) + 2, h)
             if x1 <= x0 or y1 <= y0:
                 continue
-            mine = ids[y0:y1, x0:x1] == k
-            cols, rows = np.flatnonzero(mine.any(0)), np.flatnonzero(mine.any(1))
-            if not len(cols):
+            # the bounding rectangle of the pixels that still show object k
+            bx, by, bw, bh = cv2.boundingRect(cv2.compare(ids[y0:y1, x0:x1], k, cv2.CMP_EQ))
+            if bw == 0:
                 continue  # fully occluded
-            box = [x0 + cols[0], y0 + rows[0], x0 + cols[-1] + 1, y0 + rows[-1] + 1]
+            box = [x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh]
             if box[2] - box[0] < min_box or box[3] - box[1] < min_box:
                 continue
             boxes.append(box)
@@ -634,4 +669,4 @@ def _fill_ground_quads(
         cv2.fillPoly(frame, polys, colour, cv2.LINE_8, _SHIFT)
 
 
-__all__ = ["VEHICLE_HEIGHT_M", "DashcamRenderer"]
+__all__ = ["VEHICLE_HEIGHT_M", "DashcamRenderer", "Snapshot"]

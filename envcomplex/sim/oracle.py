@@ -14,7 +14,7 @@ import numpy as np
 
 from envcomplex.detection.base import Detection
 from envcomplex.sim.camera import CameraConfig
-from envcomplex.sim.dashcam import DashcamRenderer
+from envcomplex.sim.dashcam import DashcamRenderer, Snapshot
 
 
 class OracleDetector:
@@ -50,6 +50,16 @@ class OracleDetector:
     def detect_env(self, env: object) -> Detection:
         """The visible objects of ``env``'s current state, in the dashcam's pixels."""
         return self._renderer.visible_objects(env)
+
+    def snapshot(self, env: object) -> Snapshot:
+        """What ``detect_env`` would read now, kept for :meth:`detect_snapshots` (cheap)."""
+        return self._renderer.snapshot(env)
+
+    def detect_snapshots(self, snapshots: Sequence[Snapshot]) -> list[Detection]:
+        """``detect_env`` of each state a :meth:`snapshot` kept, computed together: the same
+        boxes as one ``detect_env`` per state, for less (ComplexityObservation takes the
+        snapshots of a policy step's keyframes and detects them at its end)."""
+        return self._renderer.visible_objects_of(list(snapshots))
 
     def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
         """Not available: the oracle reads the simulator, not images."""
