@@ -4,8 +4,9 @@ The wrapper runs the paper's perception online inside a highway-env environment.
 every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
 
 - records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
-- at ``keyframe_hz`` takes a dashcam keyframe: the oracle reads the simulator's boxes then
-  (it renders no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
+- at ``keyframe_hz`` takes a dashcam keyframe: the oracle keeps a snapshot of the
+  simulator's state then (the camera's pose and every object's pose and size; it renders
+  no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
   at the detector's ``frame_size`` if it declares one, else 640x360. The shipped YOLO
   declares 320x180, the smallest size it was trained on: a quarter of the pixels of
   640x360, and the renderer scales its noise, streaks and blur with the width so that the
@@ -19,10 +20,12 @@ every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
   ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.
 
 At the end of every policy step the keyframes it took (2 or 3) are finished together:
-one batched detection of their frames, their heat maps, and one batched run of the
+the oracle's boxes of their snapshots in one pass (:meth:`OracleDetector.detect_snapshots`),
+or one batched detection of their frames, their heat maps, and one batched run of the
 classifier's spatial CNN on them only (the tokens of older keyframes are cached); then the
 transformers run once on the 12 cached tokens and the last ``window_s`` of dynamics,
-resampled to the model's rate. Batching gives the same result as one keyframe at a time.
+resampled to the model's rate (in numpy, :mod:`envcomplex.inference`: half the cost of
+torch's ops at this size). Batching gives the same result as one keyframe at a time.
 
 Keyframe timing: highway-fast-v0 simulates at only 5 Hz, so 3 Hz keyframes cannot fall on
 exact simulation steps; raising the simulation rate to 15 Hz would triple the cost of every
@@ -43,7 +46,7 @@ import gymnasium as gym
 import numpy as np
 
 from envcomplex.detection import Detection, make_detector
-from envcomplex.heatmap import heat_map
+from envcomplex.heatmap import heat_maps
 from envcomplex.model import ComplexityNet, IncrementalEncoder
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.dynamics import DynamicsRecorder
@@ -159,17 +162,21 @@ class ComplexityObservation(gym.Wrapper):
         # 640x360 frame the dataset was labelled in whatever the dashcam's size
         self._views: deque = deque(maxlen=self.n_keyframes)
         self._truth_size = DEFAULT_IMAGE_SIZE
-        if self._renderer is not None:  # the frame's own scene gives them, if 16:9 too
+        # the oracle whose snapshots give them; None: the frame's own scene does (16:9 too)
+        self._truth_oracle: OracleDetector | None = OracleDetector(*self._truth_size)
+        if self._renderer is not None:
             w, h = self.image_size
-            reuse = round(h * self._truth_size[0] / w) == self._truth_size[1]
-        else:  # the oracle detector's boxes are them, if in that frame
-            reuse = (
-                self.perceives
-                and isinstance(self.detector, OracleDetector)
-                and tuple(self.detector.frame_size) == self._truth_size
-            )
-        self._oracle = None if reuse else OracleDetector(*self._truth_size)
+            if round(h * self._truth_size[0] / w) == self._truth_size[1]:
+                self._truth_oracle = None
+        elif (
+            self.perceives
+            and isinstance(self.detector, OracleDetector)
+            and tuple(self.detector.frame_size) == self._truth_size
+        ):
+            self._truth_oracle = self.detector  # the oracle detector's boxes are them
+        self._detector_is_truth = self.perceives and self._truth_oracle is self.detector
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
+        self._pending_truth: list[Any] = []  # and the oracle's snapshots or boxes of them
         self.sim_hz = float(env.unwrapped.config["simulation_frequency"])
         n_sim = int(math.ceil(self.window_s * self.sim_hz)) + 2
         self.recorder = DynamicsRecorder(env, max_samples=n_sim)
@@ -224,32 +231,47 @@ class ComplexityObservation(gym.Wrapper):
 
     def _take_keyframe(self) -> None:
         """What must be taken now, while the simulation is in this state: the frame for a
-        pixel detector, the boxes for one that reads the simulator, and the rubric's
-        measurement of the oracle's boxes."""
+        pixel detector, the boxes for another detector that reads the simulator, and for
+        the rubric (and the oracle detector) the oracle's snapshot of the scene."""
         if self._renderer is not None:  # a pixel detector: the oracle's boxes come along
-            if self._oracle is None:
+            if self._truth_oracle is None:
                 frame, truth = self._renderer.render_with_objects(self.env, True, self._truth_size)
             else:  # a frame of another shape
-                frame, truth = self._renderer.render(self.env), self._oracle.detect_env(self.env)
+                frame, truth = (
+                    self._renderer.render(self.env),
+                    self._truth_oracle.snapshot(self.env),
+                )
             self._pending.append(frame)
-        elif self._oracle is None:  # the oracle is the detector
-            truth = self.detector.detect_env(self.env)
-            self._pending.append(truth)
         else:
-            truth = self._oracle.detect_env(self.env)
-            if self.perceives:
+            truth = self._truth_oracle.snapshot(self.env)
+            if self.perceives and not self._detector_is_truth:
                 self._pending.append(self.detector.detect_env(self.env))
-        self._views.append(keyframe_view(truth.boxes, self._truth_size))
+        self._pending_truth.append(truth)
         self._next_keyframe_s += 1.0 / self.keyframe_hz
 
     def _finish_keyframes(self) -> None:
-        """Detect, heat-map and encode the keyframes taken since the last call, batched."""
-        if not self._pending:
+        """Measure the keyframes taken since the last call for the rubric, then detect,
+        heat-map and encode them; each stage batched over the keyframes."""
+        if not self._pending_truth:
+            return
+        truth, self._pending_truth = self._pending_truth, []
+        if self._truth_oracle is not None:
+            truth = self._truth_oracle.detect_snapshots(truth)
+        self._views.extend(keyframe_view(t.boxes, self._truth_size) for t in truth)
+        if not self.perceives:
             return
         pending, self._pending = self._pending, []
-        detections = self.detector.detect(pending) if self.detector.needs_pixels else pending
-        heat = np.stack(
-            [heat_map(d.boxes, d.categories, self.image_size, self._heat_size) for d in detections]
+        if self._detector_is_truth:
+            detections = truth
+        elif self.detector.needs_pixels:
+            detections = self.detector.detect(pending)
+        else:
+            detections = pending
+        heat = heat_maps(
+            [d.boxes for d in detections],
+            [d.categories for d in detections],
+            self.image_size,
+            self._heat_size,
         )
         self.encoder.extend(heat)
         self.last_detection, self.last_heatmap = detections[-1], heat[-1]
@@ -258,7 +280,6 @@ class ComplexityObservation(gym.Wrapper):
 
     def _predicted(self) -> tuple[np.ndarray, dict[str, Any]]:
         """The classifier's feature and its ``info["complexity"]``."""
-        self._finish_keyframes()
         probs = self.encoder.classify(self._dynamics_window())
         level = int(np.argmax(probs))
         info = {
@@ -270,6 +291,7 @@ class ComplexityObservation(gym.Wrapper):
         return np.asarray(feature, np.float32), info
 
     def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
+        self._finish_keyframes()
         views = list(self._views)
         views = [views[0]] * (self.n_keyframes - len(views)) + views  # as the classifier pads
         score = window_score(views, crashed=bool(self.env.unwrapped.vehicle.crashed))
@@ -286,6 +308,7 @@ class ComplexityObservation(gym.Wrapper):
         if self.encoder is not None:
             self.encoder.reset()
         self._pending.clear()
+        self._pending_truth.clear()
         self._views.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0
         obs, info = self.env.reset(seed=seed, options=options)
