@@ -6,6 +6,10 @@ Times, on the paper's sizes (12 keyframes of 128x72, 40 x 4 dynamics):
   and ``train_samples_per_s_bf16`` with bfloat16 autocast (``--bf16`` in training);
 * ``infer_ms_full``: ``predict`` on one full window, batch 1;
 * ``infer_ms_incremental``: ``IncrementalEncoder.push`` of one new keyframe (target <= 3);
+* ``online_classify_ms_numpy``: what ``IncrementalEncoder.classify`` runs on the cached
+  tokens (both transformers, the dynamics CNN and the head, in numpy:
+  :mod:`envcomplex.inference`), against ``online_classify_ms_torch``, the same through the
+  torch modules, in the same run (``online_classify_speedup``);
 * the same training step for a direct transcription (the parallel convolutions at full
   128x72 resolution, pooled 4x afterwards) as the in-run baseline, and optionally a
   ``torch.compile``d step (``--compile``).
@@ -27,6 +31,7 @@ import numpy as np
 import torch
 
 from benchmarks._common import finish, parser, time_ms
+from envcomplex.inference import NumpyTransformers
 from envcomplex.model import ComplexityConfig, ComplexityNet, IncrementalEncoder
 from envcomplex.train import model_overrides
 
@@ -98,6 +103,23 @@ def main(argv: list[str] | None = None) -> dict:
     frames = iter(np.resize(window, (100_000, *config.heatmap_size)))
     figures["infer_ms_incremental"] = time_ms(
         lambda: encoder.push(next(frames), dyn), 50, args.repeat
+    )
+
+    with torch.inference_mode():
+        tokens = model.camera.frame_tokens(torch.from_numpy(window))[None]  # (1, 12, C)
+        dyn_t = torch.from_numpy(dyn)[None]
+
+        def torch_classify() -> np.ndarray:
+            camera = model.camera.encode_tokens(tokens)
+            return model.fuse(camera, model.dynamics(dyn_t)).softmax(-1).numpy()
+
+        fast, tokens_np = NumpyTransformers(model), tokens.numpy()
+        figures["online_classify_ms_torch"] = time_ms(torch_classify, 50, args.repeat)
+        figures["online_classify_ms_numpy"] = time_ms(
+            lambda: fast.classify(tokens_np, dyn[None]), 50, args.repeat
+        )
+    figures["online_classify_speedup"] = (
+        figures["online_classify_ms_torch"] / figures["online_classify_ms_numpy"]
     )
 
     if not args.skip_direct:

@@ -572,7 +572,10 @@ class IncrementalEncoder:
 
     Each :meth:`push` runs the spatial CNN on the new keyframe only, appends its token to a
     cache of the last ``n_keyframes`` tokens, and reruns the (cheap) transformers; the
-    result equals :meth:`ComplexityNet.predict` on the full window.
+    result equals :meth:`ComplexityNet.predict` on the full window (to float32 rounding:
+    the transformers, the dynamics branch and the head run as
+    :class:`envcomplex.inference.NumpyTransformers`, a numpy copy of the weights made here,
+    twice as fast at this size; a model trained further afterwards needs a new encoder).
 
     Args:
         model: a ComplexityNet (put in eval mode).
@@ -587,8 +590,11 @@ class IncrementalEncoder:
     """
 
     def __init__(self, model: ComplexityNet, pad_with_first: bool = False) -> None:
+        from envcomplex.inference import NumpyTransformers  # it reads this module's layers
+
         self.model = model.eval()
         self.pad_with_first = pad_with_first
+        self.transformers = NumpyTransformers(self.model)
         self.reset()
 
     def reset(self) -> None:
@@ -628,7 +634,7 @@ class IncrementalEncoder:
     def classify(self, dynamics: Any) -> np.ndarray:
         """Probabilities ``(5,)`` (or ``(B, 5)``) of the cached keyframes with the dynamics
         window ``(T, 4)`` (or ``(B, T, 4)``); the transformers run, no CNN on keyframes."""
-        model, config = self.model, self.model.config
+        config = self.model.config
         if not self.ready:
             raise RuntimeError(
                 f"{self.n_seen} of {config.n_keyframes} keyframes added and padding is off"
@@ -644,9 +650,8 @@ class IncrementalEncoder:
                 f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
                 f"heatmap's B, got {tuple(dynamics.shape)}"
             )
-        camera = model.camera.encode_tokens(self._tokens) if model.camera is not None else None
-        dyn_out = model.dynamics(dyn) if model.dynamics else None
-        probs = model.fuse(camera, dyn_out).softmax(dim=-1).numpy()  # (B, n_classes)
+        tokens = None if self._tokens is None else self._tokens.numpy()
+        probs = self.transformers.classify(tokens, dyn.numpy())  # (B, n_classes)
         return probs[0] if single else probs
 
     @torch.inference_mode()

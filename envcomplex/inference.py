@@ -1,0 +1,193 @@
+"""ComplexityNet's transformers and head in numpy, for the online batch-1 classification.
+
+An environment step classifies one window: the two transformers, the dynamics CNN and the
+fusion head run once on 12 camera tokens and 40 dynamics samples. At that size a torch op
+costs 5-10 us whatever it computes (dispatch, allocation), and a numpy op about 1 us, so
+the same arithmetic in numpy takes about half the time (``benchmarks.classifier_speed``,
+``online_*``). :class:`NumpyTransformers` is that copy: it reads the weights of a
+:class:`~envcomplex.model.ComplexityNet` once and computes what ``model.camera.encode_tokens``
++ ``model.dynamics`` + ``model.fuse`` + softmax compute, in float32, to about 1e-6
+(``tests/test_inference.py`` compares the two for every configuration option). The spatial
+CNN of each keyframe stays in torch (:class:`~envcomplex.model.IncrementalEncoder`), where
+it is batched over the keyframes of a step. Training never uses this module.
+
+The weights are copied when it is built: a model trained further afterwards needs a new one.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+from scipy.special import erf
+from torch import nn
+
+if TYPE_CHECKING:
+    from envcomplex.model import Block, ComplexityNet, TemporalEncoder
+
+_HALF = np.float32(0.5)
+_SQRT_HALF = np.float32(2.0**-0.5)
+
+
+def _array(t: torch.Tensor) -> np.ndarray:
+    return t.detach().to(torch.float32).numpy().copy()
+
+
+def _linear(module: nn.Linear) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(W^T, b)`` of a Linear, so that ``x @ W^T + b`` is its output."""
+    bias = None if module.bias is None else _array(module.bias)
+    return np.ascontiguousarray(_array(module.weight).T), bias
+
+
+def _apply(x: np.ndarray, weights: tuple[np.ndarray, np.ndarray | None]) -> np.ndarray:
+    w, b = weights
+    return x @ w if b is None else x @ w + b
+
+
+def _gelu(x: np.ndarray) -> np.ndarray:
+    """The exact (erf) GELU, as ``nn.GELU()``."""
+    return x * (_HALF + _HALF * erf(x * _SQRT_HALF))
+
+
+def _layer_norm(x: np.ndarray, norm: tuple[np.ndarray, np.ndarray, np.float32]) -> np.ndarray:
+    gain, bias, eps = norm
+    d = x - x.mean(-1, keepdims=True)
+    return d / np.sqrt((d * d).mean(-1, keepdims=True) + eps) * gain + bias
+
+
+def _norm(module: nn.LayerNorm) -> tuple[np.ndarray, np.ndarray, np.float32]:
+    return _array(module.weight), _array(module.bias), np.float32(module.eps)
+
+
+class _Block:
+    """One transformer layer (:class:`~envcomplex.model.Block`), pre- or post-norm."""
+
+    def __init__(self, block: Block) -> None:
+        self.norm_first = block.norm_first
+        self.n_heads, self.head_dim = block.attn.n_heads, block.attn.head_dim
+        self.scale = np.float32(self.head_dim**-0.5)
+        self.qkv, self.out = _linear(block.attn.qkv), _linear(block.attn.out)
+        self.norm1, self.norm2 = _norm(block.norm1), _norm(block.norm2)
+        net = block.mlp.net  # Linear, GELU, Linear, GELU, Linear, Dropout
+        self.mlp = [_linear(net[0]), _linear(net[2]), _linear(net[4])]
+        self.skip = None if isinstance(block.skip, nn.Identity) else _linear(block.skip)
+
+    def attention(self, x: np.ndarray) -> np.ndarray:
+        *batch, t, c = x.shape  # (..., T, C)
+        qkv = _apply(x, self.qkv).reshape(*batch, t, 3, self.n_heads, self.head_dim)
+        q, k, v = np.moveaxis(qkv, -3, 0).swapaxes(-2, -3)  # each (..., heads, T, head_dim)
+        scores = (q @ k.swapaxes(-1, -2)) * self.scale  # (..., heads, T, T)
+        weights = np.exp(scores - scores.max(-1, keepdims=True))
+        weights /= weights.sum(-1, keepdims=True)
+        y = (weights @ v).swapaxes(-2, -3).reshape(*batch, t, c)
+        return _apply(y, self.out)
+
+    def feed_forward(self, x: np.ndarray) -> np.ndarray:
+        first, second, third = self.mlp
+        return _apply(_gelu(_apply(_gelu(_apply(x, first)), second)), third)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        skip = (lambda y: y) if self.skip is None else (lambda y: _apply(y, self.skip))
+        if self.norm_first:
+            x = x + self.attention(_layer_norm(x, self.norm1))
+            return skip(x) + self.feed_forward(_layer_norm(x, self.norm2))
+        x = _layer_norm(x + self.attention(x), self.norm1)
+        return _layer_norm(skip(x) + self.feed_forward(x), self.norm2)
+
+
+class _Temporal:
+    """Positions, the layers and the token mean (:class:`~envcomplex.model.TemporalEncoder`)."""
+
+    def __init__(self, encoder: TemporalEncoder) -> None:
+        self.position = _array(encoder.position)[0]  # (T, C)
+        self.blocks = [_Block(b) for b in encoder.blocks]
+        self.norm = None if isinstance(encoder.norm, nn.Identity) else _norm(encoder.norm)
+
+    def __call__(self, tokens: np.ndarray) -> np.ndarray:
+        x = tokens + self.position
+        for block in self.blocks:
+            x = block(x)
+        x = x.mean(-2)
+        return x if self.norm is None else _layer_norm(x, self.norm)
+
+
+class _Conv1d:
+    """A :class:`torch.nn.Conv1d` on time-first inputs ``(..., T, C_in)`` -> ``(..., T', C_out)``."""
+
+    def __init__(self, conv: nn.Conv1d) -> None:
+        (self.kernel,), (self.stride,), (self.pad,) = conv.kernel_size, conv.stride, conv.padding
+        weight = _array(conv.weight)  # (C_out, C_in, k)
+        self.weight = np.ascontiguousarray(weight.reshape(len(weight), -1).T)  # (C_in * k, C_out)
+        self.bias = _array(conv.bias)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        padded = np.pad(x, [(0, 0)] * (x.ndim - 2) + [(self.pad, self.pad), (0, 0)])
+        windows = np.lib.stride_tricks.sliding_window_view(padded, self.kernel, axis=-2)
+        windows = windows[..., :: self.stride, :, :]  # (..., T', C_in, k)
+        return windows.reshape(*windows.shape[:-2], -1) @ self.weight + self.bias
+
+
+class NumpyTransformers:
+    """The camera and dynamics transformers, the dynamics CNN and the head of ``model``.
+
+    Example:
+        >>> from envcomplex.model import ComplexityConfig
+        >>> net = ComplexityNet(ComplexityConfig(heatmap_size=(36, 64))).eval()
+        >>> fast = NumpyTransformers(net)
+        >>> tokens = np.zeros((12, 64), np.float32)  # 12 keyframe tokens of d_model
+        >>> fast.classify(tokens, np.zeros((40, 4), np.float32)).shape
+        (5,)
+    """
+
+    def __init__(self, model: ComplexityNet) -> None:
+        self.config = model.config
+        camera, dynamics = model.camera, model.dynamics
+        self.camera = None
+        if camera is not None:
+            motion = None if camera.motion is None else _linear(camera.motion)
+            self.camera = (motion, _Temporal(camera.temporal))
+        self.dynamics = None
+        if dynamics is not None:
+            convs = [_Conv1d(m) for m in dynamics.conv if isinstance(m, nn.Conv1d)]
+            self.dynamics = (
+                _array(dynamics.normalize.mean),
+                _array(dynamics.normalize.std),
+                convs,  # Conv1d, GELU, Conv1d, GELU, Conv1d
+                _Temporal(dynamics.temporal),
+            )
+        head = model.head  # Linear, GELU, Dropout, Linear
+        self.head = (_linear(head[0]), _linear(head[3]))
+
+    def encode_camera(self, tokens: np.ndarray) -> np.ndarray:
+        """Frame tokens ``(..., 12, C)`` -> the camera branch's output ``(..., branch_dim)``."""
+        motion, temporal = self.camera
+        if motion is not None:
+            deltas = np.diff(tokens, axis=-2, prepend=tokens[..., :1, :])
+            tokens = tokens + _apply(deltas, motion)
+        return temporal(tokens)
+
+    def encode_dynamics(self, dynamics: np.ndarray) -> np.ndarray:
+        """Raw dynamics ``(..., T, 4)`` -> the dynamics branch's output ``(..., branch_dim)``."""
+        mean, std, convs, temporal = self.dynamics
+        x = (dynamics - mean) / std
+        for j, conv in enumerate(convs):
+            x = conv(x) if j == len(convs) - 1 else _gelu(conv(x))
+        return temporal(x)
+
+    def classify(self, tokens: np.ndarray | None, dynamics: np.ndarray) -> np.ndarray:
+        """Class probabilities ``(..., 5)`` of the cached frame tokens ``(..., 12, C)`` (None
+        without a camera branch) and the raw dynamics window ``(..., T, 4)``."""
+        dynamics = np.asarray(dynamics, np.float32)
+        parts = []
+        if self.camera is not None:
+            parts.append(self.encode_camera(np.asarray(tokens, np.float32)))
+        if self.dynamics is not None:
+            parts.append(self.encode_dynamics(dynamics))
+        first, second = self.head
+        logits = _apply(_gelu(_apply(np.concatenate(parts, -1), first)), second)
+        e = np.exp(logits - logits.max(-1, keepdims=True))
+        return e / e.sum(-1, keepdims=True)
+
+
+__all__ = ["NumpyTransformers"]

@@ -1,0 +1,84 @@
+"""The numpy copy of ComplexityNet's transformers computes what the torch modules compute."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from envcomplex.inference import NumpyTransformers
+from envcomplex.model import ComplexityConfig, ComplexityNet
+
+SMALL = dict(
+    heatmap_size=(16, 32),
+    head_dim=16,
+    camera_layers=2,
+    dynamics_layers=2,
+    mlp_hidden=32,
+    branch_dim=24,
+    dynamics_conv_channels=8,
+)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def random_net(seed: int, **overrides) -> ComplexityNet:
+    """A network whose every weight, norm gain and position is far from its init (std 0.5),
+    so that a layer computed wrongly shows in the output."""
+    torch.manual_seed(seed)
+    net = ComplexityNet(ComplexityConfig(**{**SMALL, **overrides})).eval()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.normal_(0.0, 0.5)
+    net.set_normalization(2.0, 1.5, [0.5, 20.0, -0.2, 0.01], [1.0, 3.0, 0.7, 0.05])
+    return net
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"norm_first": True},
+        {"n_heads": 2, "head_dim": 8},
+        {"keyframe_deltas": True, "norm_first": True},
+        {"dynamics_layers": 1, "camera_layers": 3},
+        {"branches": "camera", "keyframe_deltas": True},
+        {"branches": "dynamics"},
+        {"dynamics_steps": 30, "dynamics_conv_channels": 5},
+    ],
+)
+def test_numpy_transformers_equal_the_torch_modules(options) -> None:
+    net = random_net(seed=len(str(options)), **options)
+    config = net.config
+    g = torch.Generator().manual_seed(1)
+    tokens = torch.randn(3, config.n_keyframes, config.d_model, generator=g)
+    dyn = torch.randn(3, config.dynamics_steps, 4, generator=g) * 2 + torch.tensor([0, 20, 0, 0])
+    fast = NumpyTransformers(net)
+    with torch.inference_mode():
+        camera = net.camera.encode_tokens(tokens) if net.camera is not None else None
+        dynamics = net.dynamics(dyn) if net.dynamics is not None else None
+        want = net.fuse(camera, dynamics).softmax(-1).numpy()
+    got = fast.classify(tokens.numpy() if camera is not None else None, dyn.numpy())
+    assert got.dtype == np.float32 and got.shape == (3, 5)
+    assert want.max() < 0.999  # the weights make a non-trivial prediction to compare
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
+    if camera is not None:  # each branch on its own, unbatched too
+        np.testing.assert_allclose(
+            fast.encode_camera(tokens[0].numpy()), camera[0].numpy(), rtol=1e-4, atol=1e-5
+        )
+    if dynamics is not None:
+        np.testing.assert_allclose(
+            fast.encode_dynamics(dyn[0].numpy()), dynamics[0].numpy(), rtol=1e-4, atol=1e-5
+        )
+
+
+def test_the_weights_are_copied_when_built() -> None:
+    net = random_net(seed=0)
+    fast = NumpyTransformers(net)
+    tokens = np.ones((12, net.config.d_model), np.float32)
+    dyn = np.zeros((40, 4), np.float32)
+    before = fast.classify(tokens, dyn)
+    with torch.no_grad():
+        net.head[3].bias.add_(5.0 * torch.arange(5.0))
+    np.testing.assert_array_equal(fast.classify(tokens, dyn), before)
+    assert not np.allclose(NumpyTransformers(net).classify(tokens, dyn), before)
