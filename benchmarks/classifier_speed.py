@@ -6,10 +6,11 @@ Times, on the paper's sizes (12 keyframes of 128x72, 40 x 4 dynamics):
   and ``train_samples_per_s_bf16`` with bfloat16 autocast (``--bf16`` in training);
 * ``infer_ms_full``: ``predict`` on one full window, batch 1;
 * ``infer_ms_incremental``: ``IncrementalEncoder.push`` of one new keyframe (target <= 3);
-* ``online_classify_ms_numpy``: what ``IncrementalEncoder.classify`` runs on the cached
-  tokens (both transformers, the dynamics CNN and the head, in numpy:
-  :mod:`envcomplex.inference`), against ``online_classify_ms_torch``, the same through the
-  torch modules, in the same run (``online_classify_speedup``);
+* ``online_step_ms_numpy``: what ``IncrementalEncoder`` computes in a policy step of
+  ComplexityHighway-v0 (the spatial CNN on 3 new keyframes, then both transformers, the
+  dynamics CNN and the head; in numpy, :mod:`envcomplex.inference`), against
+  ``online_step_ms_torch``, the same through the torch modules, in the same run
+  (``online_step_speedup``);
 * the same training step for a direct transcription (the parallel convolutions at full
   128x72 resolution, pooled 4x afterwards) as the in-run baseline, and optionally a
   ``torch.compile``d step (``--compile``).
@@ -31,7 +32,7 @@ import numpy as np
 import torch
 
 from benchmarks._common import finish, parser, time_ms
-from envcomplex.inference import NumpyTransformers
+from envcomplex.inference import NumpyComplexityNet
 from envcomplex.model import ComplexityConfig, ComplexityNet, IncrementalEncoder
 from envcomplex.train import model_overrides
 
@@ -105,21 +106,28 @@ def main(argv: list[str] | None = None) -> dict:
         lambda: encoder.push(next(frames), dyn), 50, args.repeat
     )
 
+    # one policy step of ComplexityHighway-v0: 3 new keyframes encoded, one classification
+    new = window[:3]
     with torch.inference_mode():
-        tokens = model.camera.frame_tokens(torch.from_numpy(window))[None]  # (1, 12, C)
-        dyn_t = torch.from_numpy(dyn)[None]
+        heat_t, dyn_t = torch.from_numpy(window), torch.from_numpy(dyn)[None]
+        tokens_t = model.camera.frame_tokens(heat_t)[None]  # (1, 12, C)
 
-        def torch_classify() -> np.ndarray:
-            camera = model.camera.encode_tokens(tokens)
+        def torch_step() -> np.ndarray:
+            model.camera.frame_tokens(heat_t[:3])
+            camera = model.camera.encode_tokens(tokens_t)
             return model.fuse(camera, model.dynamics(dyn_t)).softmax(-1).numpy()
 
-        fast, tokens_np = NumpyTransformers(model), tokens.numpy()
-        figures["online_classify_ms_torch"] = time_ms(torch_classify, 50, args.repeat)
-        figures["online_classify_ms_numpy"] = time_ms(
-            lambda: fast.classify(tokens_np, dyn[None]), 50, args.repeat
-        )
-    figures["online_classify_speedup"] = (
-        figures["online_classify_ms_torch"] / figures["online_classify_ms_numpy"]
+        fast = NumpyComplexityNet(model)
+        tokens_np = fast.frame_tokens(window)[None]
+
+        def numpy_step() -> np.ndarray:
+            fast.frame_tokens(new)
+            return fast.classify(tokens_np, dyn[None])
+
+        figures["online_step_ms_torch"] = time_ms(torch_step, 50, args.repeat)
+        figures["online_step_ms_numpy"] = time_ms(numpy_step, 50, args.repeat)
+    figures["online_step_speedup"] = (
+        figures["online_step_ms_torch"] / figures["online_step_ms_numpy"]
     )
 
     if not args.skip_direct:

@@ -7,7 +7,8 @@ In one run, on the same scenario seeds and the same action sequence, times a pol
 - ``oracle``: ComplexityHighway-v0 with the oracle detector (no pixels rendered),
 - ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
 
-and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time).
+and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time, of the
+median rounds; ``rounds_ms`` has every round's mean step).
 Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``. Also: the median reset time of each
 (``*_reset_ms``), and how often the classifier's level equals the rubric's inside the env
 (``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
@@ -124,6 +125,9 @@ def main(argv: list[str] | None = None) -> dict:
         )
     else:
         figures["ratio_yolo"] = "not measured: no shipped YOLO weights"
+    figures["rounds_ms"] = {  # each round's mean step, for the spread
+        name: [round(1e3 * v, 2) for v in rounds] for name, rounds in per_round.items()
+    }
     for name in envs_:
         if reset_s[name]:
             figures[f"{name}_reset_ms"] = 1e3 * statistics.median(reset_s[name])

@@ -1,15 +1,16 @@
-"""ComplexityNet's transformers and head in numpy, for the online batch-1 classification.
+"""ComplexityNet's forward pass in numpy, for online classification at batch 1.
 
-An environment step classifies one window: the two transformers, the dynamics CNN and the
-fusion head run once on 12 camera tokens and 40 dynamics samples. At that size a torch op
-costs 5-10 us whatever it computes (dispatch, allocation), and a numpy op about 1 us, so
-the same arithmetic in numpy takes about half the time (``benchmarks.classifier_speed``,
-``online_*``). :class:`NumpyTransformers` is that copy: it reads the weights of a
-:class:`~envcomplex.model.ComplexityNet` once and computes what ``model.camera.encode_tokens``
-+ ``model.dynamics`` + ``model.fuse`` + softmax compute, in float32, to about 1e-6
-(``tests/test_inference.py`` compares the two for every configuration option). The spatial
-CNN of each keyframe stays in torch (:class:`~envcomplex.model.IncrementalEncoder`), where
-it is batched over the keyframes of a step. Training never uses this module.
+An environment step encodes its 2-3 new keyframes (the spatial CNN) and classifies one
+window (the two transformers, the dynamics CNN and the fusion head on 12 camera tokens and
+40 dynamics samples). At that size a torch op costs 5-10 us whatever it computes
+(dispatch, allocation) and a numpy op about 1 us, so the same arithmetic in numpy takes
+about half the time (``benchmarks.classifier_speed``, ``online_*``).
+:class:`NumpyComplexityNet` is that copy: it reads the weights of a
+:class:`~envcomplex.model.ComplexityNet` once and computes what its modules compute in eval
+mode, in float32, to about 1e-6 (``tests/test_inference.py`` compares the two for every
+configuration option). The one op left to torch is the spatial CNN's 5x5 convolution,
+which oneDNN does faster than numpy can. :class:`~envcomplex.model.IncrementalEncoder`
+runs on it; training never does.
 
 The weights are copied when it is built: a model trained further afterwards needs a new one.
 """
@@ -24,7 +25,7 @@ from scipy.special import erf
 from torch import nn
 
 if TYPE_CHECKING:
-    from envcomplex.model import Block, ComplexityNet, TemporalEncoder
+    from envcomplex.model import Block, CameraBranch, ComplexityNet, TemporalEncoder
 
 _HALF = np.float32(0.5)
 _SQRT_HALF = np.float32(2.0**-0.5)
@@ -128,25 +129,68 @@ class _Conv1d:
         return windows.reshape(*windows.shape[:-2], -1) @ self.weight + self.bias
 
 
-class NumpyTransformers:
-    """The camera and dynamics transformers, the dynamics CNN and the head of ``model``.
+class _FrameEncoder:
+    """The spatial CNN of each keyframe (``CameraBranch.frame_tokens``)."""
+
+    def __init__(self, camera: CameraBranch) -> None:
+        config = camera.config
+        self.pool, self.output_pool = config.input_pool, config.output_pool
+        self.mean = np.float32(camera.normalize.mean.item())
+        self.std = np.float32(camera.normalize.std.item())
+        self.stem = None if camera.stem is None else _linear(camera.stem)
+        inception = camera.inception
+        with torch.no_grad():
+            self.conv_weight = (inception.conv.weight * inception.mask).detach().clone()
+            self.conv_bias = inception.conv.bias.detach().clone()
+        self.merge = _array(inception.merge.weight).reshape(-1)  # (4c,)
+        self.merge_bias = np.float32(inception.merge.bias.item())
+        self.embed = _linear(camera.embed)
+
+    @staticmethod
+    def _cells(x: np.ndarray, p: int) -> np.ndarray:
+        """``(N, H, W)`` -> its ``p x p`` cells ``(N, H/p, W/p, p * p)``."""
+        n, h, w = x.shape
+        return x.reshape(n, h // p, p, w // p, p).swapaxes(2, 3).reshape(n, h // p, w // p, -1)
+
+    def __call__(self, frames: np.ndarray) -> np.ndarray:
+        """Raw heat maps ``(N, H, W)`` -> one token per frame ``(N, d_model)``."""
+        cells = self._cells(np.asarray(frames, np.float32), self.pool)
+        x = (cells.mean(-1) - self.mean) / self.std  # pooled, then standardised
+        inputs = [x[:, None]]
+        if self.stem is not None:  # the patch stem, on the standardised pixels of each cell
+            patches = np.maximum(_apply((cells - self.mean) / self.std, self.stem), 0)
+            inputs.append(np.moveaxis(patches, -1, 1))  # (N, stem_channels, H/p, W/p)
+        stacked = torch.from_numpy(np.ascontiguousarray(np.concatenate(inputs, 1)))
+        with torch.inference_mode():
+            y = torch.nn.functional.conv2d(stacked, self.conv_weight, self.conv_bias, padding=2)
+        y = np.maximum(y.numpy(), 0)  # (N, 4c, H/p, W/p)
+        x = x + np.tensordot(self.merge, y, axes=(0, 1)) + self.merge_bias  # the residual
+        if self.output_pool > 1:
+            x = self._cells(x, self.output_pool).mean(-1)
+        return _apply(x.reshape(len(x), -1), self.embed)
+
+
+class NumpyComplexityNet:
+    """What ``model`` computes in eval mode: per-keyframe tokens, the branches, the head.
 
     Example:
         >>> from envcomplex.model import ComplexityConfig
         >>> net = ComplexityNet(ComplexityConfig(heatmap_size=(36, 64))).eval()
-        >>> fast = NumpyTransformers(net)
-        >>> tokens = np.zeros((12, 64), np.float32)  # 12 keyframe tokens of d_model
-        >>> fast.classify(tokens, np.zeros((40, 4), np.float32)).shape
-        (5,)
+        >>> fast = NumpyComplexityNet(net)
+        >>> tokens = fast.frame_tokens(np.zeros((12, 36, 64), np.float32))
+        >>> tokens.shape, fast.classify(tokens, np.zeros((40, 4), np.float32)).shape
+        ((12, 64), (5,))
     """
 
     def __init__(self, model: ComplexityNet) -> None:
         self.config = model.config
         camera, dynamics = model.camera, model.dynamics
         self.camera = None
+        self._frames = None
         if camera is not None:
             motion = None if camera.motion is None else _linear(camera.motion)
             self.camera = (motion, _Temporal(camera.temporal))
+            self._frames = _FrameEncoder(camera)
         self.dynamics = None
         if dynamics is not None:
             convs = [_Conv1d(m) for m in dynamics.conv if isinstance(m, nn.Conv1d)]
@@ -158,6 +202,12 @@ class NumpyTransformers:
             )
         head = model.head  # Linear, GELU, Dropout, Linear
         self.head = (_linear(head[0]), _linear(head[3]))
+
+    def frame_tokens(self, frames: np.ndarray) -> np.ndarray:
+        """Raw heat maps ``(N, H, W)`` -> their tokens ``(N, d_model)`` (the spatial CNN)."""
+        if self._frames is None:
+            raise ValueError("this ComplexityNet has no camera branch")
+        return self._frames(frames)
 
     def encode_camera(self, tokens: np.ndarray) -> np.ndarray:
         """Frame tokens ``(..., 12, C)`` -> the camera branch's output ``(..., branch_dim)``."""
@@ -190,4 +240,4 @@ class NumpyTransformers:
         return e / e.sum(-1, keepdims=True)
 
 
-__all__ = ["NumpyTransformers"]
+__all__ = ["NumpyComplexityNet"]

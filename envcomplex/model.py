@@ -572,10 +572,10 @@ class IncrementalEncoder:
 
     Each :meth:`push` runs the spatial CNN on the new keyframe only, appends its token to a
     cache of the last ``n_keyframes`` tokens, and reruns the (cheap) transformers; the
-    result equals :meth:`ComplexityNet.predict` on the full window (to float32 rounding:
-    the transformers, the dynamics branch and the head run as
-    :class:`envcomplex.inference.NumpyTransformers`, a numpy copy of the weights made here,
-    twice as fast at this size; a model trained further afterwards needs a new encoder).
+    result equals :meth:`ComplexityNet.predict` on the full window, to float32 rounding:
+    it runs as :class:`envcomplex.inference.NumpyComplexityNet`, a numpy copy of the
+    weights made here, about twice as fast as torch at batch 1 (a model trained further
+    afterwards needs a new encoder).
 
     Args:
         model: a ComplexityNet (put in eval mode).
@@ -590,16 +590,16 @@ class IncrementalEncoder:
     """
 
     def __init__(self, model: ComplexityNet, pad_with_first: bool = False) -> None:
-        from envcomplex.inference import NumpyTransformers  # it reads this module's layers
+        from envcomplex.inference import NumpyComplexityNet  # it reads this module's layers
 
         self.model = model.eval()
         self.pad_with_first = pad_with_first
-        self.transformers = NumpyTransformers(self.model)
+        self.network = NumpyComplexityNet(self.model)
         self.reset()
 
     def reset(self) -> None:
         """Forget the cached keyframes (a new episode or video)."""
-        self._tokens: torch.Tensor | None = None  # (B, n_keyframes, d_model)
+        self._tokens: np.ndarray | None = None  # (B, n_keyframes, d_model)
         self.n_seen = 0
 
     @property
@@ -609,28 +609,32 @@ class IncrementalEncoder:
             self.pad_with_first and self.n_seen > 0
         )
 
-    @torch.inference_mode()
+    def _heat(self, heatmaps: Any, name: str, ndim: int) -> np.ndarray:
+        heat = heatmaps.detach().numpy() if isinstance(heatmaps, torch.Tensor) else heatmaps
+        if not isinstance(heat, np.ndarray):
+            raise TypeError(f"{name} must be a numpy array or a torch tensor, got {type(heat)}")
+        heat = np.asarray(heat, np.float32)
+        size = self.model.config.heatmap_size
+        if heat.ndim not in (ndim, 3) or tuple(heat.shape[-2:]) != size:
+            want = f"{size} or (B, *that)" if ndim == 2 else f"(K, *{size})"
+            raise ValueError(f"{name} must be {want}, got {tuple(heat.shape)}")
+        return heat
+
     def add(self, heatmap: Any) -> None:
         """Encode one new keyframe ``(H, W)`` (or ``(B, H, W)``) into the cache: the spatial
         CNN runs on it alone, and the oldest of the ``n_keyframes`` tokens is dropped."""
-        model, config = self.model, self.model.config
-        heat = _as_tensor(heatmap, "heatmap")
+        heat = self._heat(heatmap, "heatmap", 2)
         if heat.ndim == 2:
-            heat = heat.unsqueeze(0)
-        if heat.ndim != 3 or tuple(heat.shape[1:]) != config.heatmap_size:
-            raise ValueError(
-                f"heatmap must be {config.heatmap_size} or (B, *that), got {tuple(heatmap.shape)}"
-            )
-        if model.camera is not None:
-            token = model.camera.frame_tokens(heat)  # (B, C)
-            if self._tokens is None or self._tokens.shape[0] != token.shape[0]:
-                self._tokens = token.unsqueeze(1).repeat(1, config.n_keyframes, 1)
+            heat = heat[None]
+        if self.model.camera is not None:
+            token = self.network.frame_tokens(heat)[:, None]  # (B, 1, C)
+            if self._tokens is None or len(self._tokens) != len(token):
+                self._tokens = np.repeat(token, self.model.config.n_keyframes, axis=1)
                 self.n_seen = 0
             else:
-                self._tokens = torch.cat([self._tokens[:, 1:], token.unsqueeze(1)], dim=1)
+                self._tokens = np.concatenate([self._tokens[:, 1:], token], axis=1)
         self.n_seen += 1
 
-    @torch.inference_mode()
     def classify(self, dynamics: Any) -> np.ndarray:
         """Probabilities ``(5,)`` (or ``(B, 5)``) of the cached keyframes with the dynamics
         window ``(T, 4)`` (or ``(B, T, 4)``); the transformers run, no CNN on keyframes."""
@@ -639,39 +643,33 @@ class IncrementalEncoder:
             raise RuntimeError(
                 f"{self.n_seen} of {config.n_keyframes} keyframes added and padding is off"
             )
-        dyn = _as_tensor(dynamics, "dynamics")
+        dyn = _as_tensor(dynamics, "dynamics").numpy()
         single = dyn.ndim == 2
         if single:
-            dyn = dyn.unsqueeze(0)
-        batch = self._tokens.shape[0] if self._tokens is not None else dyn.shape[0]
+            dyn = dyn[None]
+        batch = len(self._tokens) if self._tokens is not None else len(dyn)
         want_dyn = (batch, config.dynamics_steps, config.dynamics_channels)
         if tuple(dyn.shape) != want_dyn:
             raise ValueError(
                 f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
                 f"heatmap's B, got {tuple(dynamics.shape)}"
             )
-        tokens = None if self._tokens is None else self._tokens.numpy()
-        probs = self.transformers.classify(tokens, dyn.numpy())  # (B, n_classes)
+        probs = self.network.classify(self._tokens, dyn)  # (B, n_classes)
         return probs[0] if single else probs
 
-    @torch.inference_mode()
     def extend(self, heatmaps: Any) -> None:
         """Encode ``K`` consecutive keyframes ``(K, H, W)`` of one stream, oldest first: the
         same cache as ``K`` calls of :meth:`add`, with the CNN run once on a batch of ``K``."""
-        model, config = self.model, self.model.config
-        heat = _as_tensor(heatmaps, "heatmaps")
-        if heat.ndim != 3 or tuple(heat.shape[1:]) != config.heatmap_size:
-            raise ValueError(
-                f"heatmaps must be (K, *{config.heatmap_size}), got {tuple(heat.shape)}"
-            )
+        heat = self._heat(heatmaps, "heatmaps", 3)
         if len(heat) == 0:
             return
-        if model.camera is not None:
-            tokens = model.camera.frame_tokens(heat).unsqueeze(0)  # (1, K, C)
-            if self._tokens is None or self._tokens.shape[0] != 1:
-                self._tokens = tokens[:, :1].repeat(1, config.n_keyframes, 1)
+        n_keyframes = self.model.config.n_keyframes
+        if self.model.camera is not None:
+            tokens = self.network.frame_tokens(heat)[None]  # (1, K, C)
+            if self._tokens is None or len(self._tokens) != 1:
+                self._tokens = np.repeat(tokens[:, :1], n_keyframes, axis=1)
                 self.n_seen = 0
-            self._tokens = torch.cat([self._tokens, tokens], dim=1)[:, -config.n_keyframes :]
+            self._tokens = np.concatenate([self._tokens, tokens], axis=1)[:, -n_keyframes:]
         self.n_seen += len(heat)
 
     def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:

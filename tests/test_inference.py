@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from envcomplex.inference import NumpyTransformers
+from envcomplex.inference import NumpyComplexityNet
 from envcomplex.model import ComplexityConfig, ComplexityNet
 
 SMALL = dict(
@@ -53,7 +53,7 @@ def test_numpy_transformers_equal_the_torch_modules(options) -> None:
     g = torch.Generator().manual_seed(1)
     tokens = torch.randn(3, config.n_keyframes, config.d_model, generator=g)
     dyn = torch.randn(3, config.dynamics_steps, 4, generator=g) * 2 + torch.tensor([0, 20, 0, 0])
-    fast = NumpyTransformers(net)
+    fast = NumpyComplexityNet(net)
     with torch.inference_mode():
         camera = net.camera.encode_tokens(tokens) if net.camera is not None else None
         dynamics = net.dynamics(dyn) if net.dynamics is not None else None
@@ -72,13 +72,39 @@ def test_numpy_transformers_equal_the_torch_modules(options) -> None:
         )
 
 
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"stem_channels": 4},
+        {"input_pool": 2, "output_pool": 2, "stem_channels": 3, "branch_channels": 2},
+        {"heatmap_size": (24, 40), "input_pool": 8, "stem_channels": 2},
+    ],
+)
+def test_numpy_frame_tokens_equal_the_spatial_cnn(options) -> None:
+    net = random_net(seed=3, **options)
+    h, w = net.config.heatmap_size
+    heat = 5 * torch.rand(4, h, w, generator=torch.Generator().manual_seed(2))
+    with torch.inference_mode():
+        want = net.camera.frame_tokens(heat).numpy()
+    got = NumpyComplexityNet(net).frame_tokens(heat.numpy())
+    assert got.shape == (4, net.config.d_model) and got.dtype == np.float32
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * np.abs(want).max())
+
+
+def test_frame_tokens_need_a_camera_branch() -> None:
+    fast = NumpyComplexityNet(random_net(seed=0, branches="dynamics"))
+    with pytest.raises(ValueError, match="no camera branch"):
+        fast.frame_tokens(np.zeros((1, 16, 32), np.float32))
+
+
 def test_the_weights_are_copied_when_built() -> None:
     net = random_net(seed=0)
-    fast = NumpyTransformers(net)
+    fast = NumpyComplexityNet(net)
     tokens = np.ones((12, net.config.d_model), np.float32)
     dyn = np.zeros((40, 4), np.float32)
     before = fast.classify(tokens, dyn)
     with torch.no_grad():
         net.head[3].bias.add_(5.0 * torch.arange(5.0))
     np.testing.assert_array_equal(fast.classify(tokens, dyn), before)
-    assert not np.allclose(NumpyTransformers(net).classify(tokens, dyn), before)
+    assert not np.allclose(NumpyComplexityNet(net).classify(tokens, dyn), before)
