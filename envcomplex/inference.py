@@ -4,7 +4,7 @@ An environment step encodes its 2-3 new keyframes (the spatial CNN) and classifi
 window (the two transformers, the dynamics CNN and the fusion head on 12 camera tokens and
 40 dynamics samples). At that size a torch op costs 5-10 us whatever it computes
 (dispatch, allocation) and a numpy op about 1 us, so the same arithmetic in numpy takes
-about half the time (``benchmarks.classifier_speed``, ``online_*``).
+about half the time (``benchmarks.classifier_speed``, ``online_step_*``).
 :class:`NumpyComplexityNet` is that copy: it reads the weights of a
 :class:`~envcomplex.model.ComplexityNet` once and computes what its modules compute in eval
 mode, in float32, to about 1e-6 (``tests/test_inference.py`` compares the two for every
@@ -174,7 +174,7 @@ class NumpyComplexityNet:
     """What ``model`` computes in eval mode: per-keyframe tokens, the branches, the head.
 
     Example:
-        >>> from envcomplex.model import ComplexityConfig
+        >>> from envcomplex.model import ComplexityConfig, ComplexityNet
         >>> net = ComplexityNet(ComplexityConfig(heatmap_size=(36, 64))).eval()
         >>> fast = NumpyComplexityNet(net)
         >>> tokens = fast.frame_tokens(np.zeros((12, 36, 64), np.float32))
