@@ -163,17 +163,19 @@ class ComplexityObservation(gym.Wrapper):
         self._views: deque = deque(maxlen=self.n_keyframes)
         self._truth_size = DEFAULT_IMAGE_SIZE
         # the oracle whose snapshots give them; None: the frame's own scene does (16:9 too)
-        self._truth_oracle: OracleDetector | None = OracleDetector(*self._truth_size)
+        self._truth_oracle: OracleDetector | None = None
         if self._renderer is not None:
             w, h = self.image_size
-            if round(h * self._truth_size[0] / w) == self._truth_size[1]:
-                self._truth_oracle = None
+            if round(h * self._truth_size[0] / w) != self._truth_size[1]:
+                self._truth_oracle = OracleDetector(*self._truth_size)
         elif (
             self.perceives
             and isinstance(self.detector, OracleDetector)
             and tuple(self.detector.frame_size) == self._truth_size
         ):
             self._truth_oracle = self.detector  # the oracle detector's boxes are them
+        else:
+            self._truth_oracle = OracleDetector(*self._truth_size)
         self._detector_is_truth = self.perceives and self._truth_oracle is self.detector
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self._pending_truth: list[Any] = []  # and the oracle's snapshots or boxes of them
