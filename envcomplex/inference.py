@@ -114,7 +114,7 @@ class _Temporal:
 
 
 class _Conv1d:
-    """A :class:`torch.nn.Conv1d` on time-first inputs ``(..., T, C_in)`` -> ``(..., T', C_out)``."""
+    """A :class:`torch.nn.Conv1d` on time-first inputs ``(..., T, C_in)``."""
 
     def __init__(self, conv: nn.Conv1d) -> None:
         (self.kernel,), (self.stride,), (self.pad,) = conv.kernel_size, conv.stride, conv.padding

@@ -12,8 +12,9 @@ run that was never interrupted. The output folder holds ``model.safetensors`` +
 ``history.json``, ``val_report.{json,md}``, ``val_confusion.png`` and TensorBoard scalars
 under ``tb/``. ``--schedule cosine`` trains exactly ``--epochs`` epochs with the learning
 rate falling as a half cosine and keeps the last epoch; with ``--val-fraction 0`` it trains
-on every video of the store (no validation, no val report). Optional: ``--ema`` validates and keeps a moving average of the weights
-(checkpointed with them), ``--mirror`` mirrors a share of the clips left-right each epoch.
+on every video of the store (no validation, no val report). Optional: ``--ema`` validates
+and keeps a moving average of the weights (checkpointed with them), ``--mirror`` mirrors a
+share of the clips left-right each epoch.
 A checkpoint made before a setting existed resumes as if it had that setting's default.
 """
 
