@@ -639,8 +639,13 @@ def write_report(report, out_dir: Path, stem: str, title: str) -> None:
 def parse_with_store(
     parser: argparse.ArgumentParser, argv: list[str] | None
 ) -> tuple[argparse.Namespace, SampleStore]:
-    """Parse a command's arguments, apply ``--threads`` and open ``--data``."""
+    """Parse a command's arguments (a bad combination of training flags is a usage error,
+    before any data is read), apply ``--threads`` and open ``--data``."""
     args = parser.parse_args(argv)
+    try:
+        TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
+    except ValueError as e:
+        parser.error(str(e))
     if args.threads:
         torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)

@@ -327,6 +327,9 @@ def test_command_line_writes_its_outputs(toy, tmp_path, capsys) -> None:
     assert len(json.loads((out / "history.json").read_text())) == 3
     with pytest.raises(SystemExit):
         main(["--data", str(toy.root), "--out", str(out), "--class-weighting", "bogus"])
+    with pytest.raises(SystemExit):  # plateaus need validation: a usage error, named
+        main(["--data", str(toy.root), "--out", str(out), "--val-fraction", "0"])
+    assert "val_fraction must be in (0, 0.5) with schedule 'plateau'" in capsys.readouterr().err
     # a saved model's .json as --model-config trains its config again
     like = tmp_path / "like"
     main(["--data", str(toy.root), "--out", str(like), "--model-config", str(out / "model.json"),
