@@ -109,6 +109,8 @@ def test_snapshots_detected_together_give_each_state_s_boxes():
         np.testing.assert_array_equal(g.boxes, w.boxes)
         assert g.categories == w.categories
     assert renderer.visible_objects_of([]) == []
+    with pytest.raises(ValueError, match="snapshot 0 was taken by a renderer of another camera"):
+        renderer.visible_objects_of([DashcamRenderer(320, 180).snapshot(env)])
 
 
 def test_box_of_a_vehicle_ahead_is_its_projection():

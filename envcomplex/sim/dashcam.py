@@ -459,7 +459,15 @@ class DashcamRenderer:
     def visible_objects_of(self, snapshots: list[Snapshot]) -> list[Detection]:
         """``visible_objects`` of the states several :meth:`snapshot` calls kept, computed
         together: the same boxes as one call per state, at a fraction of the cost."""
-        return [self._visible(scene) for scene in self._scenes(list(snapshots), shaded=False)]
+        snapshots = list(snapshots)
+        for j, snap in enumerate(snapshots):
+            if snap.camera.config != self.camera_config:
+                raise ValueError(
+                    f"snapshot {j} was taken by a renderer of another camera "
+                    f"({snap.camera.config.width}x{snap.camera.config.height}) than this "
+                    f"{self.size[0]}x{self.size[1]} one"
+                )
+        return [self._visible(scene) for scene in self._scenes(snapshots, shaded=False)]
 
     def render_with_objects(
         self, env: object, objects: bool = True, objects_size: tuple[int, int] | None = None
@@ -576,10 +584,10 @@ class DashcamRenderer:
             if x1 <= x0 or y1 <= y0:
                 continue
             # the bounding rectangle of the pixels that still show object k
-            bx, by, bw, bh = cv2.boundingRect(cv2.compare(ids[y0:y1, x0:x1], k, cv2.CMP_EQ))
-            if bw == 0:
+            vx, vy, vw, vh = cv2.boundingRect(cv2.compare(ids[y0:y1, x0:x1], k, cv2.CMP_EQ))
+            if vw == 0:
                 continue  # fully occluded
-            box = [x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh]
+            box = [x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh]
             if box[2] - box[0] < min_box or box[3] - box[1] < min_box:
                 continue
             boxes.append(box)
