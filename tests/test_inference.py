@@ -1,23 +1,14 @@
-"""The numpy copy of ComplexityNet's transformers computes what the torch modules compute."""
+"""NumpyComplexityNet, the numpy copy of ComplexityNet, computes what the torch modules compute."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
+from test_model import SMALL  # the same small sizes as the model's own tests
 
 from envcomplex.inference import NumpyComplexityNet
 from envcomplex.model import ComplexityConfig, ComplexityNet
-
-SMALL = dict(
-    heatmap_size=(16, 32),
-    head_dim=16,
-    camera_layers=2,
-    dynamics_layers=2,
-    mlp_hidden=32,
-    branch_dim=24,
-    dynamics_conv_channels=8,
-)
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
