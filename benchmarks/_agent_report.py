@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import platform
 import subprocess
 import warnings
@@ -13,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from envcomplex.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from benchmarks._common import write_png
+from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.stats import bootstrap_ci, sign_flip_p_value
 
 METRICS = {  # key in an episode row -> (label, how a row gives the value)
@@ -90,12 +90,6 @@ def git_commit() -> str:
         return "unknown (not a git checkout)"
 
 
-def _png(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    return buffer.getvalue()
-
-
 def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Path) -> Path:
     """Training episode return against timesteps, mean over seeds per variant."""
     import matplotlib
@@ -132,9 +126,7 @@ def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Pa
     ax.set_title("Learning curves (mean over seeds; band: min-max)")
     ax.legend()
     fig.tight_layout()
-    data = _png(fig)
-    plt.close(fig)
-    return atomic_write_bytes(path, data)
+    return write_png(fig, path)
 
 
 def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
@@ -156,9 +148,7 @@ def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
         ax.tick_params(axis="x", rotation=20)
     fig.suptitle("Held-out evaluation (95 % hierarchical bootstrap intervals)")
     fig.tight_layout()
-    data = _png(fig)
-    plt.close(fig)
-    return atomic_write_bytes(path, data)
+    return write_png(fig, path)
 
 
 def _missing(value: float | None) -> bool:

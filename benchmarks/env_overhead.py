@@ -14,7 +14,10 @@ Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``. Also: the median reset 
 (``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
 simulated videos, the env simulates at 5 Hz, so this is its accuracy after that shift.
 
-    python -m benchmarks.env_overhead --json runs/env_overhead.json
+    python -m benchmarks.env_overhead --json runs/env_overhead.json --plot runs/env_overhead.png
+
+``--plot`` draws every round's mean step of each variant, so the spread between rounds (large
+on a shared machine) is seen beside the medians the ratios are taken of.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from benchmarks._common import finish, parser
+from benchmarks._common import finish, parser, write_png
 
 
 def _classifier(path: str | None):
@@ -40,6 +43,9 @@ def _classifier(path: str | None):
     if shipped.is_file():
         return ComplexityNet.from_pretrained(shipped), "sim"
     return ComplexityNet(ComplexityConfig()).eval(), "random-init (not shipped yet; timing only)"
+
+
+TARGETS = {"oracle": 1.3, "yolo": 2.0}  # the most step time of each, in base steps
 
 
 def time_steps(
@@ -76,6 +82,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median is kept)")
     p.add_argument("--classifier", default=None, help="ComplexityNet weights (default: shipped)")
     p.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    p.add_argument("--plot", type=Path, default=None, help="write a PNG of every round's step")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
 
@@ -136,7 +143,38 @@ def main(argv: list[str] | None = None) -> dict:
             figures[f"{name}_agreement"] = float(np.mean(pred == true))
             figures[f"{name}_agreement_within_1"] = float(np.mean(np.abs(pred - true) <= 1))
     finish(figures, args.json)
+    if args.plot is not None:
+        print(f"wrote {plot_rounds(figures, args.plot)}")
     return figures
+
+
+def plot_rounds(figures: dict, path: Path) -> Path:
+    """Each variant's mean step per round (dots) and the median round (bar), with the
+    ratios to the base step written over them and the targets' limits dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rounds = figures["rounds_ms"]
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
+    for x, (name, values) in enumerate(rounds.items()):
+        median = statistics.median(values)
+        ax.bar(x, median, color="#9ecae1", width=0.6)
+        ax.scatter(np.full(len(values), x), values, color="#08519c", s=12, zorder=3)
+        if name in TARGETS:  # where the target puts the median step, dashed
+            limit = TARGETS[name] * statistics.median(rounds["base"])
+            ax.hlines(limit, x - 0.35, x + 0.35, colors="#d62728", linestyles="dashed")
+        ratio = figures.get(f"ratio_{name}")
+        label = f"{median:.1f} ms" + (f"\nratio {ratio:.2f}" if ratio is not None else "")
+        ax.text(x, max(values) * 1.02, label, ha="center", va="bottom", fontsize=9)
+    ax.set_xticks(range(len(rounds)), [f"{n}" for n in rounds])
+    ax.set_ylabel("policy step [ms]")
+    top = max(max(max(v) for v in rounds.values()), 2.0 * statistics.median(rounds["base"]))
+    ax.set_ylim(0, top * 1.2)
+    ax.set_title(f"ComplexityHighway-v0 step against its base ({len(rounds['base'])} rounds)")
+    fig.tight_layout()
+    return write_png(fig, path)
 
 
 if __name__ == "__main__":
