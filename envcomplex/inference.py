@@ -3,8 +3,9 @@
 An environment step encodes its 2-3 new keyframes (the spatial CNN) and classifies one
 window (the two transformers, the dynamics CNN and the fusion head on 12 camera tokens and
 40 dynamics samples). At that size a torch op costs 5-10 us whatever it computes
-(dispatch, allocation) and a numpy op about 1 us, so the same arithmetic in numpy takes
-about half the time (``benchmarks.classifier_speed``, ``online_step_*``).
+(dispatch, allocation) and a numpy op about 1 us, so the same arithmetic takes less time
+in numpy: 1.2x less in a loop (``benchmarks.classifier_speed``, ``online_step_*``), about
+1.4x inside an env step, where highway-env leaves the caches cold between calls.
 :class:`NumpyComplexityNet` is that copy: it reads the weights of a
 :class:`~envcomplex.model.ComplexityNet` once and computes what its modules compute in eval
 mode, in float32, to about 1e-6 (``tests/test_inference.py`` compares the two for every

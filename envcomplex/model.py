@@ -574,8 +574,9 @@ class IncrementalEncoder:
     cache of the last ``n_keyframes`` tokens, and reruns the (cheap) transformers; the
     result equals :meth:`ComplexityNet.predict` on the full window, to float32 rounding:
     it runs as :class:`envcomplex.inference.NumpyComplexityNet`, a numpy copy of the
-    weights made here, about twice as fast as torch at batch 1 (a model trained further
-    afterwards needs a new encoder).
+    weights made here, faster than torch at batch 1 (1.2x in a loop, about 1.4x inside an
+    env step, where the caches are cold; a model trained further afterwards needs a new
+    encoder).
 
     Args:
         model: a ComplexityNet (put in eval mode).

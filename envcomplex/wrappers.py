@@ -24,8 +24,8 @@ the oracle's boxes of their snapshots in one pass (:meth:`OracleDetector.detect_
 or one batched detection of their frames, their heat maps, and one batched run of the
 classifier's spatial CNN on them only (the tokens of older keyframes are cached); then the
 transformers run once on the 12 cached tokens and the last ``window_s`` of dynamics,
-resampled to the model's rate (in numpy, :mod:`envcomplex.inference`: half the cost of
-torch's ops at this size). Batching gives the same result as one keyframe at a time.
+resampled to the model's rate (in numpy, :mod:`envcomplex.inference`, whose ops cost a
+fraction of torch's at this size). Batching gives the same result as one keyframe at a time.
 
 Keyframe timing: highway-fast-v0 simulates at only 5 Hz, so 3 Hz keyframes cannot fall on
 exact simulation steps; raising the simulation rate to 15 Hz would triple the cost of every
