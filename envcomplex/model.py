@@ -611,10 +611,7 @@ class IncrementalEncoder:
         )
 
     def _heat(self, heatmaps: Any, name: str, ndim: int) -> np.ndarray:
-        heat = heatmaps.detach().numpy() if isinstance(heatmaps, torch.Tensor) else heatmaps
-        if not isinstance(heat, np.ndarray):
-            raise TypeError(f"{name} must be a numpy array or a torch tensor, got {type(heat)}")
-        heat = np.asarray(heat, np.float32)
+        heat = _as_tensor(heatmaps, name).detach().numpy()  # float32
         size = self.model.config.heatmap_size
         if heat.ndim not in (ndim, 3) or tuple(heat.shape[-2:]) != size:
             want = f"{size} or (B, *that)" if ndim == 2 else f"(K, *{size})"
