@@ -252,7 +252,8 @@ def report_markdown(report: dict, per_fold: dict, pooled: dict) -> str:
     return "\n".join(parts) + "\n"
 
 
-def main(argv: list[str] | None = None) -> dict:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``evaluate`` command's arguments."""
     p = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
@@ -269,6 +270,11 @@ def main(argv: list[str] | None = None) -> dict:
         "--workers", type=int, default=1, help="training runs at a time, in spawned processes"
     )
     add_train_arguments(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = build_parser()
     args, store = parse_with_store(p, argv)
     if args.workers < 1:
         p.error(f"--workers must be >= 1, got {args.workers}")
@@ -287,4 +293,4 @@ def main(argv: list[str] | None = None) -> dict:
 if __name__ == "__main__":
     main()
 
-__all__ = ["evaluate", "main", "report_markdown", "summarise", "summary_markdown"]
+__all__ = ["build_parser", "evaluate", "main", "report_markdown", "summarise", "summary_markdown"]

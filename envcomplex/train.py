@@ -619,14 +619,18 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The TrainConfig that the flags of :func:`add_train_arguments` describe."""
+    return TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
+
+
 def configs_from_args(
     args: argparse.Namespace, store: SampleStore
 ) -> tuple[ComplexityConfig, TrainConfig]:
     """The model and training configs the parsed flags describe."""
     overrides = model_overrides(args.model_config) if args.model_config else {}
     overrides.setdefault("branches", args.branches)
-    tc = TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
-    return model_config_for(store, **overrides), tc
+    return model_config_for(store, **overrides), train_config_from_args(args)
 
 
 def write_report(report, out_dir: Path, stem: str, title: str) -> None:
@@ -643,7 +647,7 @@ def parse_with_store(
     before any data is read), apply ``--threads`` and open ``--data``."""
     args = parser.parse_args(argv)
     try:
-        TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
+        train_config_from_args(args)
     except ValueError as e:
         parser.error(str(e))
     if args.threads:
@@ -652,7 +656,8 @@ def parse_with_store(
     return args, SampleStore(args.data)
 
 
-def main(argv: list[str] | None = None) -> FitResult:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``train`` command's arguments."""
     p = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
@@ -660,7 +665,11 @@ def main(argv: list[str] | None = None) -> FitResult:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
     add_train_arguments(p)
-    args, store = parse_with_store(p, argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> FitResult:
+    args, store = parse_with_store(build_parser(), argv)
     model_config, tc = configs_from_args(args, store)
     train_idx, val_idx = validation_split(store, np.arange(len(store)), tc, tc.seed)
     print(
@@ -691,6 +700,7 @@ __all__ = [
     "TrainConfig",
     "WeightAverage",
     "add_train_arguments",
+    "build_parser",
     "class_weights",
     "configs_from_args",
     "fit",
@@ -700,6 +710,7 @@ __all__ = [
     "model_config_for",
     "model_overrides",
     "predict_indices",
+    "train_config_from_args",
     "validation_split",
     "write_report",
 ]

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
-from dataclasses import fields
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import envs  # noqa: F401
+from envcomplex import evaluate, train
 from envcomplex.model import WEIGHTS_DIR, ComplexityConfig, ComplexityNet
 from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, FEATURE_NAMES
-from envcomplex.train import TrainConfig, add_train_arguments, model_overrides
+from envcomplex.train import TrainConfig, train_config_from_args
 
 META = WEIGHTS_DIR / "complexity-sim.json"
 
@@ -36,24 +35,16 @@ def test_complexity_sim_says_what_it_is_and_how_it_was_made() -> None:
     )
 
 
-@pytest.mark.parametrize("step", ["envcomplex.evaluate", "envcomplex.train"])
-def test_complexity_sim_commands_give_the_shipped_configs(step: str) -> None:
-    """The documented evaluate and train commands, parsed as the commands parse them, ask
-    for the very training config and network config that the weights were made with."""
+@pytest.mark.parametrize("command", [evaluate, train], ids=["evaluate", "train"])
+def test_complexity_sim_commands_give_the_shipped_configs(command) -> None:
+    """The documented evaluate and train commands, parsed by the commands' own parsers, ask
+    for the training config the weights were made with, and take the network config from
+    the shipped file itself."""
     meta = json.loads(META.read_text())
-    (command,) = [c for c in meta["commands"] if f"-m {step} " in c]
-    argv = shlex.split(command)[3:]
-    parser = argparse.ArgumentParser(exit_on_error=False)
-    for flag in ("--data", "--out", "--folds", "--workers"):
-        parser.add_argument(flag)
-    add_train_arguments(parser)
-    args, unknown = parser.parse_known_args(argv)
-    assert unknown == []
-    tc = TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
-    assert tc == TrainConfig.from_dict(meta["train_config"])
-    config = ComplexityConfig.from_dict(meta["config"])
-    overrides = model_overrides(args.model_config)
-    assert {k: getattr(config, k) for k in overrides} == overrides
+    (line,) = [c for c in meta["commands"] if f"-m {command.__name__} " in c]
+    args = command.build_parser().parse_args(shlex.split(line)[3:])
+    assert train_config_from_args(args) == TrainConfig.from_dict(meta["train_config"])
+    assert args.model_config == META.relative_to(WEIGHTS_DIR.parents[1])
 
 
 def test_complexity_highway_uses_the_shipped_classifier_by_default(one_thread) -> None:
