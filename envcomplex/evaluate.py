@@ -95,7 +95,7 @@ def summary_markdown(summary: dict) -> str:
 def _fit_in_worker(task: tuple) -> str:
     """One training run of ``--workers``, in a spawned process; the main process then
     finds it finished in its folder."""
-    root, train_idx, val_idx, model_config, train_config, folder, resume, threads = task
+    root, train_idx, val_idx, model_config, train_config, folder, resume, threads, init = task
     torch.set_num_threads(threads)
     fit(
         SampleStore(root),
@@ -106,6 +106,7 @@ def _fit_in_worker(task: tuple) -> str:
         folder,
         resume=resume,
         progress=False,
+        init=init,
     )
     return str(folder)
 
@@ -114,8 +115,9 @@ def _train_in_workers(store: SampleStore, runs: list[tuple], args, tc: TrainConf
     """Train ``runs`` (train, val, config, folder) in ``args.workers`` processes; returns
     the torch threads each used."""
     threads = max(1, torch.get_num_threads() // args.workers)
+    init = getattr(args, "init", None)
     tasks = [
-        (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), args.resume, threads)
+        (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), args.resume, threads, init)
         for t, v, c, f in runs
     ]
     context = multiprocessing.get_context("spawn")
@@ -173,6 +175,7 @@ def evaluate(
                 fold_dir / variant,
                 resume=args.resume or workers > 1,
                 progress=workers == 1,
+                init=getattr(args, "init", None),
             )
             predictions[ABLATIONS[variant]][test_idx] = predict_indices(
                 result.model, store, test_idx
@@ -278,6 +281,12 @@ def main(argv: list[str] | None = None) -> dict:
     args, store = parse_with_store(p, argv)
     if args.workers < 1:
         p.error(f"--workers must be >= 1, got {args.workers}")
+    if args.init and args.ablations:
+        p.error("--init trains the weights' own branches: drop --ablations")
+    try:
+        configs_from_args(args, store)
+    except (ValueError, FileNotFoundError) as e:
+        p.error(str(e))
     store.verify()
     report = evaluate(store, args, args.out)
     if report["box_counts_estimated_from_heat"]:

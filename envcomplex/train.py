@@ -14,7 +14,8 @@ under ``tb/``. ``--schedule cosine`` trains exactly ``--epochs`` epochs with the
 rate falling as a half cosine and keeps the last epoch; with ``--val-fraction 0`` it trains
 on every video of the store (no validation, no val report). Optional: ``--ema`` validates
 and keeps a moving average of the weights (checkpointed with them), ``--mirror`` mirrors a
-share of the clips left-right each epoch.
+share of the clips left-right each epoch; ``--init complexity-sim`` (or a ``.safetensors``
+path) fine-tunes saved weights, whose network config it then takes.
 A checkpoint made before a setting existed resumes as if it had that setting's default.
 """
 
@@ -301,6 +302,29 @@ def model_overrides(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
+def init_config(init: str | os.PathLike[str], store: SampleStore) -> ComplexityConfig:
+    """The network config of the saved weights ``init`` (a bare name resolves as
+    :meth:`ComplexityNet.from_pretrained` does), checked against the store's input shapes.
+
+    Raises:
+        ValueError: the weights are unreadable, or their heat-map, dynamics or class sizes
+            differ from the store's (both are named).
+        FileNotFoundError: ``init`` names no saved weights.
+    """
+    config = ComplexityNet.from_pretrained(init).config
+    store_shapes = model_config_for(store)
+    differ = [
+        f"{name} {getattr(config, name)!r} (store: {getattr(store_shapes, name)!r})"
+        for name in _STORE_SHAPED
+        if getattr(config, name) != getattr(store_shapes, name)
+    ]
+    if differ:
+        raise ValueError(
+            f"--init {init}: the weights do not fit the store {store.root}: " + ", ".join(differ)
+        )
+    return config
+
+
 def model_config_for(store: SampleStore, **overrides: Any) -> ComplexityConfig:
     """A ComplexityConfig whose input shapes are the store's, plus ``overrides``."""
     k, h, w = store.spec.heatmap_shape
@@ -415,8 +439,13 @@ def fit(
     out_dir: str | os.PathLike[str],
     resume: bool = False,
     progress: bool = True,
+    init: str | os.PathLike[str] | None = None,
 ) -> FitResult:
     """Train on ``train_idx``, early-stop on ``val_idx``, checkpoint under ``out_dir``.
+
+    ``init`` (saved weights, see :func:`init_config`) starts the network from those
+    weights, their input normalisation included, instead of from random ones; its config
+    must be ``model_config``.
 
     With ``schedule="cosine"`` every epoch is trained and the last is kept; ``val_idx`` is
     then only monitored, and may be empty.
@@ -450,6 +479,8 @@ def fit(
             if k not in (("patience",) if cosine else ("epochs", "patience"))
         },
     }
+    if init is not None:
+        identity["init"] = str(init)
     seed_everything(tc.seed)
     model = ComplexityNet(model_config)
     optimizer = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
@@ -475,7 +506,15 @@ def fit(
                 )
         log.info("resuming %s after epoch %d", out_dir, state["epoch"])
     else:
-        model.set_normalization(*input_statistics(store, train_idx))
+        if init is None:
+            model.set_normalization(*input_statistics(store, train_idx))
+        else:
+            pretrained = ComplexityNet.from_pretrained(init)
+            if pretrained.config != model_config:
+                raise ValueError(
+                    f"init {init}: its config {pretrained.config} is not {model_config}"
+                )
+            model.load_state_dict(pretrained.state_dict())
         best_state = {k: v.clone() for k, v in model.state_dict().items()}
         average_state = None
         state = {
@@ -615,6 +654,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "(e.g. envcomplex/weights/complexity-sim.json) to train its config",
     )
     parser.add_argument(
+        "--init",
+        default=None,
+        metavar="NAME|PATH",
+        help="start from saved weights (a bare name like complexity-sim is one shipped in "
+        "envcomplex/weights, or a .safetensors path) and their network config; default: "
+        "random weights",
+    )
+    parser.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default: all)"
     )
 
@@ -627,7 +674,20 @@ def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
 def configs_from_args(
     args: argparse.Namespace, store: SampleStore
 ) -> tuple[ComplexityConfig, TrainConfig]:
-    """The model and training configs the parsed flags describe."""
+    """The model and training configs the parsed flags describe (with ``--init``, the
+    network config is that of the saved weights).
+
+    Raises:
+        ValueError: ``--init`` with ``--model-config`` or ``--branches``, or weights that do
+            not fit the store (:func:`init_config`).
+    """
+    if getattr(args, "init", None):
+        if args.model_config or args.branches != "both":
+            raise ValueError(
+                "--init takes the network config from the weights: drop "
+                "--model-config and --branches"
+            )
+        return init_config(args.init, store), train_config_from_args(args)
     overrides = model_overrides(args.model_config) if args.model_config else {}
     overrides.setdefault("branches", args.branches)
     return model_config_for(store, **overrides), train_config_from_args(args)
@@ -669,14 +729,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> FitResult:
-    args, store = parse_with_store(build_parser(), argv)
-    model_config, tc = configs_from_args(args, store)
+    parser = build_parser()
+    args, store = parse_with_store(parser, argv)
+    try:
+        model_config, tc = configs_from_args(args, store)
+    except (ValueError, FileNotFoundError) as e:
+        parser.error(str(e))
     train_idx, val_idx = validation_split(store, np.arange(len(store)), tc, tc.seed)
     print(
         f"{len(train_idx)} training and {len(val_idx)} validation samples "
         f"({len(set(store.groups[val_idx]))} held-out videos), {torch.get_num_threads()} threads"
     )
-    result = fit(store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume)
+    result = fit(
+        store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume, init=args.init
+    )
     if len(val_idx) == 0:
         print(f"trained {tc.epochs} epochs on every video (no validation); wrote {args.out}")
         return result
@@ -704,6 +770,7 @@ __all__ = [
     "class_weights",
     "configs_from_args",
     "fit",
+    "init_config",
     "input_statistics",
     "iterate_batches",
     "mirror",

@@ -359,3 +359,42 @@ def test_bf16_autocast_trains_close_to_float32(toy, tmp_path) -> None:
         for bf16 in (False, True)
     ]
     assert runs[1]["train_loss"] == pytest.approx(runs[0]["train_loss"], rel=0.05)
+
+
+def test_init_starts_from_saved_weights_and_takes_their_config(toy, tmp_path, capsys) -> None:
+    cfg = tmp_path / "small.json"
+    cfg.write_text(json.dumps(SMALL))
+    base = ["--data", str(toy.root), "--epochs", "1", "--schedule", "cosine"]
+    main([*base, "--out", str(tmp_path / "first"), "--model-config", str(cfg)])
+    saved = tmp_path / "first" / "model.safetensors"
+    # a learning rate too small to move them: the weights stay the saved ones
+    tuned = tmp_path / "tuned"
+    main([*base, "--out", str(tuned), "--init", str(saved), "--lr", "1e-12", "--seed", "3"])
+    before, after = _weights(saved), _weights(tuned / "model.safetensors")
+    assert before.keys() == after.keys()
+    for name in before:
+        torch.testing.assert_close(after[name], before[name], atol=1e-6, rtol=0, msg=name)
+    config = json.loads((tuned / "model.json").read_text())["config"]
+    assert config == json.loads((tmp_path / "first" / "model.json").read_text())["config"]
+    fresh = tmp_path / "fresh"  # the same run from random weights ends elsewhere
+    main([*base, "--out", str(fresh), "--model-config", str(cfg), "--lr", "1e-12", "--seed", "3"])
+    assert any(
+        not torch.allclose(_weights(fresh / "model.safetensors")[k], before[k]) for k in before
+    )
+
+
+def test_init_with_other_shapes_or_flags_is_a_usage_error(toy, tmp_path, capsys) -> None:
+    base = ["--data", str(toy.root), "--out", str(tmp_path / "out"), "--epochs", "1"]
+    with pytest.raises(SystemExit) as caught:  # a bare name: the shipped weights, 72x128
+        main([*base, "--init", "complexity-sim"])
+    assert caught.value.code == 2
+    err = capsys.readouterr().err
+    assert "--init complexity-sim" in err
+    assert "heatmap_size (72, 128) (store: (16, 32))" in err
+    with pytest.raises(SystemExit):
+        main([*base, "--init", "no-such-weights"])
+    assert "no-such-weights.safetensors is missing" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*base, "--init", "complexity-sim", "--branches", "camera"])
+    assert "drop --model-config and --branches" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
