@@ -32,8 +32,8 @@ import numpy as np
 import torch
 
 from benchmarks._common import finish, parser, time_ms
-from envcomplex.inference import NumpyComplexityNet
-from envcomplex.model import ComplexityConfig, ComplexityNet, IncrementalEncoder
+from envcomplex.inference import IncrementalEncoder, NumpyComplexityNet
+from envcomplex.model import ComplexityConfig, ComplexityNet
 from envcomplex.train import model_overrides
 
 

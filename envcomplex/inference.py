@@ -1,32 +1,30 @@
-"""ComplexityNet's forward pass in numpy, for online classification at batch 1.
+"""Online classification: ComplexityNet's eval forward in numpy, and the keyframe stream on it.
 
-An environment step encodes its 2-3 new keyframes (the spatial CNN) and classifies one
-window (the two transformers, the dynamics CNN and the fusion head on 12 camera tokens and
-40 dynamics samples). At that size a torch op costs 5-10 us whatever it computes
-(dispatch, allocation) and a numpy op about 1 us, so the same arithmetic takes less time
-in numpy: 1.2x less in a loop (``benchmarks.classifier_speed``, ``online_step_*``), about
-1.4x inside an env step, where highway-env leaves the caches cold between calls.
-:class:`NumpyComplexityNet` is that copy: it reads the weights of a
-:class:`~envcomplex.model.ComplexityNet` once and computes what its modules compute in eval
-mode, in float32, to about 1e-6 (``tests/test_inference.py`` compares the two for every
-configuration option). The one op left to torch is the spatial CNN's 5x5 convolution,
-which oneDNN does faster than numpy can. :class:`~envcomplex.model.IncrementalEncoder`
-runs on it; training never does.
+:class:`IncrementalEncoder` classifies a stream of keyframes, running the spatial CNN on
+each new keyframe once and the transformers on the cached window; its result equals
+:meth:`ComplexityNet.predict <envcomplex.model.ComplexityNet.predict>` on the full window::
 
-The weights are copied when it is built: a model trained further afterwards needs a new one.
+    online = IncrementalEncoder(ComplexityNet.from_pretrained("sim"))
+    probs = online.push(heatmap, dynamics_window)  # None until 12 keyframes have arrived
+
+It runs on :class:`NumpyComplexityNet`, a numpy copy of a ComplexityNet's weights that
+computes what the torch modules compute in eval mode, in float32, to about 1e-6: at batch 1
+a numpy op costs about 1 us where a torch op costs 5-10, so the same arithmetic is 1.2x
+faster in a loop and about 1.4x inside an env step (docs/classifier.md, "Online use").
+The 5x5 convolution stays in torch (oneDNN is faster). The weights are copied when it is
+built: a model trained further afterwards needs a new one.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 import torch
 from scipy.special import erf
 from torch import nn
 
-if TYPE_CHECKING:
-    from envcomplex.model import Block, CameraBranch, ComplexityNet, TemporalEncoder
+from envcomplex.model import Block, CameraBranch, ComplexityNet, TemporalEncoder, as_tensor
 
 _HALF = np.float32(0.5)
 _SQRT_HALF = np.float32(2.0**-0.5)
@@ -241,4 +239,117 @@ class NumpyComplexityNet:
         return e / e.sum(-1, keepdims=True)
 
 
-__all__ = ["NumpyComplexityNet"]
+# ---------------------------------------------------------------------------------------
+# Online use
+
+
+class IncrementalEncoder:
+    """Classify a stream of keyframes, encoding each new keyframe once.
+
+    Each :meth:`push` runs the spatial CNN on the new keyframe only, appends its token to a
+    cache of the last ``n_keyframes`` tokens, and reruns the (cheap) transformers; the
+    result equals :meth:`ComplexityNet.predict` on the full window, to float32 rounding:
+    it runs as :class:`NumpyComplexityNet`, a numpy copy of the
+    weights made here, faster than torch at batch 1 (1.2x in a loop, about 1.4x inside an
+    env step, where the caches are cold; a model trained further afterwards needs a new
+    encoder).
+
+    Args:
+        model: a ComplexityNet (put in eval mode).
+        pad_with_first: before the window is full, fill it with copies of the first
+            keyframe (as if the scene had been still) instead of returning None.
+
+    Example:
+        >>> from envcomplex.model import ComplexityConfig, ComplexityNet
+        >>> net = ComplexityNet(ComplexityConfig(heatmap_size=(36, 64)))
+        >>> enc = IncrementalEncoder(net, pad_with_first=True)
+        >>> enc.push(np.zeros((36, 64), np.float32), np.zeros((40, 4), np.float32)).shape
+        (5,)
+    """
+
+    def __init__(self, model: ComplexityNet, pad_with_first: bool = False) -> None:
+        self.model = model.eval()
+        self.pad_with_first = pad_with_first
+        self.network = NumpyComplexityNet(self.model)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the cached keyframes (a new episode or video)."""
+        self._tokens: np.ndarray | None = None  # (B, n_keyframes, d_model)
+        self.n_seen = 0
+
+    @property
+    def ready(self) -> bool:
+        """True once a full window of keyframes has been pushed (or padding is on)."""
+        return self.n_seen >= self.model.config.n_keyframes or (
+            self.pad_with_first and self.n_seen > 0
+        )
+
+    def _heat(self, heatmaps: Any, name: str, ndim: int) -> np.ndarray:
+        heat = as_tensor(heatmaps, name).detach().numpy()  # float32
+        size = self.model.config.heatmap_size
+        if heat.ndim not in (ndim, 3) or tuple(heat.shape[-2:]) != size:
+            want = f"{size} or (B, *that)" if ndim == 2 else f"(K, *{size})"
+            raise ValueError(f"{name} must be {want}, got {tuple(heat.shape)}")
+        return heat
+
+    def add(self, heatmap: Any) -> None:
+        """Encode one new keyframe ``(H, W)`` (or ``(B, H, W)``) into the cache: the spatial
+        CNN runs on it alone, and the oldest of the ``n_keyframes`` tokens is dropped."""
+        heat = self._heat(heatmap, "heatmap", 2)
+        if heat.ndim == 2:
+            heat = heat[None]
+        if self.model.camera is not None:
+            token = self.network.frame_tokens(heat)[:, None]  # (B, 1, C)
+            if self._tokens is None or len(self._tokens) != len(token):
+                self._tokens = np.repeat(token, self.model.config.n_keyframes, axis=1)
+                self.n_seen = 0
+            else:
+                self._tokens = np.concatenate([self._tokens[:, 1:], token], axis=1)
+        self.n_seen += 1
+
+    def classify(self, dynamics: Any) -> np.ndarray:
+        """Probabilities ``(5,)`` (or ``(B, 5)``) of the cached keyframes with the dynamics
+        window ``(T, 4)`` (or ``(B, T, 4)``); the transformers run, no CNN on keyframes."""
+        config = self.model.config
+        if not self.ready:
+            raise RuntimeError(
+                f"{self.n_seen} of {config.n_keyframes} keyframes added and padding is off"
+            )
+        dyn = as_tensor(dynamics, "dynamics").numpy()
+        single = dyn.ndim == 2
+        if single:
+            dyn = dyn[None]
+        batch = len(self._tokens) if self._tokens is not None else len(dyn)
+        want_dyn = (batch, config.dynamics_steps, config.dynamics_channels)
+        if tuple(dyn.shape) != want_dyn:
+            raise ValueError(
+                f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
+                f"heatmap's B, got {tuple(dynamics.shape)}"
+            )
+        probs = self.network.classify(self._tokens, dyn)  # (B, n_classes)
+        return probs[0] if single else probs
+
+    def extend(self, heatmaps: Any) -> None:
+        """Encode ``K`` consecutive keyframes ``(K, H, W)`` of one stream, oldest first: the
+        same cache as ``K`` calls of :meth:`add`, with the CNN run once on a batch of ``K``."""
+        heat = self._heat(heatmaps, "heatmaps", 3)
+        if len(heat) == 0:
+            return
+        n_keyframes = self.model.config.n_keyframes
+        if self.model.camera is not None:
+            tokens = self.network.frame_tokens(heat)[None]  # (1, K, C)
+            if self._tokens is None or len(self._tokens) != 1:
+                self._tokens = np.repeat(tokens[:, :1], n_keyframes, axis=1)
+                self.n_seen = 0
+            self._tokens = np.concatenate([self._tokens, tokens], axis=1)[:, -n_keyframes:]
+        self.n_seen += len(heat)
+
+    def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:
+        """:meth:`add` a keyframe, then :meth:`classify` with the latest dynamics window;
+        None while the window is not yet full (and padding is off)."""
+        self.add(heatmap)
+        return self.classify(dynamics) if self.ready else None
+
+
+__all__ = ["IncrementalEncoder", "NumpyComplexityNet"]

@@ -1,71 +1,21 @@
 """ComplexityNet: the attention-based complexity classifier of the paper (Section III), in one file.
 
-Read top to bottom: the config, the camera branch (an inception-style CNN with a residual
-path per keyframe, then a 6-layer transformer over the 12 keyframes), the vehicle-dynamics
-branch (a 1D CNN over ``[a_x, v, a_y, yaw_rate]``, then a transformer), the fusion head,
-and the incremental encoder for online use.
+Read top to bottom: :class:`ComplexityConfig` (every size, the paper's by default),
+:class:`Standardize` (input statistics saved with the weights), :class:`Attention`,
+:class:`MLP`, :class:`Block` and :class:`TemporalEncoder` (the transformer),
+:class:`InceptionResidual` (the parallel 3x1 / 1x3 / 3x3 / 5x5 convolutions as one masked
+5x5 with a residual path), :class:`CameraBranch` (heat maps of 12 keyframes -> 200-d),
+:class:`DynamicsBranch` (``[a_x, v, a_y, yaw_rate]`` -> 200-d) and :class:`ComplexityNet`
+(fusion to 5 logits; ``save_pretrained`` / ``from_pretrained``; ``predict``).
 
-Deviations from the paper, and why (the paper leaves most sizes open; where it gives one,
-it is kept):
+Use::
 
-* **Downsampling first.** The paper gives the spatial extractor's output (1 x 32 x 18) but
-  not where it downsamples. The 128 x 72 heat map is average-pooled 4x to 32 x 18 first and
-  the parallel convolutions run at that size (``input_pool=4, output_pool=1``). Heat maps
-  are smooth sums of box-shaped bumps, so little is lost, and convolving at full size is
-  what made a direct transcription slow (``benchmarks.classifier_speed`` times it as
-  ``direct_train_samples_per_s``: ``input_pool=1, output_pool=4``).
-* **Parallel convolutions as one masked 5x5 convolution.** The 3x1, 1x3, 3x3 and 5x5 kernels
-  are four groups of output channels of one 5x5 convolution whose weights outside each
-  group's kernel are held at zero (a fixed mask): exactly four "same"-padded convolutions in
-  parallel, in one call. 4 channels per kernel (``branch_channels``; not in the paper).
-  ReLU after them, no batch norm (the input is standardised; batch norm cost 30 % of a step).
-* **Residual path.** The paper names a residual module without its wiring: the input is
-  added to the 1x1 merge of the four branches (a weighted channel sum, the same function as
-  a 1x1 convolution to one channel, 2x faster on CPU), so the block learns a correction of
-  the heat map itself; its 1 x 18 x 32 output is flattened and linearly embedded per keyframe.
-* **Attention.** Single-head attention with head dimension 64, scaled by 1/8 as in Eq. (1)
-  (``scaled_dot_product_attention`` with ``scale=1/8``); model width 64, since Eq. (1) is
-  single-head (``n_heads`` can raise it).
-* **Positions.** The paper says the keyframes are "sorted based on timestep" but names no
-  positional encoding; without one self-attention cannot see the order, so both branches
-  add a learned positional embedding.
-* **Normalisation.** "Add & norm" after each sub-layer (post-norm), as the paper describes.
-  The 6th layer's 3-layer MLP maps to 200 dimensions and its residual goes through a linear
-  projection to match; the 12 tokens are averaged into the 200-d branch output.
-  ``norm_first`` makes the layers pre-norm instead (x + attn(norm(x))), with one norm of
-  the tokens' mean at the end: the residual stream then carries quantities such as the
-  share of the image covered unnormalised from the embedding to the mean.
-* **Keyframe deltas** (``keyframe_deltas``, not in the paper). Each keyframe token gets a
-  learned linear map of its change since the keyframe before added (zero for the first of
-  the window). The embedding is linear, so the change of a token is the embedding of the
-  change of the heat map: traffic closing in, which makes a scene complex, reaches the
-  transformer as a quantity of its own instead of a difference it must learn to take
-  between two attended positions.
-* **Patch stem** (``stem_channels``, not in the paper). The 4x average pooling keeps a
-  patch's sum but not where in the 20x20 pixels it lies, which is what tells a far car's
-  height (a car under 1/36 of the image height counts in proportion to it). A learned
-  linear map of each 4x4 patch's 16 cells to ``stem_channels`` features (the same function
-  as a 4x4 convolution of stride 4, which made a training step 5x slower as oneDNN's
-  convolution) goes into the parallel convolutions beside the pooled map; the residual
-  path stays the pooled map. With 4 channels the network trains at half the speed (202
-  against 402 samples/s on one thread, ``benchmarks.classifier_speed``) and takes about
-  0.4 ms more a policy step of the env.
-* These three options are off by default (the paper's network) and on in the shipped
-  simulator classifier (README, "The shipped classifier", has the measurements).
-* **Dynamics branch.** The paper calls it "similar" to the camera branch without sizes:
-  three 1D convolutions (kernel 5; strides 1, 2, 2, so 40 steps at 10 Hz become 10 tokens
-  of 0.4 s) and ``dynamics_layers`` = 2 transformer layers built like the camera's (the
-  paper's 6 layers are for the camera branch; 2 halve the online latency of this branch).
-* **Fusion.** Concatenation of the two 200-d outputs, then a 2-layer MLP to 5 logits (the
-  paper says only that the outputs are "fused together"). ``branches`` selects camera,
-  dynamics or both, for the ablation.
-* **Regularisation.** Dropout 0.1 once per layer (after the feed-forward) and in the head;
-  the paper gives none.
-* **Input normalisation.** Heat maps are standardised by one mean and std shared by all
-  keyframes (a keyframe moves through every position of the window, so per-position
-  statistics would break the incremental encoder), dynamics by one per column. They are
-  buffers saved with the weights, set from the training split (:meth:`set_normalization`),
-  and applied inside ``forward``, so callers always pass raw heat maps and dynamics.
+    net = ComplexityNet.from_pretrained("sim")  # or a .safetensors path (config JSON beside it)
+    probs = net.predict(heatmaps, dynamics)  # (12, 72, 128), (40, 4) -> (5,)
+
+Callers pass raw heat maps and dynamics: the normalisation is inside ``forward``. For a
+stream of keyframes use :class:`envcomplex.inference.IncrementalEncoder`. Where the network
+departs from the paper, and why: docs/classifier.md ("Deviations from the paper").
 """
 
 from __future__ import annotations
@@ -384,7 +334,8 @@ class DynamicsBranch(nn.Module):
 # The network
 
 
-def _as_tensor(x: Any, name: str) -> torch.Tensor:
+def as_tensor(x: Any, name: str) -> torch.Tensor:
+    """``x`` (a numpy array or a torch tensor) as float32; a TypeError naming ``name`` if not."""
     if isinstance(x, torch.Tensor):
         return x.float()
     if isinstance(x, np.ndarray):
@@ -491,7 +442,7 @@ class ComplexityNet(nn.Module):
     @torch.inference_mode()
     def predict(self, heatmaps: Any, dynamics: Any) -> np.ndarray:
         """Class probabilities ``(B, 5)`` (or ``(5,)`` for one unbatched sample), eval mode."""
-        heat, dyn = _as_tensor(heatmaps, "heatmaps"), _as_tensor(dynamics, "dynamics")
+        heat, dyn = as_tensor(heatmaps, "heatmaps"), as_tensor(dynamics, "dynamics")
         single = heat.ndim == 3
         if single:
             heat, dyn = heat.unsqueeze(0), dyn.unsqueeze(0)
@@ -563,118 +514,4 @@ class ComplexityNet(nn.Module):
         return model.eval()
 
 
-# ---------------------------------------------------------------------------------------
-# Online use
-
-
-class IncrementalEncoder:
-    """Classify a stream of keyframes, encoding each new keyframe once.
-
-    Each :meth:`push` runs the spatial CNN on the new keyframe only, appends its token to a
-    cache of the last ``n_keyframes`` tokens, and reruns the (cheap) transformers; the
-    result equals :meth:`ComplexityNet.predict` on the full window, to float32 rounding:
-    it runs as :class:`envcomplex.inference.NumpyComplexityNet`, a numpy copy of the
-    weights made here, faster than torch at batch 1 (1.2x in a loop, about 1.4x inside an
-    env step, where the caches are cold; a model trained further afterwards needs a new
-    encoder).
-
-    Args:
-        model: a ComplexityNet (put in eval mode).
-        pad_with_first: before the window is full, fill it with copies of the first
-            keyframe (as if the scene had been still) instead of returning None.
-
-    Example:
-        >>> net = ComplexityNet(ComplexityConfig(heatmap_size=(36, 64)))
-        >>> enc = IncrementalEncoder(net, pad_with_first=True)
-        >>> enc.push(np.zeros((36, 64), np.float32), np.zeros((40, 4), np.float32)).shape
-        (5,)
-    """
-
-    def __init__(self, model: ComplexityNet, pad_with_first: bool = False) -> None:
-        from envcomplex.inference import NumpyComplexityNet  # it reads this module's layers
-
-        self.model = model.eval()
-        self.pad_with_first = pad_with_first
-        self.network = NumpyComplexityNet(self.model)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the cached keyframes (a new episode or video)."""
-        self._tokens: np.ndarray | None = None  # (B, n_keyframes, d_model)
-        self.n_seen = 0
-
-    @property
-    def ready(self) -> bool:
-        """True once a full window of keyframes has been pushed (or padding is on)."""
-        return self.n_seen >= self.model.config.n_keyframes or (
-            self.pad_with_first and self.n_seen > 0
-        )
-
-    def _heat(self, heatmaps: Any, name: str, ndim: int) -> np.ndarray:
-        heat = _as_tensor(heatmaps, name).detach().numpy()  # float32
-        size = self.model.config.heatmap_size
-        if heat.ndim not in (ndim, 3) or tuple(heat.shape[-2:]) != size:
-            want = f"{size} or (B, *that)" if ndim == 2 else f"(K, *{size})"
-            raise ValueError(f"{name} must be {want}, got {tuple(heat.shape)}")
-        return heat
-
-    def add(self, heatmap: Any) -> None:
-        """Encode one new keyframe ``(H, W)`` (or ``(B, H, W)``) into the cache: the spatial
-        CNN runs on it alone, and the oldest of the ``n_keyframes`` tokens is dropped."""
-        heat = self._heat(heatmap, "heatmap", 2)
-        if heat.ndim == 2:
-            heat = heat[None]
-        if self.model.camera is not None:
-            token = self.network.frame_tokens(heat)[:, None]  # (B, 1, C)
-            if self._tokens is None or len(self._tokens) != len(token):
-                self._tokens = np.repeat(token, self.model.config.n_keyframes, axis=1)
-                self.n_seen = 0
-            else:
-                self._tokens = np.concatenate([self._tokens[:, 1:], token], axis=1)
-        self.n_seen += 1
-
-    def classify(self, dynamics: Any) -> np.ndarray:
-        """Probabilities ``(5,)`` (or ``(B, 5)``) of the cached keyframes with the dynamics
-        window ``(T, 4)`` (or ``(B, T, 4)``); the transformers run, no CNN on keyframes."""
-        config = self.model.config
-        if not self.ready:
-            raise RuntimeError(
-                f"{self.n_seen} of {config.n_keyframes} keyframes added and padding is off"
-            )
-        dyn = _as_tensor(dynamics, "dynamics").numpy()
-        single = dyn.ndim == 2
-        if single:
-            dyn = dyn[None]
-        batch = len(self._tokens) if self._tokens is not None else len(dyn)
-        want_dyn = (batch, config.dynamics_steps, config.dynamics_channels)
-        if tuple(dyn.shape) != want_dyn:
-            raise ValueError(
-                f"dynamics must be {want_dyn[1:]} or (B, *that) with the "
-                f"heatmap's B, got {tuple(dynamics.shape)}"
-            )
-        probs = self.network.classify(self._tokens, dyn)  # (B, n_classes)
-        return probs[0] if single else probs
-
-    def extend(self, heatmaps: Any) -> None:
-        """Encode ``K`` consecutive keyframes ``(K, H, W)`` of one stream, oldest first: the
-        same cache as ``K`` calls of :meth:`add`, with the CNN run once on a batch of ``K``."""
-        heat = self._heat(heatmaps, "heatmaps", 3)
-        if len(heat) == 0:
-            return
-        n_keyframes = self.model.config.n_keyframes
-        if self.model.camera is not None:
-            tokens = self.network.frame_tokens(heat)[None]  # (1, K, C)
-            if self._tokens is None or len(self._tokens) != 1:
-                self._tokens = np.repeat(tokens[:, :1], n_keyframes, axis=1)
-                self.n_seen = 0
-            self._tokens = np.concatenate([self._tokens, tokens], axis=1)[:, -n_keyframes:]
-        self.n_seen += len(heat)
-
-    def push(self, heatmap: Any, dynamics: Any) -> np.ndarray | None:
-        """:meth:`add` a keyframe, then :meth:`classify` with the latest dynamics window;
-        None while the window is not yet full (and padding is off)."""
-        self.add(heatmap)
-        return self.classify(dynamics) if self.ready else None
-
-
-__all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "IncrementalEncoder"]
+__all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "as_tensor"]

@@ -1,39 +1,24 @@
 """``ComplexityObservation``: the predicted driving-environment complexity as an observation.
 
-The wrapper runs the paper's perception online inside a highway-env environment. After
-every *simulation* step (a policy step of highway-fast-v0 covers 5 of them) it
+The wrapper runs the paper's perception online inside a highway-env environment::
 
-- records the ego's dynamics ``[a_x, v, a_y, yaw_rate]`` (:class:`DynamicsRecorder`);
-- at ``keyframe_hz`` takes a dashcam keyframe: the oracle keeps a snapshot of the
-  simulator's state then (the camera's pose and every object's pose and size; it renders
-  no pixels); for a pixel detector a :class:`DashcamRenderer` frame is drawn
-  at the detector's ``frame_size`` if it declares one, else 640x360. The shipped YOLO
-  declares 320x180, the smallest size it was trained on: a quarter of the pixels of
-  640x360, and the renderer scales its noise, streaks and blur with the width so that the
-  small frame looks like the large one shrunk (``benchmarks.sim_perception`` gives the mAP
-  at both sizes; at 320x180 YOLO makes one pass, at 640x360 and above also its telephoto
-  pass, see :mod:`envcomplex.sim.yolo`); boxes and heat maps are in that frame's pixels. The rubric, the
-  "simulated volunteer" (:mod:`envcomplex.sim.rubric`), measures the oracle's boxes of the
-  same keyframe in the 640x360 frame the dataset was labelled in, whatever the detector
-  and the dashcam's size (and also without a classifier; the boxes of a 320x180 frame's
-  scene given at 640x360 are exactly the 640x360 renderer's), so
-  ``info["complexity_true"]`` judges the last 12 keyframes as the dataset's labels do.
+    env = ComplexityObservation(ScenarioRandomization(gym.make("highway-fast-v0")))
+    obs, info = env.reset(seed=42)  # obs["kinematics"], obs["complexity"]; info["complexity"]
 
-At the end of every policy step the keyframes it took (2 or 3) are finished together:
-the oracle's boxes of their snapshots in one pass (:meth:`OracleDetector.detect_snapshots`),
-or one batched detection of their frames, their heat maps, and one batched run of the
-classifier's spatial CNN on them only (the tokens of older keyframes are cached); then the
-transformers run once on the 12 cached tokens and the last ``window_s`` of dynamics,
-resampled to the model's rate (in numpy, :mod:`envcomplex.inference`, whose ops cost a
-fraction of torch's at this size). Batching gives the same result as one keyframe at a time.
+After every simulation step it records the ego's dynamics (:class:`DynamicsRecorder`) and,
+at ``keyframe_hz``, takes a dashcam keyframe: the oracle keeps a snapshot of the scene, a
+pixel detector gets a :class:`DashcamRenderer` frame at its ``frame_size`` (else 640x360).
+At the end of each policy step the new keyframes (2 or 3) are detected and turned into heat
+maps in one batch, the classifier's CNN runs on them only, and the transformers classify the
+last 12 keyframes and ``window_s`` of dynamics once (:mod:`envcomplex.inference`). The
+rubric (:mod:`envcomplex.sim.rubric`) scores the same keyframes from the oracle's boxes in
+the 640x360 frame the dataset was labelled in, whatever the detector:
+``info["complexity_true"]``.
 
-Keyframe timing: highway-fast-v0 simulates at only 5 Hz, so 3 Hz keyframes cannot fall on
-exact simulation steps; raising the simulation rate to 15 Hz would triple the cost of every
-step. Instead a keyframe is taken at the first simulation step at or after each tick of a
-``1 / keyframe_hz`` clock started at reset (keyframes 0.2 or 0.4 s apart, 1/3 s on average,
-never drifting). Where the simulation is slower than ``keyframe_hz`` a step takes one
-keyframe per tick it passed. Until the window is full the first keyframe is repeated and
-dynamics before the reset are held at their first value, as if the scene had been still.
+A keyframe is taken at the first simulation step at or after each tick of a
+``1 / keyframe_hz`` clock started at reset (highway-fast-v0 simulates at 5 Hz, so 3 Hz
+keyframes are 0.2 or 0.4 s apart and never drift). Until the window is full the first
+keyframe is repeated. Why these choices: docs/env.md.
 """
 
 from __future__ import annotations
@@ -47,7 +32,8 @@ import numpy as np
 
 from envcomplex.detection import Detection, make_detector
 from envcomplex.heatmap import heat_maps
-from envcomplex.model import ComplexityNet, IncrementalEncoder
+from envcomplex.inference import IncrementalEncoder
+from envcomplex.model import ComplexityNet
 from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook

@@ -1,13 +1,14 @@
-"""NumpyComplexityNet, the numpy copy of ComplexityNet, computes what the torch modules compute."""
+"""NumpyComplexityNet computes what the torch modules compute; IncrementalEncoder, running on it,
+what ComplexityNet.predict gives on the full window."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
-from test_model import SMALL  # the same small sizes as the model's own tests
+from test_model import OPTIONS, SMALL, inputs, make_net  # the model tests' sizes and inputs
 
-from envcomplex.inference import NumpyComplexityNet
+from envcomplex.inference import IncrementalEncoder, NumpyComplexityNet
 from envcomplex.model import ComplexityConfig, ComplexityNet
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -99,3 +100,61 @@ def test_the_weights_are_copied_when_built() -> None:
         net.head[3].bias.add_(5.0 * torch.arange(5.0))
     np.testing.assert_array_equal(fast.classify(tokens, dyn), before)
     assert not np.allclose(NumpyComplexityNet(net).classify(tokens, dyn), before)
+
+
+@pytest.mark.parametrize(
+    "branches, options",
+    [("both", {}), ("camera", {}), ("camera", {"keyframe_deltas": True}), ("both", OPTIONS)],
+)
+def test_incremental_encoder_equals_the_full_window(branches, options) -> None:
+    """Also with keyframe deltas: the oldest token of a window has no change, whatever
+    keyframe came before it in the stream."""
+    net = make_net(seed=1, branches=branches, **options)
+    net.set_normalization(2.0, 1.5, [0.0, 20.0, 0.0, 0.0], [1.0, 2.0, 1.0, 1.0])
+    heat, dyn = inputs(1, seed=5)
+    frames = torch.cat([heat[0], 5 * torch.rand(6, 16, 32)])  # 18 keyframes in a row
+    encoder = IncrementalEncoder(net)
+    for t in range(len(frames)):
+        window_dyn = dyn[0] + t  # the latest 4 s of dynamics at each step
+        got = encoder.push(frames[t].numpy(), window_dyn.numpy())
+        if t < 11:
+            assert got is None and not encoder.ready
+            continue
+        want = net.predict(frames[t - 11 : t + 1].numpy(), window_dyn.numpy())
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    encoder.reset()
+    assert encoder.push(frames[0], dyn[0]) is None
+
+
+@pytest.mark.parametrize("pad", [False, True])
+def test_extend_equals_one_add_per_keyframe(pad) -> None:
+    net = make_net(seed=3)
+    heat, dyn = inputs(1, seed=9)
+    frames = torch.cat([heat[0], 5 * torch.rand(6, 16, 32)]).numpy()  # 18 keyframes
+    one, batched = IncrementalEncoder(net, pad), IncrementalEncoder(net, pad)
+    for start, stop in [(0, 1), (1, 3), (3, 6), (6, 20)]:  # chunks as policy steps give them
+        for frame in frames[start:stop]:
+            one.add(frame)
+        batched.extend(frames[start:stop])
+        assert batched.n_seen == one.n_seen and batched.ready == one.ready
+        if one.ready:
+            np.testing.assert_allclose(
+                batched.classify(dyn[0]), one.classify(dyn[0]), rtol=1e-5, atol=1e-6
+            )
+    with pytest.raises(ValueError, match="heatmaps must be"):
+        batched.extend(frames[0])
+
+
+@pytest.mark.parametrize("options", [{}, OPTIONS])
+def test_incremental_encoder_padding_and_batches(options) -> None:
+    net = make_net(seed=2, **options)
+    heat, dyn = inputs(2, seed=7)
+    padded = IncrementalEncoder(net, pad_with_first=True)
+    first = padded.push(heat[:, 0], dyn)  # (B, H, W) keyframes of two streams
+    want = net.predict(heat[:, :1].repeat(1, 12, 1, 1), dyn)
+    np.testing.assert_allclose(first, want, rtol=1e-5, atol=1e-6)
+    for t in range(1, 12):
+        out = padded.push(heat[:, t], dyn)
+    np.testing.assert_allclose(out, net.predict(heat, dyn), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="heatmap must be"):
+        padded.push(np.zeros((8, 8), np.float32), dyn[0])

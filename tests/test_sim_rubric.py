@@ -143,7 +143,7 @@ def test_the_rubric_judges_only_what_the_dashcam_shows(scene) -> None:
 
 
 def test_simulated_windows_are_reproducible_and_calibratable() -> None:
-    from envcomplex.sim.rubric import simulate_window_scores
+    from envcomplex.sim.rubric.calibrate import simulate_window_scores
 
     a = simulate_window_scores(24, seed=3)
     np.testing.assert_array_equal(a, simulate_window_scores(24, seed=3))

@@ -1,0 +1,6 @@
+"""``python -m envcomplex.sim.rubric``: the calibration command of :mod:`envcomplex.sim.rubric.calibrate`."""
+
+from envcomplex.sim.rubric.calibrate import main
+
+if __name__ == "__main__":
+    main()
