@@ -29,49 +29,25 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from envcomplex.detection.classes import TABLE_I_WEIGHTS, table_i_group
+
 DEFAULT_OUT_SIZE: tuple[int, int] = (128, 72)  # (out_w, out_h): the model's input
-
-_VULNERABLE = frozenset({"pedestrian", "person", "rider", "cyclist", "bicycle", "bike"})
-_VEHICLE_OR_CONTROL = frozenset(
-    {
-        "car",
-        "truck",
-        "bus",
-        "train",
-        "motorcycle",
-        "motor",
-        "vehicle",
-        "traffic light",
-        "traffic sign",
-        "stop sign",
-    }
-)
-
-
-@functools.lru_cache(maxsize=1024)
-def _weight_of(key: str) -> int:
-    if key in _VULNERABLE:
-        return 4
-    if key in _VEHICLE_OR_CONTROL:
-        return 2
-    return 1
 
 
 def class_weight(category: str) -> int:
     """The weight ``n`` of Table I for a detected class, case-insensitive.
 
-    BDD100K and COCO names alike: 4 for vulnerable road users (pedestrian, person, rider,
-    cyclist, bicycle), 2 for vehicles and traffic control (car, truck, bus, train,
-    motorcycle, vehicle, traffic light, traffic sign, stop sign), 1 for anything else.
-    Underscores and hyphens count as spaces (``traffic_light``).
+    4 for vulnerable road users (pedestrian, person, rider, cyclist, bicycle), 2 for
+    vehicles and traffic control (car, truck, bus, train, motorcycle, vehicle, trailer,
+    traffic light, traffic sign, stop sign), 1 for anything else. Darknet's, COCO's and
+    BDD100K's spellings alike (``motorbike``, ``motor``, ``bike``, ``traffic_light``):
+    :mod:`envcomplex.detection.classes` maps them.
 
     Example:
-        >>> class_weight("Pedestrian"), class_weight("traffic light"), class_weight("dog")
+        >>> class_weight("Pedestrian"), class_weight("motorbike"), class_weight("dog")
         (4, 2, 1)
     """
-    if not isinstance(category, str):
-        raise TypeError(f"category must be a str, got {type(category).__name__}: {category!r}")
-    return _weight_of(" ".join(category.replace("_", " ").replace("-", " ").lower().split()))
+    return TABLE_I_WEIGHTS[table_i_group(category)]
 
 
 def _check_size(value: Sequence[int], name: str) -> tuple[int, int]:

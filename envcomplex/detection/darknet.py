@@ -6,7 +6,15 @@ batches of ``batch_size`` (one 4 s segment's 12 keyframes by default), resized t
 ``input_size`` without letterboxing, so the network's relative boxes map straight back to
 each frame's pixels. A box is kept when its best class score (objectness times class
 probability, as OpenCV's YOLO layer reports it) reaches ``conf_threshold``; then
-non-maximum suppression per class at ``nms_threshold`` IoU.
+non-maximum suppression per class at ``nms_threshold`` IoU. ``classes`` filters the
+classes kept (``"road"`` by default: road users, traffic control and animals, see
+:mod:`envcomplex.detection.classes`; ``"all"``; or a comma-separated list), and the
+boxes' categories are the canonical spellings (``motorbike`` comes out ``motorcycle``).
+
+``make_detector("yolov3-tiny")`` is the original Darknet YOLOv3-tiny (COCO), with its files
+from the cache that ``python -m envcomplex.detection.fetch yolov3-tiny`` fills (or from
+``model_dir=``) and Darknet's own detection threshold 0.25. The paper's full YOLOv3 is the
+same backend given its files::
 
     python -m envcomplex.prepare ... --detector darknet --detector-arg cfg=yolov3.cfg \\
         --detector-arg weights=yolov3.weights --detector-arg names=coco.names
@@ -23,6 +31,8 @@ import cv2
 import numpy as np
 
 from envcomplex.detection.base import Detection
+from envcomplex.detection.classes import canonical_class, parse_class_filter
+from envcomplex.detection.fetch import model_files
 
 
 @dataclass(frozen=True)
@@ -35,6 +45,7 @@ class DarknetConfig:
         nms_threshold: IoU above which the weaker of two same-class boxes is dropped.
         input_size: network input side [px], a multiple of 32 (416 for YOLOv3).
         batch_size: frames per forward pass.
+        classes: ``"road"``, ``"all"`` or comma-separated class names to keep.
     """
 
     cfg: str
@@ -44,8 +55,10 @@ class DarknetConfig:
     nms_threshold: float = 0.4
     input_size: int = 416
     batch_size: int = 12
+    classes: str = "road"
 
     def __post_init__(self) -> None:
+        parse_class_filter(self.classes)  # a bad value fails here
         for name, kind in (
             ("conf_threshold", float),
             ("nms_threshold", float),
@@ -115,6 +128,16 @@ class DarknetDetector:
                 f"{self.config.weights}: {e}"
             ) from None
         self.outputs = list(self.net.getUnconnectedOutLayersNames())
+        self.categories = [canonical_class(n) for n in self.names]
+        keep = parse_class_filter(self.config.classes)
+        self._kept_class = np.array([keep is None or c in keep for c in self.categories])
+        self.description = f"darknet {Path(self.config.weights).name} ({self.settings})"
+
+    @property
+    def settings(self) -> str:
+        """What the boxes depend on besides the network, in words."""
+        c = self.config
+        return f"conf {c.conf_threshold:g}, input {c.input_size}, classes {c.classes}"
 
     def _forward(self, frames: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Rows ``(R, 5 + C)`` of each frame: relative cx, cy, w, h, objectness, scores."""
@@ -137,7 +160,7 @@ class DarknetDetector:
         scores = rows[:, 5:]
         cls = scores.argmax(axis=1)
         conf = scores[np.arange(len(rows)), cls]
-        keep = conf >= max(self.config.conf_threshold, 1e-6)
+        keep = (conf >= max(self.config.conf_threshold, 1e-6)) & self._kept_class[cls]
         rows, cls, conf = rows[keep], cls[keep], conf[keep]
         if not len(rows):
             return Detection.empty()
@@ -156,7 +179,7 @@ class DarknetDetector:
         picked = np.asarray(picked, dtype=np.int64).reshape(-1)
         picked = picked[np.argsort(-conf[picked], kind="stable")]
         boxes = boxes[picked]
-        return Detection(boxes, [self.names[c] for c in cls[picked]], conf[picked])
+        return Detection(boxes, [self.categories[c] for c in cls[picked]], conf[picked])
 
     def detect(self, frames: Sequence[np.ndarray]) -> list[Detection]:
         """One :class:`Detection` per BGR frame, boxes in that frame's pixels."""
@@ -169,4 +192,28 @@ class DarknetDetector:
         return out
 
 
-__all__ = ["DarknetConfig", "DarknetDetector"]
+YOLOV3_TINY_DEFAULTS: dict[str, Any] = {"conf_threshold": 0.25}  # Darknet's own -thresh
+
+
+def yolov3_tiny(model_dir: str | None = None, **kwargs: Any) -> DarknetDetector:
+    """The original Darknet YOLOv3-tiny (COCO) from the cache (or ``model_dir``).
+
+    Other keyword arguments are :class:`DarknetConfig`'s (``conf_threshold``, ``classes``,
+    ...). Raises :class:`~envcomplex.detection.fetch.FetchError` naming the missing files
+    and the command that fetches them.
+    """
+    for key in ("cfg", "weights", "names"):
+        if key in kwargs:
+            raise TypeError(f"yolov3-tiny brings its own {key}; use the darknet backend for others")
+    files = model_files("yolov3-tiny", model_dir)
+    detector = DarknetDetector(
+        cfg=str(files["yolov3-tiny.cfg"]),
+        weights=str(files["yolov3-tiny.weights"]),
+        names=str(files["coco.names"]),
+        **{**YOLOV3_TINY_DEFAULTS, **kwargs},
+    )
+    detector.description = f"yolov3-tiny (Darknet, COCO; {detector.settings})"
+    return detector
+
+
+__all__ = ["YOLOV3_TINY_DEFAULTS", "DarknetConfig", "DarknetDetector", "yolov3_tiny"]

@@ -16,6 +16,7 @@ from envcomplex.detection.base import Detector
 _REGISTRY: dict[str, Callable[..., Detector] | str] = {
     "none": "envcomplex.detection.base:NoneDetector",
     "darknet": "envcomplex.detection.darknet:DarknetDetector",
+    "yolov3-tiny": "envcomplex.detection.darknet:yolov3_tiny",
     "labels": "envcomplex.detection.labels:LabelsDetector",
     "oracle": "envcomplex.sim.oracle:OracleDetector",
     "yolo": "envcomplex.sim.yolo:YoloDetector",
