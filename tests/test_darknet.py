@@ -90,3 +90,53 @@ def test_bad_arguments_are_named(tmp_path: Path) -> None:
     broken.write_text("[net]\nwidth=32\n[nonsense]\n")
     with pytest.raises(ValueError, match="OpenCV cannot load the Darknet network"):
         make_detector("darknet", **{**paths, "cfg": str(broken)})
+
+
+def test_road_filter_drops_non_road_classes(tmp_path: Path) -> None:
+    """A network that sees a kite everywhere: 'road' keeps nothing, 'all' keeps every box."""
+    paths = write_tiny_darknet(
+        tmp_path, names=("person", "car", "kite"), box_cells=1.0, class_index=2
+    )
+    frame = [np.zeros((32, 32, 3), np.uint8)]
+    assert len(make_detector("darknet", **paths, input_size=32).detect(frame)[0]) == 0
+    (found,) = make_detector("darknet", **paths, input_size=32, classes="all").detect(frame)
+    assert len(found) == 256 and set(found.categories) == {"kite"}
+
+
+def test_categories_come_out_canonical(tmp_path: Path) -> None:
+    paths = write_tiny_darknet(tmp_path, names=("person", "motorbike", "dog"), box_cells=1.0)
+    (found,) = make_detector("darknet", **paths, input_size=32).detect(
+        [np.zeros((32, 32, 3), np.uint8)]
+    )
+    assert set(found.categories) == {"motorcycle"}
+
+
+def test_bad_class_filter_is_rejected(tmp_path: Path) -> None:
+    paths = write_tiny_darknet(tmp_path)
+    with pytest.raises(ValueError, match="classes must be"):
+        make_detector("darknet", **paths, classes=",")
+
+
+def test_yolov3_tiny_finds_the_cars_of_a_real_freeway(
+    yolov3_tiny_dir: Path, real_dashcam_dir: Path
+) -> None:
+    """The original YOLOv3-tiny (COCO) on real keyframes: cars, boxes inside the frame."""
+    from envcomplex.data.keyframes import KeyframeReader
+
+    det = make_detector("yolov3-tiny", model_dir=str(yolov3_tiny_dir))
+    assert "yolov3-tiny" in det.description and "conf 0.25" in det.description
+    (seg,) = KeyframeReader(real_dashcam_dir / "udacity-solidWhiteRight.mp4").segments([(4, 8)])
+    found = det.detect(seg.frames)
+    assert sum(len(d) > 0 for d in found) >= 10
+    assert {c for d in found for c in d.categories} <= {"car", "truck", "bus"}
+    for d in found:
+        assert (d.boxes[:, :2] >= 0).all() and (d.boxes[:, 2] <= 960).all()
+
+
+def test_yolov3_tiny_names_its_own_files(tmp_path: Path) -> None:
+    from envcomplex.detection.fetch import FetchError
+
+    with pytest.raises(FetchError, match=r"yolov3-tiny.weights.*envcomplex.detection.fetch"):
+        make_detector("yolov3-tiny", model_dir=str(tmp_path))
+    with pytest.raises(TypeError, match="brings its own cfg"):
+        make_detector("yolov3-tiny", model_dir=str(tmp_path), cfg="x.cfg")
