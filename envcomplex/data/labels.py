@@ -179,14 +179,8 @@ def write_template(
     return n_videos, n_rows, unreadable
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m envcomplex.labels {template,check}``."""
-    p = argparse.ArgumentParser(
-        prog="python -m envcomplex.labels",
-        description="Complexity labels of BDD100K segments: write a template, check a file.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    sub = p.add_subparsers(dest="command", required=True)
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add the ``template`` and ``check`` subcommands to ``sub``."""
     t = sub.add_parser("template", help="write every segment of every video, labels empty")
     t.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
     t.add_argument("--out", type=Path, required=True, help="the labels CSV to write")
@@ -195,8 +189,10 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("check", help="validate a labels file and count its classes")
     c.add_argument("--labels", type=Path, required=True, help="the labels CSV to check")
     c.add_argument("--bdd-root", type=Path, help="also require every video to exist here")
-    args = p.parse_args(argv)
 
+
+def run_command(args: argparse.Namespace) -> int:
+    """Run the ``template`` or ``check`` subcommand that :func:`add_commands` parsed."""
     if args.command == "template":
         n_videos, n_rows, unreadable = write_template(
             args.bdd_root, args.out, args.segment_s, args.split
@@ -222,11 +218,24 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envcomplex.labels {template,check}``."""
+    p = argparse.ArgumentParser(
+        prog="python -m envcomplex.labels",
+        description="Complexity labels of BDD100K segments: write a template, check a file.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_commands(p.add_subparsers(dest="command", required=True))
+    return run_command(p.parse_args(argv))
+
+
 __all__ = [
     "COLUMNS",
     "LabelError",
     "SegmentLabel",
+    "add_commands",
     "read_labels",
+    "run_command",
     "segment_windows",
     "write_template",
 ]
