@@ -48,7 +48,7 @@ from envcomplex.data.bdd import (
 )
 from envcomplex.data.keyframes import KeyframeReader, VideoError, probe_video
 from envcomplex.data.labels import SEGMENT_S
-from envcomplex.detection import Detection, Detector, make_detector
+from envcomplex.detection import Detection, Detector, SceneDetector, make_detector
 from envcomplex.detection.classes import table_i_group
 from envcomplex.heatmap import heat_maps
 from envcomplex.io import atomic_write_json, atomic_write_text
@@ -598,7 +598,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         jobs = _jobs(args)
         detector_args = parse_detector_args(args.detector_arg)
         detector = make_detector(args.detector, **dict(detector_args))
-        if not getattr(detector, "needs_pixels", True):
+        if isinstance(detector, SceneDetector):
             raise ValueError(f"detector {args.detector!r} reads a simulator, not video pixels")
         classifier = Classifier.load(args.classifier)
     except (ValueError, TypeError, FileNotFoundError) as e:

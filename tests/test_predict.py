@@ -1,0 +1,264 @@
+"""Tests of envcomplex.predict on real dashcam clips, and on the ways real files differ.
+
+The real clips are the two Udacity freeway clips of ``../shared/data/real-dashcam`` (960x540
+and 1280x720, 25 fps, H.264 with an AAC track); the variants (``.mov``, 29.97 and 30 fps,
+rotation metadata, a truncated file, 640x360, a 2.5 s clip) are made from them with the
+ffmpeg binary of the ``imageio-ffmpeg`` wheel.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from envcomplex.data.keyframes import VideoError
+from envcomplex.detection import NoneDetector, make_detector
+from envcomplex.predict import (
+    SIMULATOR_WARNING,
+    Classifier,
+    PredictConfig,
+    fallback_dynamics,
+    main,
+    predict_video,
+    segment_windows,
+)
+
+WHITE = "udacity-solidWhiteRight.mp4"  # 960x540, 221 frames
+PROJECT = "udacity-project-video-8s.mp4"  # 1280x720, 200 frames
+
+
+@pytest.fixture(scope="module")
+def classifier() -> Classifier:
+    return Classifier.load("complexity-sim")
+
+
+def test_segment_windows() -> None:
+    assert segment_windows(8.84) == [(0.0, 4.0), (4.0, 8.0)]
+    assert segment_windows(8.84, stride_s=2.0) == [(0.0, 4.0), (2.0, 6.0), (4.0, 8.0)]
+    assert segment_windows(4.0) == [(0.0, 4.0)]
+    assert segment_windows(2.5) == [(0.0, 2.5)]  # a short clip: one partial segment
+    assert segment_windows(0.0) == []
+
+
+def test_config_rejects_bad_values() -> None:
+    with pytest.raises(ValueError, match="stride_s must be a positive"):
+        PredictConfig(stride_s=0)
+    with pytest.raises(ValueError, match="speed_mps must lie"):
+        PredictConfig(speed_mps=-1.0)
+
+
+def test_fallback_is_the_training_mean(classifier: Classifier) -> None:
+    mean = classifier.model.dynamics.normalize.mean.numpy()
+    dyn = fallback_dynamics(classifier.model)
+    assert dyn.shape == (40, 4)
+    np.testing.assert_allclose(dyn, np.broadcast_to(mean, (40, 4)))
+    assert 5 < mean[1] < 40  # a highway speed [m/s]
+    fixed = fallback_dynamics(classifier.model, speed_mps=12.5)
+    assert (fixed[:, 1] == 12.5).all() and np.allclose(fixed[:, [0, 2, 3]], mean[[0, 2, 3]])
+
+
+def test_shipped_classifier_says_it_is_from_the_simulator(classifier: Classifier) -> None:
+    assert classifier.simulator and classifier.trained_on == "simulator"
+
+
+# ---------------------------------------------------------------------------------------
+# End to end with the real YOLOv3-tiny
+
+
+@pytest.fixture(scope="module")
+def predicted(tmp_path_factory, real_dashcam_dir: Path, yolov3_tiny_dir: Path):
+    out = tmp_path_factory.mktemp("predict")
+    argv = [
+        str(real_dashcam_dir / WHITE),
+        str(real_dashcam_dir / PROJECT),
+        "--out",
+        str(out),
+        "--detector-arg",
+        f"model_dir={yolov3_tiny_dir}",
+        "--no-progress",
+    ]
+    import contextlib
+    import io
+
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(argv)
+    return out, code, stdout.getvalue(), argv
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_command_names_detector_and_classifier_first(predicted) -> None:
+    _, code, stdout, _ = predicted
+    assert code == 0
+    lines = stdout.splitlines()
+    assert lines[0].startswith("detector: yolov3-tiny (Darknet, COCO")
+    assert lines[1] == "classifier: complexity-sim (trained on: simulator)"
+    assert lines[2] == f"note: {SIMULATOR_WARNING}"
+
+
+@pytest.mark.parametrize(
+    ("name", "frames", "size", "boxes"),
+    [
+        (WHITE, 221, (960, 540), (10, 10)),  # cars ahead from the start
+        (PROJECT, 200, (1280, 720), (0, 8)),  # an empty freeway, then a car comes alongside
+    ],
+)
+def test_outputs_exist_and_agree(predicted, name: str, frames: int, size, boxes) -> None:
+    out, *_ = predicted
+    folder = out / Path(name).stem
+    rows = _rows(folder / "segments.csv")
+    summary = json.loads((folder / "summary.json").read_text())
+    assert [(r["start_s"], r["end_s"]) for r in rows] == [("0", "4"), ("4", "8")]
+    assert summary["segments"] == 2 and summary["frames_decoded"] >= 195
+    assert (
+        summary["detector"].startswith("yolov3-tiny") and summary["classifier"] == "complexity-sim"
+    )
+    assert summary["warning"] == SIMULATOR_WARNING and summary["image_size"] == list(size)
+    for r in rows:
+        p = np.array([float(r[f"p{k}"]) for k in range(5)])
+        assert abs(p.sum() - 1) < 1e-5 and int(r["level"]) == int(p.argmax())
+        assert abs(float(r["expected_level"]) - p @ np.arange(5)) < 1e-5
+        per_class = sum(int(v) for k, v in r.items() if k.startswith("boxes_"))
+        assert int(r["boxes"]) == per_class
+        assert r["dynamics"] == "fallback" and r["partial"] == "0"
+    stats = summary["stats"]
+    assert stats["levels"] == [sum(int(r["level"]) == k for r in rows) for k in range(5)]
+    assert sum(int(r["boxes"]) for r in rows) == sum(stats["classes"].values())
+    # what a person sees in the clips: cars, and when they are there
+    assert stats["keyframes"] == 24
+    assert set(stats["classes"]) <= {"car", "truck"} and stats["classes"]["car"] >= 10
+    first, second = (int(r["boxes"]) for r in rows)
+    assert first >= boxes[0] and second >= boxes[1]
+    if boxes[0] == 0:
+        assert first <= 2 and rows[0]["level"] == "0"  # nothing near: the lowest level
+    cap = cv2.VideoCapture(str(folder / "annotated.mp4"))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    width, height = cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT)
+    cap.release()
+    assert abs(n - frames) <= 1 and width == 960 and height == 960 * size[1] / size[0] + 28
+    assert (folder / "timeline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rerun_gives_the_same_numbers(
+    predicted, real_dashcam_dir, yolov3_tiny_dir, classifier
+) -> None:
+    out, _, _, argv = predicted
+    rows = _rows(out / Path(WHITE).stem / "segments.csv")
+    detector = make_detector("yolov3-tiny", model_dir=str(yolov3_tiny_dir))
+    again = predict_video(real_dashcam_dir / WHITE, detector, classifier, prefetch=False)
+    for r, s in zip(rows, again.segments, strict=True):
+        assert [float(r[f"p{k}"]) for k in range(5)] == [float(f"{p:.6f}") for p in s.probs]
+        assert int(r["boxes"]) == sum(s.boxes.values())
+    assert main(argv) == 0  # a rerun of the command finds both done
+    index = json.loads((out / "predict.json").read_text())
+    assert {v["status"] for v in index["videos"].values()} == {"done earlier"}
+
+
+# ---------------------------------------------------------------------------------------
+# What real files do
+
+
+@pytest.fixture(scope="module")
+def ffmpeg() -> str:
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _ffmpeg(exe: str, *args: str) -> None:
+    subprocess.run([exe, "-hide_banner", "-loglevel", "error", "-y", *args], check=True)
+
+
+@pytest.fixture(scope="module")
+def variants(tmp_path_factory, ffmpeg: str, real_dashcam_dir: Path) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("variants")
+    white, project = str(real_dashcam_dir / WHITE), str(real_dashcam_dir / PROJECT)
+    x264 = ["-c:v", "libx264", "-preset", "ultrafast", "-c:a", "copy"]
+    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-c", "copy", str(d / "clip.mov"))
+    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-r", "30000/1001", "-vf", "scale=640:360", *x264, str(d / "ntsc.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-i", project, "-r", "30", "-vf", "scale=640:360", *x264, str(d / "thirty.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-display_rotation", "90", "-i", white, "-t", "5", "-c", "copy", str(d / "rotated.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-i", white, "-t", "2.5", "-c", "copy", str(d / "short.mp4"))
+    _ffmpeg(ffmpeg, "-i", project, "-vf", "scale=640:360", *x264, "-movflags", "+faststart", str(d / "whole.mp4"))  # fmt: skip
+    data = (d / "whole.mp4").read_bytes()
+    (d / "truncated.mp4").write_bytes(data[: int(len(data) * 0.6)])  # the header still says 8 s
+    (d / "broken.mp4").write_text("not a video\n")
+    return {p.stem: p for p in d.iterdir()}
+
+
+@pytest.mark.parametrize(
+    ("name", "fps", "size", "windows", "partial"),
+    [
+        ("clip", 25.0, (960, 540), [(0, 4)], False),  # .mov with an audio track
+        ("ntsc", 30000 / 1001, (640, 360), [(0, 4)], False),  # 29.97 fps
+        ("thirty", 30.0, (640, 360), [(0, 4), (4, 8)], False),
+        ("rotated", 25.0, (540, 960), [(0, 4)], False),  # rotation metadata: frames upright
+        ("short", 25.0, (960, 540), [(0, 2.5)], True),  # shorter than a segment
+    ],
+)
+def test_real_file_variants(variants, classifier, name, fps, size, windows, partial) -> None:
+    result = predict_video(variants[name], NoneDetector(), classifier)
+    assert result.fps == pytest.approx(fps, rel=1e-4)
+    assert result.image_size == size
+    got = [t for s in result.segments for t in (s.start_s, s.end_s)]
+    assert got == pytest.approx([t for w in windows for t in w], abs=0.05)
+    assert all(s.partial == partial for s in result.segments) and not result.skipped
+    assert all(len(s.frame_indices) == 12 for s in result.segments)
+
+
+def test_header_longer_than_what_decodes(variants, classifier) -> None:
+    result = predict_video(variants["truncated"], NoneDetector(), classifier)
+    assert result.header_frames >= 199  # what the header promises
+    assert result.frames_decoded < 190
+    assert [(s.start_s, s.end_s) for s in result.segments] == [(0.0, 4.0)]
+    assert len(result.skipped) == 1 and "the video ends at" in result.skipped[0]["reason"]
+    assert result.duration_s == pytest.approx(result.frames_decoded / 25.0)
+
+
+def test_bad_file_is_named_and_others_go_on(variants, tmp_path, capsys) -> None:
+    code = main([str(variants["broken"]), str(variants["short"]), "--out", str(tmp_path),
+                 "--detector", "none", "--no-video", "--no-progress"])  # fmt: skip
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "broken.mp4" in err[0]
+    index = json.loads((tmp_path / "predict.json").read_text())
+    assert index["videos"]["broken"]["status"] == "failed"
+    assert "broken.mp4" in index["videos"]["broken"]["reason"]
+    assert index["videos"]["short"]["status"] == "done"
+    assert (tmp_path / "short" / "segments.csv").is_file()
+    with pytest.raises(VideoError, match="broken.mp4"):
+        predict_video(variants["broken"], NoneDetector(), Classifier.load("complexity-sim"))
+
+
+def test_info_file_gives_the_dynamics(real_dashcam_dir, bdd_info_dir, classifier) -> None:
+    info = sorted(bdd_info_dir.glob("*.json"))[1]  # a 40 s drive
+    result = predict_video(real_dashcam_dir / WHITE, NoneDetector(), classifier, info=info)
+    assert [s.dynamics_source for s in result.segments] == ["info", "info"]
+    assert result.dynamics == f"info {info}"
+    plain = predict_video(real_dashcam_dir / WHITE, NoneDetector(), classifier)
+    assert [s.dynamics_source for s in plain.segments] == ["fallback", "fallback"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--detector", "none", "--classifier", "no-such-classifier"], "no-such-classifier"),
+        (["--stride-s", "0"], "stride_s must be a positive"),
+        (["--detector", "nope"], "unknown detector 'nope'"),
+        (["--info", "missing.json"], "--info is for one video"),
+    ],
+)
+def test_bad_arguments_are_one_error_line(variants, tmp_path, capsys, extra, message) -> None:
+    argv = [str(variants["short"]), str(variants["clip"]), "--out", str(tmp_path), *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
