@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -67,3 +68,34 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="session")
+def ffmpeg() -> str:
+    """The ffmpeg binary of the imageio-ffmpeg wheel (a test dependency)."""
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _ffmpeg(exe: str, *args: str) -> None:
+    subprocess.run([exe, "-hide_banner", "-loglevel", "error", "-y", *args], check=True)
+
+
+@pytest.fixture(scope="session")
+def video_variants(tmp_path_factory, ffmpeg: str, real_dashcam_dir: Path) -> dict[str, Path]:
+    """Real-world video files made from the real clips: a ``.mov``, 29.97 and 30 fps,
+    rotation metadata, a 2.5 s clip, a file truncated after its header, a broken file."""
+    d = tmp_path_factory.mktemp("variants")
+    white = str(real_dashcam_dir / "udacity-solidWhiteRight.mp4")  # 960x540, 8.84 s
+    project = str(real_dashcam_dir / "udacity-project-video-8s.mp4")  # 1280x720, 8 s
+    x264 = ["-c:v", "libx264", "-preset", "ultrafast", "-c:a", "copy"]
+    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-c", "copy", str(d / "clip.mov"))
+    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-r", "30000/1001", "-vf", "scale=640:360", *x264, str(d / "ntsc.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-i", project, "-r", "30", "-vf", "scale=640:360", *x264, str(d / "thirty.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-display_rotation", "90", "-i", white, "-t", "5", "-c", "copy", str(d / "rotated.mp4"))  # fmt: skip
+    _ffmpeg(ffmpeg, "-i", white, "-t", "2.5", "-c", "copy", str(d / "short.mp4"))
+    _ffmpeg(ffmpeg, "-i", project, "-vf", "scale=640:360", *x264, "-movflags", "+faststart", str(d / "whole.mp4"))  # fmt: skip
+    data = (d / "whole.mp4").read_bytes()
+    (d / "truncated.mp4").write_bytes(data[: int(len(data) * 0.6)])  # the header still says 8 s
+    (d / "broken.mp4").write_text("not a video\n")
+    return {p.stem: p for p in d.iterdir()}

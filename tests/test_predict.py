@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
 from pathlib import Path
 
 import cv2
@@ -168,33 +167,6 @@ def test_rerun_gives_the_same_numbers(
 # What real files do
 
 
-@pytest.fixture(scope="module")
-def ffmpeg() -> str:
-    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
-    return imageio_ffmpeg.get_ffmpeg_exe()
-
-
-def _ffmpeg(exe: str, *args: str) -> None:
-    subprocess.run([exe, "-hide_banner", "-loglevel", "error", "-y", *args], check=True)
-
-
-@pytest.fixture(scope="module")
-def variants(tmp_path_factory, ffmpeg: str, real_dashcam_dir: Path) -> dict[str, Path]:
-    d = tmp_path_factory.mktemp("variants")
-    white, project = str(real_dashcam_dir / WHITE), str(real_dashcam_dir / PROJECT)
-    x264 = ["-c:v", "libx264", "-preset", "ultrafast", "-c:a", "copy"]
-    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-c", "copy", str(d / "clip.mov"))
-    _ffmpeg(ffmpeg, "-i", white, "-t", "5", "-r", "30000/1001", "-vf", "scale=640:360", *x264, str(d / "ntsc.mp4"))  # fmt: skip
-    _ffmpeg(ffmpeg, "-i", project, "-r", "30", "-vf", "scale=640:360", *x264, str(d / "thirty.mp4"))  # fmt: skip
-    _ffmpeg(ffmpeg, "-display_rotation", "90", "-i", white, "-t", "5", "-c", "copy", str(d / "rotated.mp4"))  # fmt: skip
-    _ffmpeg(ffmpeg, "-i", white, "-t", "2.5", "-c", "copy", str(d / "short.mp4"))
-    _ffmpeg(ffmpeg, "-i", project, "-vf", "scale=640:360", *x264, "-movflags", "+faststart", str(d / "whole.mp4"))  # fmt: skip
-    data = (d / "whole.mp4").read_bytes()
-    (d / "truncated.mp4").write_bytes(data[: int(len(data) * 0.6)])  # the header still says 8 s
-    (d / "broken.mp4").write_text("not a video\n")
-    return {p.stem: p for p in d.iterdir()}
-
-
 @pytest.mark.parametrize(
     ("name", "fps", "size", "windows", "partial"),
     [
@@ -205,8 +177,8 @@ def variants(tmp_path_factory, ffmpeg: str, real_dashcam_dir: Path) -> dict[str,
         ("short", 25.0, (960, 540), [(0, 2.5)], True),  # shorter than a segment
     ],
 )
-def test_real_file_variants(variants, classifier, name, fps, size, windows, partial) -> None:
-    result = predict_video(variants[name], NoneDetector(), classifier)
+def test_real_file_variants(video_variants, classifier, name, fps, size, windows, partial) -> None:
+    result = predict_video(video_variants[name], NoneDetector(), classifier)
     assert result.fps == pytest.approx(fps, rel=1e-4)
     assert result.image_size == size
     got = [t for s in result.segments for t in (s.start_s, s.end_s)]
@@ -215,8 +187,8 @@ def test_real_file_variants(variants, classifier, name, fps, size, windows, part
     assert all(len(s.frame_indices) == 12 for s in result.segments)
 
 
-def test_header_longer_than_what_decodes(variants, classifier) -> None:
-    result = predict_video(variants["truncated"], NoneDetector(), classifier)
+def test_header_longer_than_what_decodes(video_variants, classifier) -> None:
+    result = predict_video(video_variants["truncated"], NoneDetector(), classifier)
     assert result.header_frames >= 199  # what the header promises
     assert result.frames_decoded < 190
     assert [(s.start_s, s.end_s) for s in result.segments] == [(0.0, 4.0)]
@@ -224,8 +196,8 @@ def test_header_longer_than_what_decodes(variants, classifier) -> None:
     assert result.duration_s == pytest.approx(result.frames_decoded / 25.0)
 
 
-def test_bad_file_is_named_and_others_go_on(variants, tmp_path, capsys) -> None:
-    code = main([str(variants["broken"]), str(variants["short"]), "--out", str(tmp_path),
+def test_bad_file_is_named_and_others_go_on(video_variants, tmp_path, capsys) -> None:
+    code = main([str(video_variants["broken"]), str(video_variants["short"]), "--out", str(tmp_path),
                  "--detector", "none", "--no-video", "--no-progress"])  # fmt: skip
     assert code == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -236,7 +208,7 @@ def test_bad_file_is_named_and_others_go_on(variants, tmp_path, capsys) -> None:
     assert index["videos"]["short"]["status"] == "done"
     assert (tmp_path / "short" / "segments.csv").is_file()
     with pytest.raises(VideoError, match="broken.mp4"):
-        predict_video(variants["broken"], NoneDetector(), Classifier.load("complexity-sim"))
+        predict_video(video_variants["broken"], NoneDetector(), Classifier.load("complexity-sim"))
 
 
 def test_info_file_gives_the_dynamics(real_dashcam_dir, bdd_info_dir, classifier) -> None:
@@ -257,8 +229,14 @@ def test_info_file_gives_the_dynamics(real_dashcam_dir, bdd_info_dir, classifier
         (["--info", "missing.json"], "--info is for one video"),
     ],
 )
-def test_bad_arguments_are_one_error_line(variants, tmp_path, capsys, extra, message) -> None:
-    argv = [str(variants["short"]), str(variants["clip"]), "--out", str(tmp_path), *extra]
+def test_bad_arguments_are_one_error_line(video_variants, tmp_path, capsys, extra, message) -> None:
+    argv = [
+        str(video_variants["short"]),
+        str(video_variants["clip"]),
+        "--out",
+        str(tmp_path),
+        *extra,
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]

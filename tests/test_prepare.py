@@ -262,3 +262,39 @@ def prepare_labels_template(root: Path) -> int:
     from envcomplex.data.labels import write_template
 
     return write_template(root, root / "labels.csv")[1]
+
+
+def test_real_clips_and_real_detector_give_a_valid_store(
+    video_variants: dict[str, Path], yolov3_tiny_dir: Path, bdd_info_dir: Path, tmp_path: Path
+) -> None:
+    """Real dashcam pixels (a .mov at 25 fps and an .mp4 at 29.97 fps, both with audio)
+    through the real YOLOv3-tiny, each paired with a real 40 s BDD100K info file."""
+    root = tmp_path / "bdd"
+    infos = sorted(p for p in bdd_info_dir.glob("*.json") if p.stat().st_size > 400_000)[:2]
+    rows = []
+    for (video, suffix), info in zip([("clip", ".mov"), ("ntsc", ".mp4")], infos, strict=True):
+        name = info.stem
+        (root / "videos" / "train").mkdir(parents=True, exist_ok=True)
+        (root / "info" / "train").mkdir(parents=True, exist_ok=True)
+        shutil.copy(video_variants[video], root / "videos" / "train" / f"{name}{suffix}")
+        shutil.copy(info, root / "info" / "train" / f"{name}.json")
+        rows += [f"{name},0,4,1,1", f"{name},4,8,2,1"]  # the 5 s clips have no 4..8 s
+    labels = tmp_path / "labels.csv"
+    labels.write_text("video,start_s,end_s,complexity,driving\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "store"
+    argv = ["--bdd-root", str(root), "--labels", str(labels), "--out", str(out), "--no-progress",
+            "--detector", "yolov3-tiny", "--detector-arg", f"model_dir={yolov3_tiny_dir}"]  # fmt: skip
+    assert main(argv) == 0
+    store = SampleStore(out)
+    store.verify()
+    assert len(store) == 2
+    sizes = {tuple(store.meta(i)["image_size"]) for i in range(len(store))}
+    assert sizes == {(960, 540), (640, 360)}
+    for i in range(len(store)):
+        sample = store[i]
+        assert sample.heatmaps.shape == (12, 72, 128) and sample.dynamics.shape == (40, 4)
+        assert sum(n > 0 for n in store.meta(i)["n_boxes"]) >= 9  # cars ahead in most keyframes
+        assert sample.heatmaps.sum() > 0 and np.isfinite(sample.dynamics).all()
+    with open(out / "skipped.csv", newline="") as f:
+        skipped = list(csv.DictReader(f))
+    assert sorted(r["reason"] for r in skipped) == ["too short", "too short"]
