@@ -39,7 +39,7 @@ def test_label_by_keys_undo_reload_resume_and_export(real_dashcam_dir, tmp_path)
 
     def playing() -> dict:
         return driver.execute_script(
-            "const v = [va, vb].find((v) => !v.hidden);"
+            "const v = [va, vb, vc].find((v) => !v.hidden);"
             "return {t: v.currentTime, paused: v.paused, width: v.videoWidth,"
             " start: v.segment.start_s, end: v.segment.end_s};"
         )

@@ -1,11 +1,13 @@
 // The labelling page: one segment at a time, answered by keys 0-4, D, S, U (or clicks).
-// Two <video> elements: the one shown, and the next segment loaded ahead behind it.
+// Three <video> elements: the one shown, the next segment loaded ahead, and the previous
+// one (what undo brings back), so that the next segment is usually ready to play.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
 const state = { volunteer: null, current: null, notDriving: false, busy: false, pressedAt: null };
 window.labelTimings = [];  // key press -> next segment's first frame shown [ms]
-let front = $("va"), back = $("vb");
+const players = [$("va"), $("vb"), $("vc")];
+let front = players[0], previous = null;
 
 async function api(path, body) {
   const response = await fetch(path, {
@@ -36,8 +38,7 @@ function loopWithin(video) {  // keep each element inside its own segment's 4 s
     if (t >= seg.end_s - 0.04 || t < seg.start_s - 0.25) video.currentTime = seg.start_s;
   });
 }
-loopWithin($("va"));
-loopWithin($("vb"));
+players.forEach(loopWithin);
 
 function load(video, url, seg) {
   video.segment = seg;
@@ -45,14 +46,18 @@ function load(video, url, seg) {
   video.currentTime = seg.start_s;
 }
 
+const holding = (seg) => players.find((v) => v.segment && v.segment.id === seg.id);
+const spare = () => players.find((v) => v !== front && v !== previous) || front;
+
 function show(seg) {
-  if (back.segment && back.getAttribute("src") === seg.video_url && back.segment.id === seg.id) {
-    [front, back] = [back, front];
-  } else {
-    load(front, seg.video_url, seg);
+  let video = holding(seg);
+  if (!video) {
+    video = spare();
+    load(video, seg.video_url, seg);
   }
-  back.pause();
-  back.hidden = true;
+  if (video !== front) previous = front;
+  front = video;
+  players.forEach((v) => { if (v !== front) { v.pause(); v.hidden = true; } });
   front.hidden = false;
   front.play().catch(() => {});
   state.current = seg;
@@ -70,7 +75,7 @@ function show(seg) {
 
 function preload(progress) {
   const next = progress.upcoming_segment;
-  if (next) load(back, next.video_url, next);
+  if (next && !holding(next)) load(spare(), next.video_url, next);
 }
 
 function drawTrace(trace) {
