@@ -1,26 +1,18 @@
 """Simulator perception speed and quality: dashcam, oracle, heat map, YOLO, against env steps.
 
-All in one run on the same machine: highway-fast-v0's own step time (IDLE ego, the env's
-traffic), and at states along the same episodes the per-frame time of the 640x360 dashcam
-``render`` (each condition), the ``oracle``, the heat map of its boxes and the shipped
-``yolo`` at batch 1 and 12, and YOLO's mAP@0.5 per condition on frames from held-out seeds
-(200000.., seen neither in training nor in the training run's own evaluation). ``map50_*``
-counts ground-truth boxes and detections at least 10 px high (at 640x360) and treats smaller
-ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts every oracle box (>= 4 px)
-and every detection.
-``map50_*_ci95``: a 95 % bootstrap interval over the images. The detector is scored as it
-runs (``YoloDetector`` with evaluation thresholds: score >= 0.001, NMS at 0.6, 300 boxes),
-on the frames as drawn: at 640x360 it makes its telephoto second pass (``yolo_zoom``; see
-``envcomplex.sim.yolo``), and ``map50_*_single_pass`` is the same network without it.
-``map50_*_drawn_at_320x180``: the same episodes drawn at the detector's ``frame_size`` (what
-ComplexityObservation draws for it; one pass) rather than at 640x360, and
-``render_ms_320x180`` the time of that frame. The detector runs in bfloat16 where the CPU
-computes it natively (``yolo_precision``); the ``map50_*`` figures are of the float32
-network, ``map50_*_bfloat16`` of the bfloat16 one, and ``yolo_ms_float32`` times float32
-for scale. ``yolo_ms`` and ``yolo_ms_batch12`` time the detector as it runs on 640x360
-frames (both passes), ``yolo_ms_single_pass`` without the second.
-
     python -m benchmarks.sim_perception --json runs/sim_perception.json
+
+All in one run on the same machine: highway-fast-v0's own step time (IDLE ego), and at
+states along the same episodes the per-frame time of the 640x360 dashcam ``render`` (each
+condition; ``render_ms_320x180`` the env's size), the ``oracle``, the heat map of its boxes
+and the shipped ``yolo`` at batch 1 and 12 (``yolo_ms`` with its telephoto pass,
+``yolo_ms_single_pass`` without, ``yolo_ms_float32`` for scale); then YOLO's mAP@0.5 per
+condition on frames of held-out seeds (200000..), scored as the detector runs
+(score >= 0.001, NMS at 0.6, 300 boxes). ``map50_*`` counts boxes at least 10 px high at
+640x360 and treats smaller ones as don't-care, as KITTI does; ``map50_*_all_sizes`` counts
+every box; ``map50_*_ci95`` is a 95 % bootstrap interval over the images;
+``map50_*_single_pass``, ``map50_*_bfloat16`` and ``map50_*_drawn_at_320x180`` are the
+variants their names say (the plain figures are the float32 network's).
 
 Targets (2 cores): render + oracle + heat map <= 0.3 x one env step; yolo >= 50 frames/s;
 day mAP@0.5 >= 0.90.

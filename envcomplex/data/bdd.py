@@ -1,44 +1,22 @@
 """BDD100K on disk: the folder layout, the GPS/IMU ``info`` files, and vehicle dynamics.
 
-Layout (both are in use, for any split: ``train``, ``val``, ``test``)::
+Layout (any split: ``train``, ``val``, ``test``)::
 
     ROOT/videos/<split>/<name>.mov      or  ROOT/videos/100k/<split>/<name>.mov
     ROOT/info/<split>/<name>.json       or  ROOT/info/100k/<split>/<name>.json
 
-The video name is the file stem (``01b0505f-5f564e84``). :func:`find_videos` pairs each
-video with its info file (or ``None`` where it is missing).
+:func:`find_videos` pairs each video (named by its file stem) with its info file or None.
+:func:`read_info` checks every field of an info file (``startTime``/``endTime`` in ms,
+``locations`` at about 1 Hz, ``accelerometer`` in g and ``gyro`` in rad/s at about 50 Hz,
+in the phone's axes) and raises :class:`BDDFormatError` naming the file and the field.
 
-An info file holds ``startTime``/``endTime`` (ms since the epoch), ``locations`` (GPS at
-about 1 Hz: ``speed`` m/s and ``course`` degrees, -1 where invalid) and ``accelerometer``
-and ``gyro`` (about 50 Hz, ``x, y, z`` in the phone's axes: g with gravity included, and
-rad/s). :func:`read_info` checks every field and raises :class:`BDDFormatError` naming the
-file and the field; times become seconds from ``startTime``, sorted, duplicates dropped.
-
-The vehicle frame (:func:`estimate_frame`), per video, because phones sit differently:
-
-1. *Up* is the mean accelerometer vector, times ``accel_sign``. BDD100K's phones report the
-   gravity direction (a phone at rest reads -1 g along its upward axis), so the default
-   sign is -1; the eight real files agree: only with -1 does the fitted forward axis point
-   out of the back camera and the integrated yaw rate follow the GPS course through turns.
-2. *Forward* is the horizontal direction whose acceleration best matches ``d(speed)/dt``
-   of the GPS (least squares over the GPS intervals). Where the car hardly changes speed
-   (fewer than 5 intervals, ``d(speed)/dt`` spread under 0.2 m/s², R² under ``min_r2``, or
-   a gain outside 0.5..2) that fit means nothing, and forward falls back to the back
-   camera's axis (``-z`` of the phone) made horizontal: a dashcam looks ahead.
-3. *Left* is ``up x forward`` (x forward, y left, z up, ISO 8855); the yaw rate is the gyro
-   along *up*, less its mean while the GPS says the car stands still (at least 2 s).
-
-Quirks of the real files, and what happens: empty or missing files are errors the caller
-lists (:class:`EmptyInfoError`, a ``None`` info path); 20 s clips simply have fewer
-windows; a first GPS fix seconds before or after ``startTime`` is fine (speeds are
-interpolated, and held constant beyond the first and last fix); ``course`` is not used (it
-repeats for many seconds), the yaw rate comes from the gyro. Videos are taken to start at
-``startTime``.
-
-It fails when the phone moves in its mount during the clip (the mean is then not gravity),
-when a phone uses the other accelerometer sign (set ``accel_sign=+1``), and, for the
-camera-axis fallback, when the camera does not look ahead; :class:`VehicleFrame` records
-which method was used and how well the fit went, for inspection.
+Phones sit differently in every car, so :func:`estimate_frame` finds the vehicle frame per
+video: *up* from the mean accelerometer vector (times ``accel_sign``, -1 for BDD100K's
+phones), *forward* as the horizontal direction whose acceleration best fits the GPS's
+``d(speed)/dt`` (the back camera's axis where the car hardly changes speed), *left* as
+``up x forward`` (ISO 8855); :func:`dynamics` then gives ``[a_x, v, a_y, yaw_rate]``.
+:class:`VehicleFrame` records the method and the fit. The method, the sign's evidence, the
+real files' quirks and where it fails: docs/bdd100k.md.
 """
 
 from __future__ import annotations

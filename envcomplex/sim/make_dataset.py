@@ -2,42 +2,25 @@
 
     python -m envcomplex.sim.make_dataset --videos 800 --out DIR [--workers N]
 
-Video ``k`` is one drive (:mod:`envcomplex.sim.drive`) with seed ``--seed + k``: a
-randomised scenario on one of ``--envs``, an ego driver drawn from ``--ego-mix`` (IDM,
-random meta-actions, scripted manoeuvres), ``--seconds`` long unless it crashes. It is
-written as BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads it::
+Video ``k`` is one drive (:mod:`envcomplex.sim.drive`) with seed ``--seed + k``, written as
+BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads it::
 
     DIR/videos/train/<name>.mov   the dashcam (DashcamRenderer), --fps, cv2 'mp4v'
     DIR/info/train/<name>.json    GPS/IMU of a phone on the dashboard (envcomplex.sim.phone)
     DIR/boxes/<name>.json         the oracle's boxes of every frame (prepare --detector labels)
-    DIR/scores/<name>.json        the drive: scenario, ego, end, rubric features and score
-                                  per segment (rescored from the boxes by the current
-                                  rubric every run)
+    DIR/scores/<name>.json        the drive and its segments' rubric features and scores
     DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
-    DIR/rubric.json               the thresholds, level frequencies and score statistics
-    DIR/rubric.png                the scores' histogram with the thresholds; levels vs Table II
+    DIR/rubric.json, rubric.png   thresholds, level frequencies, the scores' histogram
     DIR/failed.csv                videos that gave no clip, with the reason
     DIR/dataset.json              the settings (a rerun with other settings is refused)
 
-Names are ``sim{seed:05d}-{k:08x}``. Frames and simulation steps: highway-env is
-simulated at ``--sim-hz`` (15 by default: the simulation, not the drawing, is the cost, and
-it scales with the rate; highway-env's own highway-v0 runs at 15 Hz) and each state is
-drawn once and shown until the next, so at 30 fps every state fills two frames (frame ``i``
-shows the state at ``floor(i * sim_hz / fps) / sim_hz`` s).
-
-Labels are the rubric's (:mod:`envcomplex.sim.rubric`), "the simulated volunteer": every
-4 s segment gets the score of the oracle boxes of its 12 keyframes (the frames
-``envcomplex.prepare`` takes, so the labels judge exactly the frames the classifier sees)
-and of whether the ego has crashed, and the thresholds are calibrated on the scores of
-*all* videos so that the level frequencies follow the paper's Table II. Because of that,
-``labels.csv`` and ``rubric.json`` are rewritten from the per-video score files at the end of
-every run (fewer than 20 segments: the rubric's provisional thresholds are used, and
-``rubric.json`` says so). ``driving`` is 0 where the ego's median speed in the segment is
-under 0.5 m/s.
-
-Resumable: a video whose score file exists is done (it is written last, every file
-atomically) and a rerun skips it; a failed video is listed in ``failed.csv`` and retried
-by the next run. ``--videos`` may grow between runs, the other settings may not.
+Labels are the rubric's (:mod:`envcomplex.sim.rubric`): each 4 s segment is scored on the
+oracle's boxes of its 12 keyframes (the frames ``prepare`` takes) and its crash flag, and
+the thresholds are calibrated on *all* segments to the paper's Table II, so ``labels.csv``
+and ``rubric.json`` are rewritten from the score files at the end of every run.
+Resumable: a video whose score file exists is done (written last, every file atomically);
+failed videos are listed and retried; ``--videos`` may grow between runs. The simulation
+rate, the drivers and the phone model: docs/simulator.md ("The simulated dataset").
 """
 
 from __future__ import annotations

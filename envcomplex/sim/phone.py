@@ -6,25 +6,18 @@ same file from a simulated drive, field for field (:mod:`envcomplex.data.bdd` re
 - ``startTime``/``endTime`` [ms since the epoch], ``rideID``, ``filename``, ``timelapse``
   false;
 - ``locations``: GPS fixes at 1 Hz (the first 0.9 s before to 1.2 s after the start, as in
-  the real files) with ``latitude``/``longitude`` around :data:`ORIGIN_DEG` (an AR(1)
-  position error of ``gps_error_m``), ``speed`` [m/s] with noise, ``course`` [deg, clockwise
-  from north], ``accuracy`` [m]; a few fixes are invalid (speed and course -1), as in BDD;
-- ``accelerometer`` [g, gravity included] and ``gyro`` [rad/s] at about 50 Hz (20 ms with
-  jitter) in the phone's axes, with white noise (road vibration and sensor) and a constant
-  bias per axis, rounded like the real files (0.001 g, 0.0001 rad/s).
+  the real files) around :data:`ORIGIN_DEG` with an AR(1) position error of
+  ``gps_error_m``, ``speed`` [m/s] with noise, ``course`` [deg from north], ``accuracy``
+  [m]; a few fixes are invalid (speed and course -1), as in BDD;
+- ``accelerometer`` [g, gravity included] and ``gyro`` [rad/s] at about 50 Hz in the
+  phone's axes, with white noise and a constant bias per axis, rounded like the real files.
 
-Frames. highway-env's world has ``y`` to the right of ``x`` (headings turn clockwise on its
-screen); the real world is right-handed with ``z`` up, so the track is mirrored: east =
-``x``, north = ``-y``, and the recorder's ``a_y`` and ``yaw_rate`` (positive to the right,
-:mod:`envcomplex.sim.dynamics`) change sign into the vehicle frame of ISO 8855 (x forward,
-y left, z up) that :func:`envcomplex.data.bdd.dynamics` returns. The phone reads
-``-specific force / g`` (at rest -1 g along its upward axis, BDD's convention,
-``accel_sign = -1``). Its mounting is :data:`~envcomplex.data.synthetic.DASHCAM_MOUNT`
-(landscape, back camera ahead) turned by a per-video random yaw, pitch and roll and, for
-half the videos, upside down (the real files have both: ``x`` reads -1 g or +1 g).
-
-What it is not: the car does not pitch or roll, the vibration is white, GPS speed has no
-lag, and the course never freezes the way real phones' does.
+Frames: highway-env's ``y`` points to the right; the track is mirrored into the real,
+right-handed world (east = ``x``, north = ``-y``), so ``a_y`` and ``yaw_rate`` change sign
+into ISO 8855 (x forward, y left, z up), which :func:`envcomplex.data.bdd.dynamics` returns.
+The phone reads ``-specific force / g`` (BDD's sign), mounted as
+:data:`~envcomplex.data.synthetic.DASHCAM_MOUNT` turned by a random yaw, pitch and roll per
+video and upside down in half of them. What it is not: docs/simulator.md.
 """
 
 from __future__ import annotations

@@ -7,26 +7,20 @@ predicting ``[tx, ty, tw, th, objectness, class logits]`` per anchor and cell.
 
 Decoding (YOLOv5's bounded form): centre ``(2 sigmoid(t) - 0.5 + cell) * stride``, size
 ``(2 sigmoid(t))^2 * anchor``; score = objectness x class probability; class-aware NMS
-(OpenCV's ``NMSBoxesBatched``). Frames lose their top ``crop_top`` (the sky: the camera
-looks level over a flat road, and a 1.5 m box seen from 1.4 m never reaches more than a
-degree above the horizon, while the crop starts 8.5 degrees above it) and are letterboxed to
-the input size (640x360 -> rows 104.. -> 320x128, scale 0.5; 320x180 -> rows 52.. ->
-320x128, scale 1): a third less compute than the whole 16:9 frame at 320x192. Boxes are
+(OpenCV's ``NMSBoxesBatched``). Frames lose their top ``crop_top`` (the sky, where no box
+reaches) and are letterboxed to the input size (640x360 or 320x180 -> 320x128); boxes are
 mapped back to the frame.
 
 A frame with at least ``zoom`` times the pixels the input needs (640x360 for ``zoom=2``) also
-gets a telephoto pass: the window of the input's size around the horizon's centre, at
-``zoom`` times the first pass's scale (at 640x360 a plain 320x128 slice of the frame). For a
-pinhole camera a zoom about the vanishing point shows the scene as it would look with
-everything nearer by that factor (a ground point's row and an object's size both scale
-with one over its distance), so the same network reads it; far objects get twice the
-pixels. Its detections lower than ``zoom_max_height`` input px that do not touch the
-window's edge join the first pass's, and class-aware NMS merges the two. 320x180 frames (what
-``ComplexityObservation`` draws) have no pixels to spare and get one pass.
+gets a telephoto pass: the window of the input's size around the horizon's centre at
+``zoom`` times the scale, which a pinhole camera shows as the scene with everything nearer
+by that factor. Its detections lower than ``zoom_max_height`` input px that do not touch the
+window's edge join the first pass's, merged by class-aware NMS. 320x180 frames (what
+``ComplexityObservation`` draws) get one pass. Why the crop and the pass, and how they
+were chosen: docs/simulator.md.
 
 Shipped weights: ``envcomplex/weights/yolo-sim.safetensors`` with ``yolo-sim.json`` (config,
-the exact training command, seed and held-out mAP@0.5 per condition), made by
-``python -m envcomplex.sim.train_detector``.
+the exact training commands, seed and held-out mAP@0.5 per condition; docs/weights.md).
 """
 
 from __future__ import annotations
