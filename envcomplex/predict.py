@@ -51,6 +51,7 @@ from envcomplex.data.labels import SEGMENT_S
 from envcomplex.detection import Detection, Detector, SceneDetector, make_detector
 from envcomplex.detection.classes import table_i_group
 from envcomplex.heatmap import heat_maps
+from envcomplex.inference import NumpyComplexityNet
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.model import WEIGHTS_DIR, ComplexityNet
 
@@ -96,11 +97,16 @@ class PredictConfig:
 
 @dataclass(frozen=True)
 class Classifier:
-    """A ComplexityNet and what its JSON says it was trained on."""
+    """A ComplexityNet, its numpy copy for batch-1 inference, and what its JSON says it was
+    trained on."""
 
     model: ComplexityNet
     name: str
     trained_on: str  # "simulator", another word the JSON gives, or "not recorded"
+    network: NumpyComplexityNet = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "network", NumpyComplexityNet(self.model.eval()))
 
     @property
     def simulator(self) -> bool:
@@ -125,6 +131,13 @@ class Classifier:
 
     def describe(self) -> str:
         return f"{self.name} (trained on: {self.trained_on})"
+
+    def probabilities(self, heatmaps: np.ndarray, dynamics: np.ndarray) -> np.ndarray:
+        """``(5,)`` level probabilities of one segment: raw heat maps ``(12, H, W)`` and
+        dynamics ``(T, 4)`` (what ``ComplexityNet.predict`` gives, in numpy)."""
+        net = self.network
+        tokens = None if self.model.camera is None else net.frame_tokens(heatmaps)[None]
+        return net.classify(tokens, dynamics[None])[0].astype(np.float64)
 
 
 def fallback_dynamics(model: ComplexityNet, speed_mps: float | None = None) -> np.ndarray:
@@ -403,7 +416,7 @@ def _run_pass(
         dyn, source = _segment_dynamics(info, seg.start_s, seg.end_s, classifier, fallback)
         seconds["dynamics"] += time.perf_counter() - tick
         tick = time.perf_counter()
-        probs = np.asarray(classifier.model.predict(heat, dyn), dtype=np.float64)
+        probs = classifier.probabilities(heat, dyn)
         seconds["classify"] += time.perf_counter() - tick
 
         result.segments.append(

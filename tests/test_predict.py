@@ -62,6 +62,15 @@ def test_fallback_is_the_training_mean(classifier: Classifier) -> None:
     assert (fixed[:, 1] == 12.5).all() and np.allclose(fixed[:, [0, 2, 3]], mean[[0, 2, 3]])
 
 
+def test_numpy_probabilities_are_the_networks(classifier: Classifier) -> None:
+    rng = np.random.default_rng(0)
+    heat = rng.gamma(1.0, 2.0, (12, 72, 128)).astype(np.float32)
+    dyn = fallback_dynamics(classifier.model) + rng.normal(0, 0.5, (40, 4)).astype(np.float32)
+    np.testing.assert_allclose(
+        classifier.probabilities(heat, dyn), classifier.model.predict(heat, dyn), atol=1e-5
+    )
+
+
 def test_shipped_classifier_says_it_is_from_the_simulator(classifier: Classifier) -> None:
     assert classifier.simulator and classifier.trained_on == "simulator"
 
