@@ -50,6 +50,7 @@ from envcomplex.data.keyframes import KeyframeReader, VideoError, probe_video
 from envcomplex.data.labels import SEGMENT_S
 from envcomplex.detection import Detection, Detector, SceneDetector, make_detector
 from envcomplex.detection.classes import table_i_group
+from envcomplex.detection.labels import IndexedDetector
 from envcomplex.heatmap import heat_maps
 from envcomplex.inference import NumpyComplexityNet
 from envcomplex.io import atomic_write_json, atomic_write_text
@@ -97,16 +98,21 @@ class PredictConfig:
 
 @dataclass(frozen=True)
 class Classifier:
-    """A ComplexityNet, its numpy copy for batch-1 inference, and what its JSON says it was
-    trained on."""
+    """A ComplexityNet, its numpy copy for batch-1 inference, and its saved JSON (``meta``:
+    the config and what it was trained on, e.g. ``"trained_on": "simulator"``)."""
 
     model: ComplexityNet
     name: str
-    trained_on: str  # "simulator", another word the JSON gives, or "not recorded"
+    meta: dict[str, Any] = field(default_factory=dict, repr=False)
     network: NumpyComplexityNet = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "network", NumpyComplexityNet(self.model.eval()))
+
+    @property
+    def trained_on(self) -> str:
+        """``"simulator"``, another word the JSON gives, or ``"not recorded"``."""
+        return str(self.meta.get("trained_on", "not recorded"))
 
     @property
     def simulator(self) -> bool:
@@ -121,13 +127,9 @@ class Classifier:
         """A shipped name (``complexity-sim``) or a ``.safetensors`` path (JSON beside it)."""
         text = str(name_or_path)
         model = ComplexityNet.from_pretrained(text)
-        path = (
-            Path(text)
-            if text.endswith(".safetensors") or "/" in text or os.sep in text
-            else (WEIGHTS_DIR / f"{text}.safetensors")
-        )
-        meta = json.loads(path.with_suffix(".json").read_text())
-        return cls(model, text, str(meta.get("trained_on", "not recorded")))
+        named = not (text.endswith(".safetensors") or "/" in text or os.sep in text)
+        path = WEIGHTS_DIR / f"{text}.safetensors" if named else Path(text)
+        return cls(model, text, json.loads(path.with_suffix(".json").read_text()))
 
     def describe(self) -> str:
         return f"{self.name} (trained on: {self.trained_on})"
@@ -328,7 +330,9 @@ def predict_video(
 
     Args:
         video: a video file OpenCV's FFmpeg backend reads (``.mp4``, ``.mov``, ...).
-        detector: any :class:`~envcomplex.detection.Detector` that looks at pixels.
+        detector: a :class:`~envcomplex.detection.Detector` that looks at pixels, or one
+            that reads each keyframe's boxes from files (``labels``, for the simulator's
+            datasets).
         classifier: :meth:`Classifier.load`.
         info: the video's BDD100K GPS/IMU info file, or None for the fallback dynamics.
         progress: called with ``(segments done, segments expected)`` after each segment.
@@ -389,7 +393,8 @@ def _run_pass(
 ) -> int:
     """One decoding pass over ``windows``; returns how many segments it classified."""
     seconds = result.seconds
-    segments: Iterable[Any] = reader.segments(windows)
+    by_index = isinstance(detector, IndexedDetector)  # boxes from files (``labels``)
+    segments: Iterable[Any] = reader.segments(windows, pixels=not by_index)
     if prefetch:
         segments = _prefetch(iter(segments), seconds)
     else:
@@ -400,10 +405,12 @@ def _run_pass(
         result.image_size = seg.image_size
         tick = time.perf_counter()
         todo = sorted({int(i) for i in seg.frame_indices} - set(result.keyframes))
-        if todo:
+        if todo and by_index:
+            new = detector.detect_at(Path(result.video).stem, todo)
+        elif todo:
             frame_of = {int(i): f for i, f in zip(seg.frame_indices, seg.frames)}
-            for i, d in zip(todo, detector.detect([frame_of[i] for i in todo])):
-                result.keyframes[i] = d
+            new = detector.detect([frame_of[i] for i in todo])
+        result.keyframes.update(zip(todo, new if todo else []))
         found = [result.keyframes[int(i)] for i in seg.frame_indices]
         seconds["detect"] += time.perf_counter() - tick
 
