@@ -140,3 +140,19 @@ def test_yolov3_tiny_names_its_own_files(tmp_path: Path) -> None:
         make_detector("yolov3-tiny", model_dir=str(tmp_path))
     with pytest.raises(TypeError, match="brings its own cfg"):
         make_detector("yolov3-tiny", model_dir=str(tmp_path), cfg="x.cfg")
+
+
+def test_yolov3_tiny_in_the_envs_pixel_path(yolov3_tiny_dir: Path) -> None:
+    """The real detector on the simulator's dashcam: the env steps, observations in space."""
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers highway-fast-v0)
+
+    from envcomplex.wrappers import ComplexityObservation
+
+    detector = make_detector("yolov3-tiny", model_dir=str(yolov3_tiny_dir))
+    env = ComplexityObservation(gym.make("highway-fast-v0"), detector=detector)
+    obs, info = env.reset(seed=42)
+    for _ in range(3):
+        obs, *_, info = env.step(env.action_space.sample())
+        assert obs in env.observation_space
+    env.close()
