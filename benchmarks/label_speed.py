@@ -6,7 +6,7 @@ them in the system's Chromium by key presses (label, label, undo, over and over,
 each segment ``--dwell-s`` seconds); the page records, per press, the time until the first
 frame of the next segment is presented (``requestVideoFrameCallback``). Target: a median
 and p95 of at most 150 ms. Then ten simulated volunteers (HTTP clients in threads: a
-session, the keyframe strip and 1 MiB of video per segment, one answer a second) work at
+session, the keyframe strip and 1 MiB of video per segment, an answer every 0.2 s) work at
 once, and the server's resident memory (``VmRSS``, ``VmHWM`` of ``/proc``) is read.
 
     python -m benchmarks.label_speed --json docs/results/label_speed.json \\
