@@ -6,7 +6,7 @@ what that costs on simulator videos the classifier never saw: a dataset made wit
 seed than its training set, its heat maps from the oracle's boxes (``prepare --detector
 labels``, as in training), its labels the rubric's scores cut at the classifier's own
 thresholds. Each sample is classified with its true dynamics, with the fallback, and with
-constant speeds.
+constant speeds; the cost is the accuracy lost, with a paired bootstrap interval.
 
     python -m envcomplex.sim.make_dataset --videos 60 --seed 1000000 --out HELDOUT
     python -m envcomplex.prepare --bdd-root HELDOUT --labels HELDOUT/labels.csv \\
@@ -89,17 +89,23 @@ def main(argv: list[str] | None = None) -> dict:
             d = sample.dynamics if dyn is None else dyn
             probs = classifier.network.classify(tokens, np.asarray(d, np.float32)[None])[0]
             predictions[name].append(int(np.argmax(probs)))
-    base = None
+    truth_right = np.array(predictions["true dynamics"]) == y
+    rng = np.random.default_rng(0)
+    resamples = rng.integers(0, len(y), (2000, len(y)))  # paired bootstrap over samples
     for name, pred in predictions.items():
         report = classification_report(y, pred)
         key = name.split(" (")[0].replace(" ", "_").replace("/", "")
         figures[f"accuracy_{key}"] = report.accuracy
         figures[f"macro_recall_{key}"] = report.macro_recall
         figures[f"qwk_{key}"] = report.quadratic_weighted_kappa
-        if base is None:
-            base = report.accuracy
-        else:
-            figures[f"cost_points_{key}"] = 100 * (base - report.accuracy)
+        if name == "true dynamics":
+            continue
+        right = np.array(pred) == y
+        figures[f"cost_points_{key}"] = 100 * (truth_right.mean() - right.mean())
+        costs = 100 * (truth_right[resamples].mean(1) - right[resamples].mean(1))
+        figures[f"cost_points_{key}_ci95"] = np.percentile(costs, [2.5, 97.5]).tolist()
+        figures[f"only_true_right_{key}"] = int((truth_right & ~right).sum())
+        figures[f"only_{key}_right"] = int((right & ~truth_right).sum())
     finish(figures, args.json)
     return figures
 
