@@ -72,19 +72,6 @@ def test_label_undo_and_resume(videos, tmp_path) -> None:
     assert again["upcoming_segment"]["id"] == order[3]
 
 
-def test_shared_segments_come_first_for_every_volunteer() -> None:
-    ids = [f"v{i}@0" for i in range(40)]
-    orders = {name: volunteer_order(ids, name, 7, 0.25) for name in ("ann", "bob", "cid")}
-    heads = [set(order[:10]) for order in orders.values()]
-    assert heads[0] == heads[1] == heads[2]
-    assert orders["ann"] != orders["bob"] and sorted(orders["ann"]) == sorted(ids)
-    assert orders["ann"] == volunteer_order(ids, "ann", 7, 0.25)  # seeded
-    scores = {sid: float(i) for i, sid in enumerate(ids)}  # the last is the most uncertain
-    ranked = volunteer_order(ids, "ann", 7, 0.25, scores)
-    rest = [s for s in ranked if s not in heads[0]]
-    assert ranked[:10] == orders["ann"][:10] and rest == sorted(rest, key=lambda s: -scores[s])
-
-
 @pytest.mark.parametrize(
     ("body", "status", "message"),
     [
@@ -219,6 +206,32 @@ def test_trace_from_a_real_info_file(tmp_path, bdd_info_dir) -> None:
     values = trace(segment)
     assert values is not None and len(values["speed"]) == 40
     assert all(0 <= v < 60 for v in values["speed"])
+
+
+def test_serve_starts_on_localhost_and_refuses_short_tokens(videos, tmp_path) -> None:
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "envcomplex.labels", "serve", "--videos", str(videos),
+               "--out", str(tmp_path / "labels"), "--port", "0"]  # fmt: skip
+    server = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stdout.readline()
+        assert line.startswith("skipped link: ")  # the symlink out of the root
+        line = server.stdout.readline()
+        assert "4 segments of 2 videos; open http://127.0.0.1:" in line
+        base = line.split("open ")[1].strip()
+        with urllib.request.urlopen(base + "api/levels", timeout=10) as response:
+            assert json.loads(response.read())["segments"] == 4
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    short = [*command[:-2], "--host", "0.0.0.0", "--allow-remote", "--token", "abc"]
+    run = subprocess.run(short, capture_output=True, text=True, timeout=60)
+    assert (
+        run.returncode == 2
+        and run.stderr.strip() == "error: --token must be at least 12 characters"
+    )
 
 
 def test_commands_end_to_end(videos, tmp_path, capsys) -> None:

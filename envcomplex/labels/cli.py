@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import secrets
 import sys
 from pathlib import Path
@@ -82,6 +83,7 @@ def _serve(args: argparse.Namespace) -> int:
     uncertainty = entropy_by_segment(args.predict) if args.predict else None
     save_campaign(args.out, settings, catalogue)
     app = create_app(catalogue, args.out, settings, token, uncertainty)
+    logging.getLogger("werkzeug").setLevel(logging.WARNING)  # no line per request
     server = make_server(args.host, args.port, app, threaded=True)
     host = f"[{args.host}]" if ":" in args.host else args.host
     url = f"http://{host}:{server.server_port}/" + (f"?token={token}" if token else "")
