@@ -1,0 +1,230 @@
+"""README.md and docs/: the headline tables match the JSON files they come from, links resolve.
+
+Each headline table of README is rebuilt here from its JSON file (docs/results/, or
+docs/compare-full/summary.json), row by row and formatted as README shows it; a rerun that
+changes a figure fails here until README is updated.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+RESULTS = DOCS / "results"
+# pages written beside this one; README links to them already
+PENDING_PAGES = {"docs/real-video.md", "docs/labelling.md"}
+
+CLASSIFIER_METHODS = (
+    "ComplexityNet",
+    "gradient boosting on features",
+    "logistic regression on features",
+    "object-count thresholds",
+    "majority class",
+)
+CONDITIONS = ("day", "night", "rain")
+VARIANTS = ("baseline", "complexity", "oracle", "noise")
+
+
+def _json(path: Path) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _row(*cells: str) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def classifier_rows(results: dict) -> list[str]:
+    """The 5-fold table: accuracy and macro recall in %, kappa, each mean ± std over folds."""
+    summary = results["evaluation"]["summary"]
+    methods = [(m, summary[m]) for m in CLASSIFIER_METHODS]
+    methods.insert(
+        1, ("ComplexityNet, `--seed 1`", results["evaluation_seed1"]["summary"]["ComplexityNet"])
+    )
+    rows = []
+    for method, figures in methods:
+        folds = figures["folds"]
+        acc, rec = folds["accuracy"], folds["macro_recall"]
+        qwk = folds["quadratic_weighted_kappa"]
+        rows.append(
+            _row(
+                method,
+                f"{100 * acc['mean']:.2f} ± {100 * acc['std']:.2f}",
+                f"{100 * rec['mean']:.2f} ± {100 * rec['std']:.2f}",
+                f"{qwk['mean']:.3f} ± {qwk['std']:.3f}",
+            )
+        )
+    return rows
+
+
+def detector_rows(figures: dict) -> list[str]:
+    """Held-out mAP@0.5 per condition with its interval, AP per class, one pass."""
+    rows = []
+    for c in CONDITIONS:
+        low, high = figures[f"map50_{c}_ci95"]
+        rows.append(
+            _row(
+                c,
+                f"{figures[f'map50_{c}']:.3f} [{low:.3f}, {high:.3f}]",
+                f"{figures[f'ap50_{c}_car']:.3f}",
+                f"{figures[f'ap50_{c}_obstacle']:.3f}",
+                f"{figures[f'map50_{c}_single_pass']:.3f}",
+            )
+        )
+    return rows
+
+
+def env_overhead_rows(figures: dict) -> list[str]:
+    return [
+        _row(
+            "policy step [ms]",
+            *(f"{figures[f'{v}_step_ms']:.1f}" for v in ("base", "oracle", "yolo")),
+        ),
+        _row(
+            "ratio to the base step",
+            "1",
+            f"{figures['ratio_oracle']:.2f}",
+            f"{figures['ratio_yolo']:.2f}",
+        ),
+        _row("target", "", "<= 1.3", "<= 2.0"),
+        _row(
+            "reset [ms]", *(f"{figures[f'{v}_reset_ms']:.0f}" for v in ("base", "oracle", "yolo"))
+        ),
+        _row(
+            "level = rubric's (within one)",
+            "",
+            *(
+                f"{100 * figures[f'{v}_agreement']:.1f} % ({100 * figures[f'{v}_agreement_within_1']:.1f} %)"
+                for v in ("oracle", "yolo")
+            ),
+        ),
+    ]
+
+
+def heatmap_rows(figures: dict) -> list[str]:
+    return [
+        _row("`fast_ms` (128x72)", f"{figures['fast_ms']:.2f} ms", "<= 0.15 ms"),
+        _row(
+            "`speedup_vs_reference` (128x72)", f"{figures['speedup_vs_reference']:.0f}x", ">= 10x"
+        ),
+        _row("`fast_ms_full` (1280x720)", f"{figures['fast_ms_full']:.2f} ms", "<= 3 ms"),
+        _row("`speedup_full` (1280x720)", f"{figures['speedup_full']:.0f}x", ">= 50x"),
+        _row("`batch12_ms` (12 frames, 128x72)", f"{figures['batch12_ms']:.2f} ms", ""),
+    ]
+
+
+def _interval(s: dict, fmt: str) -> str:
+    return f"{s['mean']:{fmt}} [{s['ci_low']:{fmt}}, {s['ci_high']:{fmt}}]"
+
+
+def agent_rows(summary: dict) -> list[str]:
+    """Per variant: return, crash rate and speed with their 95 % intervals."""
+    return [
+        _row(
+            v,
+            _interval(summary["variants"][v]["return"], ".2f"),
+            _interval(summary["variants"][v]["crash_rate"], ".2f"),
+            _interval(summary["variants"][v]["speed"], ".2f"),
+        )
+        for v in VARIANTS
+    ]
+
+
+def agent_difference_rows(summary: dict) -> list[str]:
+    """Paired differences against baseline with the sign-flip p."""
+
+    def cell(s: dict) -> str:
+        interval = f"{s['mean']:+.2f} [{s['ci_low']:.2f}, {s['ci_high']:.2f}]"
+        return f"{interval}, p {s['p_sign_flip']:.2f}"
+
+    diffs = summary["differences_vs_baseline"]
+    return [
+        _row(v, *(cell(diffs[v][m]) for m in ("return", "crash_rate", "speed")))
+        for v in VARIANTS[1:]
+    ]
+
+
+HEADLINES = {
+    "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
+    "detector": (RESULTS / "sim_perception.json", detector_rows),
+    "env overhead": (RESULTS / "env_overhead.json", env_overhead_rows),
+    "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
+    "agents": (DOCS / "compare-full" / "summary.json", agent_rows),
+    "agent differences": (DOCS / "compare-full" / "summary.json", agent_difference_rows),
+}
+
+
+def missing_rows(readme: str, path: Path, build) -> list[str]:
+    """The rows built from ``path`` that README does not show verbatim."""
+    lines = set(readme.splitlines())
+    return [row for row in build(_json(path)) if row not in lines]
+
+
+@pytest.mark.parametrize("area", sorted(HEADLINES))
+def test_readme_headline_table_matches_its_json(area):
+    path, build = HEADLINES[area]
+    missing = missing_rows(README.read_text(encoding="utf-8"), path, build)
+    assert not missing, f"README's {area} table differs from {path.relative_to(ROOT)}: {missing}"
+
+
+def test_a_changed_figure_is_caught():
+    readme = README.read_text(encoding="utf-8")
+    path, build = HEADLINES["heat map"]
+    row = build(_json(path))[0]
+    changed = readme.replace(row, row.replace(" ms |", "1 ms |", 1))
+    assert missing_rows(readme, path, build) == []
+    assert missing_rows(changed, path, build) == [row]
+
+
+def test_copied_results_equal_their_source():
+    """The copies in docs/results/ are what the shipped weights' JSON files hold."""
+    weights = ROOT / "envcomplex" / "weights"
+    copy = _json(RESULTS / "classifier_5fold.json")
+    source = _json(weights / "complexity-sim.json")
+    assert copy["evaluation"] == source["evaluation"]
+    assert copy["evaluation_seed1"] == source["evaluation_seed1"]
+
+
+def test_agent_table_names_the_commit_of_its_summary():
+    summary = _json(DOCS / "compare-full" / "summary.json")
+    assert f"`{summary['git_commit'][:7]}`" in README.read_text(encoding="utf-8")
+
+
+def test_readme_is_a_first_day_guide():
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 250
+    # .ci/run installs and tests exactly as README says
+    assert 'pip install -e ".[test,dev]" && python -m pytest' in text
+    assert "pip install -e . && python -m benchmarks.compare_agents" in text
+    assert "docs/dashcam.png" in text
+
+
+def _pages() -> list[Path]:
+    return [README, *sorted(DOCS.rglob("*.md"))]
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page):
+    text = page.read_text(encoding="utf-8")
+    broken = []
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue
+        resolved = (page.parent / target.split("#")[0]).resolve()
+        name = resolved.relative_to(ROOT).as_posix() if resolved.is_relative_to(ROOT) else target
+        if not resolved.exists() and name not in PENDING_PAGES:
+            broken.append(target)
+    assert not broken, f"{page.name} links to missing files: {broken}"
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_pages_speak_of_the_project_only(page):
+    """No development sessions or run numbers of past benchmark runs."""
+    text = page.read_text(encoding="utf-8")
+    found = re.findall(r"\b(?:[Ss]ession \d+|[Rr]uns? \d+(?:-\d+)?\b)", text)
+    assert not found, f"{page.name}: {found}"
