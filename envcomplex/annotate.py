@@ -13,7 +13,6 @@ from __future__ import annotations
 import bisect
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -21,9 +20,7 @@ import numpy as np
 from envcomplex.detection.classes import OTHER, VEHICLE_OR_CONTROL, VULNERABLE, table_i_group
 from envcomplex.heatmap import heat_map, render_overlay
 from envcomplex.plotting import pyplot, save_png
-
-if TYPE_CHECKING:
-    from envcomplex.predict import VideoPrediction
+from envcomplex.prediction import VideoPrediction
 
 LEVEL_BGR = ((76, 175, 80), (59, 235, 255), (0, 193, 255), (34, 87, 255), (54, 67, 244))
 GROUP_BGR = {VULNERABLE: (60, 60, 255), VEHICLE_OR_CONTROL: (0, 220, 255), OTHER: (200, 200, 200)}

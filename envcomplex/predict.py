@@ -20,8 +20,6 @@ and DNN both release the GIL).
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import os
 import queue
@@ -31,12 +29,14 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from envcomplex.annotate import plot_timeline, write_annotated_video
+from envcomplex.classifier import SIMULATOR_WARNING, Classifier, fallback_dynamics
 from envcomplex.data.bdd import (
     BDDFormatError,
     BDDInfo,
@@ -48,24 +48,14 @@ from envcomplex.data.bdd import (
 )
 from envcomplex.data.keyframes import KeyframeReader, VideoError, probe_video
 from envcomplex.data.labels import SEGMENT_S
-from envcomplex.detection import Detection, Detector, SceneDetector, make_detector
-from envcomplex.detection.classes import table_i_group
+from envcomplex.detection import Detector, SceneDetector, make_detector
 from envcomplex.detection.labels import IndexedDetector
 from envcomplex.heatmap import heat_maps
-from envcomplex.inference import NumpyComplexityNet
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.model import WEIGHTS_DIR, ComplexityNet
-
-N_LEVELS = 5
-SIMULATOR_WARNING = (
-    "this classifier was trained in the simulator (highway-env drives labelled by a rubric), "
-    "never on real video or people's labels: its levels are not a real-world judgement"
-)
-STAGES = ("decode", "detect", "heatmaps", "dynamics", "classify")
-
+from envcomplex.prediction import SegmentPrediction, VideoPrediction, segments_csv
 
 # ---------------------------------------------------------------------------------------
-# Settings and the classifier
+# Settings
 
 
 @dataclass(frozen=True)
@@ -96,139 +86,8 @@ class PredictConfig:
             raise ValueError(f"speed_mps must lie in [0, 100) m/s, got {self.speed_mps!r}")
 
 
-@dataclass(frozen=True)
-class Classifier:
-    """A ComplexityNet, its numpy copy for batch-1 inference, and its saved JSON (``meta``:
-    the config and what it was trained on, e.g. ``"trained_on": "simulator"``)."""
-
-    model: ComplexityNet
-    name: str
-    meta: dict[str, Any] = field(default_factory=dict, repr=False)
-    network: NumpyComplexityNet = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "network", NumpyComplexityNet(self.model.eval()))
-
-    @property
-    def trained_on(self) -> str:
-        """``"simulator"``, another word the JSON gives, or ``"not recorded"``."""
-        return str(self.meta.get("trained_on", "not recorded"))
-
-    @property
-    def simulator(self) -> bool:
-        return self.trained_on == "simulator"
-
-    @property
-    def rate_hz(self) -> float:
-        return self.model.config.dynamics_steps / SEGMENT_S
-
-    @classmethod
-    def load(cls, name_or_path: str | os.PathLike[str]) -> Classifier:
-        """A shipped name (``complexity-sim``) or a ``.safetensors`` path (JSON beside it)."""
-        text = str(name_or_path)
-        model = ComplexityNet.from_pretrained(text)
-        named = not (text.endswith(".safetensors") or "/" in text or os.sep in text)
-        path = WEIGHTS_DIR / f"{text}.safetensors" if named else Path(text)
-        return cls(model, text, json.loads(path.with_suffix(".json").read_text()))
-
-    def describe(self) -> str:
-        return f"{self.name} (trained on: {self.trained_on})"
-
-    def probabilities(self, heatmaps: np.ndarray, dynamics: np.ndarray) -> np.ndarray:
-        """``(5,)`` level probabilities of one segment: raw heat maps ``(12, H, W)`` and
-        dynamics ``(T, 4)`` (what ``ComplexityNet.predict`` gives, in numpy)."""
-        net = self.network
-        tokens = None if self.model.camera is None else net.frame_tokens(heatmaps)[None]
-        return net.classify(tokens, dynamics[None])[0].astype(np.float64)
-
-
-def fallback_dynamics(model: ComplexityNet, speed_mps: float | None = None) -> np.ndarray:
-    """``(T, 4)`` dynamics for a video without an info file: every channel at the training
-    mean the classifier stores (a typical drive of its data), the speed set to ``speed_mps``
-    when given."""
-    c = model.config
-    if model.dynamics is not None:
-        mean = model.dynamics.normalize.mean.detach().numpy().astype(np.float32)
-    else:
-        mean = np.zeros(c.dynamics_channels, np.float32)
-    row = mean.copy()
-    if speed_mps is not None:
-        row[1] = speed_mps  # [a_x, v, a_y, yaw_rate]
-    return np.repeat(row[None], c.dynamics_steps, axis=0)
-
-
 # ---------------------------------------------------------------------------------------
 # One video
-
-
-@dataclass(frozen=True)
-class SegmentPrediction:
-    """The classifier's view of one segment.
-
-    Attributes:
-        probs: ``(5,)`` probabilities of levels 0..4; ``level`` is their argmax and
-            ``expected_level`` their mean.
-        partial: the segment is shorter than the classifier's 4 s (a short clip).
-        boxes: boxes per class over the segment's keyframes.
-        heat_mass, heat_peak: the mean sum and the maximum of its keyframes' heat maps.
-        dynamics_source: ``"info"`` or ``"fallback"``.
-    """
-
-    start_s: float
-    end_s: float
-    partial: bool
-    probs: np.ndarray
-    level: int
-    expected_level: float
-    frame_indices: tuple[int, ...]
-    boxes: dict[str, int]
-    heat_mass: float
-    heat_peak: float
-    dynamics_source: str
-
-
-@dataclass
-class VideoPrediction:
-    """Everything :func:`predict_video` found in one video."""
-
-    video: str
-    fps: float
-    header_frames: int
-    frames_decoded: int
-    image_size: tuple[int, int]
-    segments: list[SegmentPrediction] = field(default_factory=list)
-    skipped: list[dict[str, str]] = field(default_factory=list)
-    keyframes: dict[int, Detection] = field(default_factory=dict)  # frame -> boxes
-    seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
-    dynamics: str = "fallback"
-
-    @property
-    def duration_s(self) -> float:
-        """The header's duration, unless decoding ended before it (then what decoded)."""
-        frames = (
-            self.frames_decoded if self.skipped else max(self.header_frames, self.frames_decoded)
-        )
-        return frames / self.fps
-
-    def stats(self) -> dict[str, Any]:
-        """Boxes per keyframe, class mix, heat-map mass and peak, and predicted levels."""
-        boxes = [len(d) for d in self.keyframes.values()]
-        classes = Counter(c for d in self.keyframes.values() for c in d.categories)
-        groups = Counter(table_i_group(c) for c in classes.elements())
-        levels = Counter(s.level for s in self.segments)
-        return {
-            "keyframes": len(boxes),
-            "boxes_per_keyframe": float(np.mean(boxes)) if boxes else 0.0,
-            "keyframes_with_boxes": float(np.mean([b > 0 for b in boxes])) if boxes else 0.0,
-            "classes": dict(classes.most_common()),
-            "groups": dict(groups.most_common()),
-            "heat_mass": float(np.mean([s.heat_mass for s in self.segments] or [0.0])),
-            "heat_peak": float(np.max([s.heat_peak for s in self.segments] or [0.0])),
-            "levels": [levels.get(k, 0) for k in range(N_LEVELS)],
-            "mean_expected_level": float(
-                np.mean([s.expected_level for s in self.segments] or [np.nan])
-            ),
-        }
 
 
 def segment_windows(
@@ -470,44 +329,6 @@ def _timed(items: Iterator[Any], timer: dict[str, float]) -> Iterator[Any]:
 # Files
 
 
-def segments_csv(prediction: VideoPrediction) -> str:
-    """``segments.csv``: one row per segment, the columns of the module docstring."""
-    classes = sorted({c for s in prediction.segments for c in s.boxes})
-    columns = [
-        "start_s",
-        "end_s",
-        "level",
-        *(f"p{k}" for k in range(N_LEVELS)),
-        "expected_level",
-        "partial",
-        "dynamics",
-        "heat_mass",
-        "heat_peak",
-        "boxes",
-        *(f"boxes_{c.replace(' ', '_')}" for c in classes),
-    ]
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(columns)
-    for s in prediction.segments:
-        writer.writerow(
-            [
-                f"{s.start_s:g}",
-                f"{s.end_s:g}",
-                s.level,
-                *(f"{p:.6f}" for p in s.probs),
-                f"{s.expected_level:.6f}",
-                int(s.partial),
-                s.dynamics_source,
-                f"{s.heat_mass:.4f}",
-                f"{s.heat_peak:.4f}",
-                sum(s.boxes.values()),
-                *(s.boxes.get(c, 0) for c in classes),
-            ]
-        )
-    return buffer.getvalue()
-
-
 def summary(
     prediction: VideoPrediction, detector: str, classifier: Classifier, settings: dict[str, Any]
 ) -> dict[str, Any]:
@@ -606,7 +427,6 @@ def _jobs(args: argparse.Namespace) -> list[tuple[Path, Path | None]]:
 def main(argv: Sequence[str] | None = None) -> int:
     from tqdm import tqdm
 
-    from envcomplex.annotate import plot_timeline, write_annotated_video
     from envcomplex.prepare import parse_detector_args
 
     args = build_parser().parse_args(argv)
