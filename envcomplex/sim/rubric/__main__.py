@@ -1,5 +1,7 @@
 """``python -m envcomplex.sim.rubric``: the calibration command of :mod:`envcomplex.sim.rubric.calibrate`."""
 
+from __future__ import annotations
+
 from envcomplex.sim.rubric.calibrate import main
 
 if __name__ == "__main__":
