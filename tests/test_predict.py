@@ -249,3 +249,33 @@ def test_bad_arguments_are_one_error_line(video_variants, tmp_path, capsys, extr
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
+
+
+class _Counting(NoneDetector):
+    """Detects nothing, and counts the frames it was given."""
+
+    needs_pixels = True
+
+    def __init__(self) -> None:
+        self.frames = 0
+
+    def detect(self, frames):
+        self.frames += len(frames)
+        return super().detect(frames)
+
+
+def test_overlapping_segments_detect_each_keyframe_once(real_dashcam_dir, classifier) -> None:
+    detector = _Counting()
+    config = PredictConfig(stride_s=2.0)
+    result = predict_video(real_dashcam_dir / WHITE, detector, classifier, config=config)
+    assert [(s.start_s, s.end_s) for s in result.segments] == [(0, 4), (2, 6), (4, 8)]
+    shared = set(result.segments[0].frame_indices) & set(result.segments[1].frame_indices)
+    assert len(shared) == 6  # half a window apart: keyframes 6..11 of one are 0..5 of the next
+    assert detector.frames == len(result.keyframes) == 24
+
+
+def test_no_prefetch_gives_the_same_result(real_dashcam_dir, classifier) -> None:
+    a = predict_video(real_dashcam_dir / PROJECT, NoneDetector(), classifier, prefetch=True)
+    b = predict_video(real_dashcam_dir / PROJECT, NoneDetector(), classifier, prefetch=False)
+    assert [s.probs.tolist() for s in a.segments] == [s.probs.tolist() for s in b.segments]
+    assert a.frames_decoded == b.frames_decoded and a.seconds["decode"] > 0
