@@ -351,13 +351,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
     p.add_argument("--labels", type=Path, required=True, help="labels CSV (video,start_s,...)")
     p.add_argument("--out", type=Path, required=True, help="the sample store to write or resume")
-    p.add_argument("--detector", default="none", help="detector backend (none, darknet, labels)")
+    p.add_argument(
+        "--detector", default="none", help="detector backend (none, yolov3-tiny, darknet, labels)"
+    )
     p.add_argument(
         "--detector-arg",
         action="append",
         default=[],
         metavar="K=V",
-        help="detector argument, repeatable (darknet: cfg=, weights=, names=; labels: "
+        help="detector argument, repeatable (yolov3-tiny: model_dir=, conf_threshold=, classes=; "
+        "darknet: cfg=, weights=, names=; labels: "
         "boxes_dir=, default BDD_ROOT/boxes)",
     )
     p.add_argument("--workers", type=int, default=1, help="processes working on videos")
