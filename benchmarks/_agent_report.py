@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._common import write_png
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.plotting import pyplot, save_png
 from envcomplex.stats import bootstrap_ci, sign_flip_p_value
 
 METRICS = {  # key in an episode row -> (label, how a row gives the value)
@@ -92,10 +92,7 @@ def git_commit() -> str:
 
 def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Path) -> Path:
     """Training episode return against timesteps, mean over seeds per variant."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     for v in variants:
@@ -126,15 +123,12 @@ def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Pa
     ax.set_title("Learning curves (mean over seeds; band: min-max)")
     ax.legend()
     fig.tight_layout()
-    return write_png(fig, path)
+    return save_png(fig, path)
 
 
 def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
     """Return, crash rate and speed per variant with their 95 % intervals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, len(METRICS), figsize=(4 * len(METRICS), 3.6), dpi=110)
     for ax, (metric, (label, _)) in zip(axes, METRICS.items()):
@@ -148,7 +142,7 @@ def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
         ax.tick_params(axis="x", rotation=20)
     fig.suptitle("Held-out evaluation (95 % hierarchical bootstrap intervals)")
     fig.tight_layout()
-    return write_png(fig, path)
+    return save_png(fig, path)
 
 
 def _missing(value: float | None) -> bool:

@@ -1,4 +1,4 @@
-"""Shared pieces of the benchmark modules: timing, argument parsing, writing figures."""
+"""Shared pieces of the benchmark modules: timing, argument parsing, writing figures (PNGs: :mod:`envcomplex.plotting`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from envcomplex.io import atomic_write_bytes, atomic_write_json
+from envcomplex.io import atomic_write_json
 
 
 def time_ms(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
@@ -22,18 +22,6 @@ def time_ms(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
             fn()
         rounds.append((time.perf_counter() - start) / number * 1e3)
     return statistics.median(rounds)
-
-
-def write_png(fig: Any, path: Path) -> Path:
-    """Write a matplotlib figure to ``path`` as a PNG, atomically, and close it."""
-    import io
-
-    import matplotlib.pyplot as plt
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def parser(description: str) -> argparse.ArgumentParser:

@@ -29,7 +29,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from benchmarks._common import finish, parser, write_png
+from benchmarks._common import finish, parser
+from envcomplex.plotting import pyplot, save_png
 
 
 def _classifier(path: str | None):
@@ -151,10 +152,7 @@ def main(argv: list[str] | None = None) -> dict:
 def plot_rounds(figures: dict, path: Path) -> Path:
     """Each variant's mean step per round (dots) and the median round (bar), with the
     ratios to the base step written over them and the targets' limits dashed."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     rounds = figures["rounds_ms"]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
@@ -174,7 +172,7 @@ def plot_rounds(figures: dict, path: Path) -> Path:
     ax.set_ylim(0, top * 1.2)
     ax.set_title(f"ComplexityHighway-v0 step against its base ({len(rounds['base'])} rounds)")
     fig.tight_layout()
-    return write_png(fig, path)
+    return save_png(fig, path)
 
 
 if __name__ == "__main__":

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from envcomplex.plotting import pyplot, save_png
 
 
 @dataclass(frozen=True)
@@ -147,12 +148,7 @@ def plot_confusion(
     report: ClassificationReport, path: str | Path, title: str = "Confusion matrix"
 ) -> Path:
     """Write the confusion matrix as a PNG heat map (true classes as columns, as Table IV)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from envcomplex.io import atomic_write_bytes
+    plt = pyplot()
 
     n = report.n_classes
     table = report.confusion.T  # rows: predicted, columns: true
@@ -170,10 +166,7 @@ def plot_confusion(
     ax.set_ylabel("predicted class")
     ax.set_title(f"{title}\naccuracy {100 * report.accuracy:.2f} %")
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+    return save_png(fig, path)
 
 
 __all__ = [

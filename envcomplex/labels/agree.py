@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from envcomplex.labels.levels import N_LEVELS, TABLE_II_PERCENT
+from envcomplex.plotting import pyplot, save_png
 
 Ratings = Mapping[str, Mapping[str, int]]  # volunteer -> segment id -> level
 
@@ -172,12 +173,7 @@ def agreement_markdown(report: dict) -> str:
 
 def plot_pair_confusion(matrix: np.ndarray, path: str | Path) -> Path:
     """Draw the between-volunteer confusion matrix (row-normalised shares) as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from envcomplex.io import atomic_write_bytes
+    plt = pyplot()
 
     matrix = np.asarray(matrix)
     rows = matrix.sum(axis=1, keepdims=True)
@@ -193,12 +189,7 @@ def plot_pair_confusion(matrix: np.ndarray, path: str | Path) -> Path:
     ax.set_yticks(range(len(matrix)))
     ax.set_title("Levels given to the same segment")
     fig.tight_layout()
-    import io
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+    return save_png(fig, path)
 
 
 __all__ = [

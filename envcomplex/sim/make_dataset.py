@@ -51,6 +51,7 @@ from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
 from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.plotting import pyplot, save_png
 from envcomplex.sim.camera import parse_frame_size
 from envcomplex.sim.drive import (
     EGO_KINDS,
@@ -395,12 +396,7 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def plot_scores(path: Path, scores: np.ndarray, thresholds: tuple, counts: np.ndarray) -> Path:
     """A PNG of the segment scores with the thresholds, and the level shares vs Table II."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from envcomplex.io import atomic_write_bytes
+    plt = pyplot()
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110)
     left.hist(scores, bins=max(10, min(80, len(scores) // 10)), color="0.45")
@@ -418,10 +414,7 @@ def plot_scores(path: Path, scores: np.ndarray, thresholds: tuple, counts: np.nd
     right.set_ylabel("% of segments")
     right.legend()
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+    return save_png(fig, path)
 
 
 def _write_failed(path: Path, rows: list[dict[str, Any]]) -> None:
