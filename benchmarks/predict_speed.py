@@ -48,11 +48,15 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--model-dir", type=Path, default=None, help="YOLOv3-tiny's files")
     p.add_argument("--classifier", default="complexity-sim", help="classifier name or path")
     p.add_argument("--rounds", type=int, default=3, help="timed runs (the median is reported)")
+    p.add_argument(
+        "--input-size", type=int, default=None, help="YOLOv3-tiny's input side [px] (default 416)"
+    )
     args = p.parse_args(argv)
     if args.rounds < 1:
         p.error(f"--rounds must be >= 1, got {args.rounds}")
     try:
-        detector = make_detector("yolov3-tiny", model_dir=_model_dir(args.model_dir))
+        extra = {} if args.input_size is None else {"input_size": args.input_size}
+        detector = make_detector("yolov3-tiny", model_dir=_model_dir(args.model_dir), **extra)
         classifier = Classifier.load(args.classifier)
         if not args.video.is_file():
             raise ValueError(f"--video {args.video}: no such file")
@@ -83,6 +87,7 @@ def main(argv: list[str] | None = None) -> dict:
         "video_seconds": video_s,
         "segments": len(result.segments),
         "keyframes": len(result.keyframes),
+        "boxes": sum(len(d) for d in result.keyframes.values()),
         "detector": detector.description,
         "rounds": args.rounds,
         "wall_s": wall,
