@@ -17,8 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 RESULTS = DOCS / "results"
-# pages written beside this one; README links to them already
-PENDING_PAGES = {"docs/real-video.md", "docs/labelling.md"}
+PENDING_PAGES: set[str] = set()  # pages README may link to before they are written
 
 CLASSIFIER_METHODS = (
     "ComplexityNet",
@@ -149,6 +148,77 @@ def agent_difference_rows(summary: dict) -> list[str]:
     ]
 
 
+def predict_speed_rows(figures: dict) -> list[str]:
+    """``envcomplex.predict`` end to end on the real 1280x720 clip, with YOLOv3-tiny."""
+    shares = " / ".join(
+        f"{100 * figures[f'share_{k}']:.1f}" for k in ("detect", "decode", "classify")
+    )
+    return [
+        _row(
+            "seconds per video second (decode, detect, heat maps, classify)",
+            f"{figures['seconds_per_video_second']:.3f}",
+            "<= 0.2",
+        ),
+        _row("YOLOv3-tiny per keyframe", f"{figures['detector_ms_per_frame']:.1f} ms", ""),
+        _row("share of the time: detect / decode / classify", f"{shares} %", ""),
+    ]
+
+
+FALLBACK_VARIANTS = (
+    ("true dynamics (the info file)", "true_dynamics"),
+    ("fallback: every channel at the training mean (default)", "fallback"),
+    ("constant 50 km/h", "constant_50_kmh"),
+    ("constant 90 km/h", "constant_90_kmh"),
+    ("constant 120 km/h", "constant_120_kmh"),
+)
+
+
+def fallback_rows(figures: dict) -> list[str]:
+    """The classifier on held-out simulator videos, with and without their dynamics."""
+    rows = []
+    for label, key in FALLBACK_VARIANTS:
+        if key == "true_dynamics":
+            cost = "(reference)"
+        else:
+            low, high = figures[f"cost_points_{key}_ci95"]
+            cost = f"{figures[f'cost_points_{key}']:+.2f} [{low:+.2f}, {high:+.2f}]"
+        rows.append(
+            _row(
+                label,
+                f"{100 * figures[f'accuracy_{key}']:.2f} %",
+                f"{100 * figures[f'macro_recall_{key}']:.2f} %",
+                f"{figures[f'qwk_{key}']:.3f}",
+                cost,
+            )
+        )
+    return rows
+
+
+GAP_SOURCES = ("sim_oracle", "sim_yolov3_tiny", "real_yolov3_tiny")
+
+
+def domain_gap_rows(figures: dict) -> list[str]:
+    """Real clips against simulator videos: the statistics of ``benchmarks.domain_gap``."""
+
+    def cells(fmt) -> list[str]:
+        return [fmt(lambda stat, s=s: figures[f"{s}.{stat}"]) for s in GAP_SOURCES]
+
+    vulnerable = "vulnerable road user"
+    return [
+        _row("boxes per keyframe", *cells(lambda f: f"{f('boxes_per_keyframe'):.2f}")),
+        _row("keyframes with a box", *cells(lambda f: f"{100 * f('keyframes_with_boxes'):.0f} %")),
+        _row(
+            "boxes of pedestrians / cyclists",
+            *cells(lambda f: f"{100 * f('group_share')[vulnerable]:.1f} %"),
+        ),
+        _row("heat-map mass per keyframe", *cells(lambda f: f"{f('heat_mass'):.0f}")),
+        _row(
+            "predicted levels 0 / 1 / 2 / 3 / 4",
+            *cells(lambda f: " / ".join(f"{100 * v:.0f}" for v in f("level_share")) + " %"),
+        ),
+    ]
+
+
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
@@ -156,6 +226,22 @@ HEADLINES = {
     "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
     "agents": (DOCS / "compare-full" / "summary.json", agent_rows),
     "agent differences": (DOCS / "compare-full" / "summary.json", agent_difference_rows),
+    "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
+}
+
+# tables of the docs pages that are read from JSON files too: (page, file, rows)
+PAGE_TABLES = {
+    "real-video speed": (
+        DOCS / "real-video.md",
+        RESULTS / "predict_speed.json",
+        predict_speed_rows,
+    ),
+    "real-video fallback": (
+        DOCS / "real-video.md",
+        RESULTS / "predict_fallback.json",
+        fallback_rows,
+    ),
+    "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
 }
 
 
@@ -170,6 +256,13 @@ def test_readme_headline_table_matches_its_json(area):
     path, build = HEADLINES[area]
     missing = missing_rows(README.read_text(encoding="utf-8"), path, build)
     assert not missing, f"README's {area} table differs from {path.relative_to(ROOT)}: {missing}"
+
+
+@pytest.mark.parametrize("table", sorted(PAGE_TABLES))
+def test_docs_page_table_matches_its_json(table):
+    page, path, build = PAGE_TABLES[table]
+    missing = missing_rows(page.read_text(encoding="utf-8"), path, build)
+    assert not missing, f"{page.name}'s {table} table differs from {path.name}: {missing}"
 
 
 def test_a_changed_figure_is_caught():
