@@ -17,9 +17,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from envcomplex.data.labels import N_LEVELS
+from envcomplex.wrappers import COMPLEXITY_SPACE
+
 VARIANTS = ("baseline", "complexity", "oracle", "noise")
-N_LEVELS = 5
-COMPLEXITY_SPACE = gym.spaces.Box(0.0, 1.0, (N_LEVELS,), np.float32)
 
 
 class VariantObservation(gym.Wrapper):

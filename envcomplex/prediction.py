@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from envcomplex.data.labels import N_LEVELS
 from envcomplex.detection import Detection
 from envcomplex.detection.classes import table_i_group
 
-N_LEVELS = 5
 STAGES = ("decode", "detect", "heatmaps", "dynamics", "classify")  # seconds spent in each
 
 

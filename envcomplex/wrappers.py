@@ -30,6 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from envcomplex.data.labels import N_LEVELS
 from envcomplex.detection import Detection, make_detector
 from envcomplex.heatmap import heat_maps
 from envcomplex.inference import IncrementalEncoder
@@ -42,7 +43,7 @@ from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, keyframe_view, score_to_le
 
 FEATURES = ("probs", "level")
 DEFAULT_IMAGE_SIZE = (640, 360)
-N_LEVELS = 5
+COMPLEXITY_SPACE = gym.spaces.Box(0.0, 1.0, (N_LEVELS,), np.float32)  # probabilities or one-hot
 
 
 class ComplexityObservation(gym.Wrapper):
@@ -174,10 +175,9 @@ class ComplexityObservation(gym.Wrapper):
         self._initial_sample = np.zeros(4, np.float32)
         self.last_detection: Detection = Detection.empty()
 
-        complexity = gym.spaces.Box(0.0, 1.0, (N_LEVELS,), np.float32)
         spaces = {"kinematics": base_space}
         if self.perceives:
-            spaces["complexity"] = complexity
+            spaces["complexity"] = COMPLEXITY_SPACE
         if flatten:
             low = np.concatenate([sp.low.ravel() for sp in spaces.values()]).astype(np.float32)
             high = np.concatenate([sp.high.ravel() for sp in spaces.values()]).astype(np.float32)
@@ -317,4 +317,4 @@ class ComplexityObservation(gym.Wrapper):
         super().close()
 
 
-__all__ = ["FEATURES", "ComplexityObservation"]
+__all__ = ["COMPLEXITY_SPACE", "FEATURES", "ComplexityObservation"]

@@ -32,6 +32,7 @@ from envcomplex.io import atomic_write_text
 
 COLUMNS = ("video", "start_s", "end_s", "complexity", "driving")
 SEGMENT_S = 4.0  # the paper's sample length [s]
+N_LEVELS = 5  # complexity levels 0 (easy) .. 4 (most complex), Table III
 
 
 class LabelError(ValueError):
@@ -76,7 +77,7 @@ def _seconds(text: str, where: str, column: str) -> float:
 def read_labels(
     path: str | os.PathLike[str],
     videos: Collection[str] | None = None,
-    n_classes: int = 5,
+    n_classes: int = N_LEVELS,
 ) -> list[SegmentLabel]:
     """Read and check a labels file; ``videos`` (if given) are the names that exist.
 
@@ -230,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 __all__ = [
+    "N_LEVELS",
     "COLUMNS",
     "LabelError",
     "SegmentLabel",

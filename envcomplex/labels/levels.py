@@ -8,7 +8,7 @@ the five steps read as one scale.
 
 from __future__ import annotations
 
-N_LEVELS = 5
+from envcomplex.data.labels import N_LEVELS
 
 LEVEL_DEFINITIONS = (
     "Easy: an empty or nearly empty road, nothing to react to.",
