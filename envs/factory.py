@@ -9,6 +9,14 @@ import gymnasium as gym
 from envcomplex.sim.scenario import ScenarioRandomization, ScenarioRanges
 from envcomplex.wrappers import ComplexityObservation
 
+# Named rewards: highway-env config overrides, the same for every variant of a study.
+REWARDS: dict[str, dict[str, Any]] = {
+    "highway": {},  # highway-env's own: collision -1, high speed 0.4, right lane 0.1, in [0, 1]
+    # A crash priced like 3 s of the best driving, after normalisation to [0, 1]: the other
+    # terms keep their ratio, so speed still pays; only a crash costs more than before.
+    "crash-averse": {"collision_reward": -3.0},
+}
+
 WRAPPER_KWARGS = (
     "classifier",
     "detector",
@@ -27,6 +35,8 @@ def make_complexity_env(
     scenario: dict[str, Any] | ScenarioRanges | None = None,
     config: dict[str, Any] | None = None,
     render_mode: str | None = None,
+    vehicles_observed: int | None = None,
+    reward: str = "highway",
     **kwargs: Any,
 ) -> gym.Env:
     """``base_id`` with per-episode scenarios and the complexity observation.
@@ -37,6 +47,10 @@ def make_complexity_env(
             raise ``TypeError``.
         config: highway-env config overrides for the base env.
         render_mode: passed to the base env (``"rgb_array"`` for its top-down view).
+        vehicles_observed: the nearest N vehicles (the ego included) in the kinematics
+            observation; None keeps highway-env's 5. The complexity the wrapper computes
+            still sees everything in the camera's view.
+        reward: a name of :data:`REWARDS` (``"highway"``: highway-env's own).
         **kwargs: arguments of :class:`ComplexityObservation` (``classifier``, ``detector``,
             ``feature``, ``keyframe_hz``, ``window_s``, ``flatten``, ``image_size``,
             ``rubric_thresholds``, ``torch_threads``); any other raises ``TypeError`` naming it.
@@ -45,8 +59,17 @@ def make_complexity_env(
     if unknown:
         raise TypeError(
             f"unknown argument(s) for {base_id} with complexity: {', '.join(unknown)}; "
-            f"known: scenario, config, render_mode, {', '.join(WRAPPER_KWARGS)}"
+            f"known: scenario, config, render_mode, vehicles_observed, reward, "
+            f"{', '.join(WRAPPER_KWARGS)}"
         )
+    if reward not in REWARDS:
+        raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {reward!r}")
+    if vehicles_observed is not None and (
+        isinstance(vehicles_observed, bool)
+        or not isinstance(vehicles_observed, int)
+        or vehicles_observed < 1
+    ):
+        raise ValueError(f"vehicles_observed must be an int >= 1, got {vehicles_observed!r}")
     import highway_env  # noqa: F401  (registers the base ids)
 
     ranges = (
@@ -54,8 +77,12 @@ def make_complexity_env(
         if isinstance(scenario, ScenarioRanges)
         else ScenarioRanges.from_dict(scenario or {})
     )
-    base = gym.make(base_id, render_mode=render_mode, config=config or {})
+    overrides = {**REWARDS[reward], **(config or {})}
+    if vehicles_observed is not None:
+        observation = dict(overrides.get("observation", {"type": "Kinematics"}))
+        overrides["observation"] = {**observation, "vehicles_count": vehicles_observed}
+    base = gym.make(base_id, render_mode=render_mode, config=overrides)
     return ComplexityObservation(ScenarioRandomization(base, ranges), **kwargs)
 
 
-__all__ = ["WRAPPER_KWARGS", "make_complexity_env"]
+__all__ = ["REWARDS", "WRAPPER_KWARGS", "make_complexity_env"]

@@ -1,0 +1,47 @@
+"""Tests of envs.factory: the study's env options (vehicles observed, named rewards)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401  (registers the ids)
+from envs.factory import REWARDS
+
+
+def test_vehicles_observed_sets_the_kinematics_rows() -> None:
+    env = gym.make("ComplexityHighway-v0", classifier=None, vehicles_observed=2)
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space["kinematics"].shape == (2, 5)
+    assert obs["kinematics"].shape == (2, 5) and obs in env.observation_space
+    obs, *_ = env.step(1)
+    assert obs in env.observation_space
+    default = gym.make("ComplexityHighway-v0", classifier=None)
+    assert default.observation_space["kinematics"].shape == (5, 5)
+
+
+def test_complexity_still_sees_the_whole_view() -> None:
+    """Fewer observed vehicles leave the rubric's view, and so its level, unchanged."""
+    levels = []
+    for n in (None, 2):
+        env = gym.make("ComplexityHighway-v0", classifier=None, vehicles_observed=n)
+        env.reset(seed=5)
+        levels.append([env.step(1)[-1]["complexity_true_score"] for _ in range(6)])
+    np.testing.assert_allclose(levels[0], levels[1])
+
+
+def test_named_rewards() -> None:
+    env = gym.make("ComplexityHighway-v0", classifier=None, reward="crash-averse")
+    assert env.unwrapped.config["collision_reward"] == REWARDS["crash-averse"]["collision_reward"]
+    assert (
+        gym.make("ComplexityHighway-v0", classifier=None).unwrapped.config["collision_reward"] == -1
+    )
+    with pytest.raises(ValueError, match="reward must be one of"):
+        gym.make("ComplexityHighway-v0", classifier=None, reward="gentle")
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "2"])
+def test_bad_vehicles_observed(bad) -> None:
+    with pytest.raises(ValueError, match="vehicles_observed must be an int >= 1"):
+        gym.make("ComplexityHighway-v0", classifier=None, vehicles_observed=bad)
