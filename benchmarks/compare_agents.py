@@ -9,9 +9,12 @@ and the paired differences against ``baseline``.
     python -m benchmarks.compare_agents                      # quick preset (< 15 min)
     python -m benchmarks.compare_agents --preset full        # >= 5 seeds, 2e4 steps each
     python -m benchmarks.compare_agents --env highway-fast-v0 --variants baseline noise
+    python -m benchmarks.compare_agents --preset study --backend ray --ray-address auto
 
-Each finished (variant, seed) is written atomically under ``--out``; rerunning the same
-command skips them, Ctrl-C keeps them, and a failed run is reported while the others go on.
+Each finished (variant, seed) is written atomically under ``--out``
+(``runs/<name>/result.json`` and its trained ``model.zip``); rerunning the same command
+skips them, Ctrl-C keeps them, and a failed run is reported while the others go on. Runs
+train in ``--workers`` local processes or as Ray tasks (``--backend ray``, docs/cluster.md).
 """
 
 from __future__ import annotations
@@ -20,36 +23,40 @@ import argparse
 import datetime as dt
 import hashlib
 import json
-import multiprocessing as mp
 import os
 import shlex
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from envcomplex.io import atomic_write_json
+from envcomplex.io import atomic_write_bytes, atomic_write_json
+from envcomplex.parallel import Backend, run_tasks
 
 PRESETS: dict[str, dict[str, Any]] = {
     "quick": {"seeds": 2, "timesteps": 3000, "eval_episodes": 10},
     "full": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30},
+    "study": {"seeds": 5, "timesteps": 30_000, "eval_episodes": 30},  # every variant
 }
 
 
 @dataclass(frozen=True)
 class Args:
-    preset: str = field(default="quick", metadata={"help": "quick (< 15 min) or full"})
+    preset: str = field(default="quick", metadata={"help": "quick (< 15 min), full or study"})
     env: str = field(default="ComplexityHighway-v0", metadata={"help": "gymnasium env id"})
     variants: tuple[str, ...] = field(
         default=("baseline", "complexity", "oracle", "noise"),
-        metadata={"help": "variants to train (baseline, complexity, oracle, noise)"},
+        metadata={"help": "variants to train (baseline, complexity, oracle, noise)", "nargs": "+"},
     )
-    seeds: int | None = field(default=None, metadata={"help": "training seeds per variant"})
-    timesteps: int | None = field(default=None, metadata={"help": "environment steps per run"})
+    seeds: int | None = field(
+        default=None, metadata={"help": "training seeds per variant", "type": int}
+    )
+    timesteps: int | None = field(
+        default=None, metadata={"help": "environment steps per run", "type": int}
+    )
     eval_episodes: int | None = field(
-        default=None, metadata={"help": "held-out evaluation episodes per run"}
+        default=None, metadata={"help": "held-out evaluation episodes per run", "type": int}
     )
     algo: str = field(default="dqn", metadata={"help": "dqn or ppo"})
     detector: str = field(
@@ -59,14 +66,40 @@ class Args:
         default="sim",
         metadata={"help": "ComplexityNet weights of the complexity variant (name or path)"},
     )
+    vehicles_observed: int | None = field(
+        default=None,
+        metadata={
+            "help": "Complexity* envs: the nearest N vehicles in the kinematics observation "
+            "(None: the env's)",
+            "type": int,
+        },
+    )
+    reward: str = field(
+        default="highway",
+        metadata={"help": "Complexity* envs: a named reward of envs.factory.REWARDS"},
+    )
     workers: int = field(
         default=min(2, os.cpu_count() or 1),
-        metadata={"help": "runs trained in parallel processes (one torch thread each)"},
+        metadata={
+            "help": "runs trained at a time (one torch thread each); with a local Ray, its CPUs",
+            "type": int,
+        },
+    )
+    backend: str = field(
+        default="local",
+        metadata={"help": "local (spawned processes) or ray (Ray tasks; docs/cluster.md)"},
+    )
+    ray_address: str | None = field(
+        default=None,
+        metadata={"help": "--backend ray: auto or ray://HOST:PORT (None: start a local Ray)"},
     )
     out: Path | None = field(
-        default=None, metadata={"help": "output folder (default runs/compare-<timestamp>)"}
+        default=None,
+        metadata={"help": "output folder (default runs/compare-<timestamp>)", "type": Path},
     )
-    json: Path | None = field(default=None, metadata={"help": "also write summary.json here"})
+    json: Path | None = field(
+        default=None, metadata={"help": "also write summary.json here", "type": Path}
+    )
 
     def resolved(self) -> Args:
         """Fill what the preset decides, and check every value."""
@@ -84,11 +117,15 @@ class Args:
         for key in ("seeds", "timesteps", "eval_episodes"):
             if filled[key] < 1:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
-        if self.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        self.executor()  # checks --workers, --backend and --ray-address
         _check_env_id(self.env)
+        _check_env_options(self.env, self.vehicles_observed, self.reward)
         out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
         return replace(self, **filled, out=Path(out))
+
+    def executor(self) -> Backend:
+        """Where the runs train (one CPU each)."""
+        return Backend(self.backend, self.workers, 1, self.ray_address)
 
 
 def _check_env_id(env_id: str) -> None:
@@ -105,6 +142,21 @@ def _check_env_id(env_id: str) -> None:
         )
 
 
+def _check_env_options(env_id: str, vehicles_observed: int | None, reward: str) -> None:
+    from envs.factory import REWARDS
+
+    if vehicles_observed is None and reward == "highway":
+        return
+    if not env_id.startswith("Complexity"):
+        raise ValueError(
+            f"--vehicles-observed and --reward apply to the Complexity* envs, not {env_id!r}"
+        )
+    if vehicles_observed is not None and vehicles_observed < 1:
+        raise ValueError(f"--vehicles-observed must be >= 1, got {vehicles_observed}")
+    if reward not in REWARDS:
+        raise ValueError(f"--reward must be one of {sorted(REWARDS)}, got {reward!r}")
+
+
 def parse_args(argv: list[str] | None = None) -> Args:
     p = argparse.ArgumentParser(
         prog="python -m benchmarks.compare_agents",
@@ -112,14 +164,10 @@ def parse_args(argv: list[str] | None = None) -> Args:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     for f in fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        kind = {"workers": int, "seeds": int, "timesteps": int, "eval_episodes": int}.get(f.name)
-        if f.name == "variants":
-            p.add_argument(flag, nargs="+", default=list(f.default), help=f.metadata["help"])
-        elif f.name in ("out", "json"):
-            p.add_argument(flag, type=Path, default=None, help=f.metadata["help"])
-        else:
-            p.add_argument(flag, type=kind or str, default=f.default, help=f.metadata["help"])
+        options = {k: v for k, v in f.metadata.items() if k in ("type", "nargs")}
+        p.add_argument(
+            "--" + f.name.replace("_", "-"), default=f.default, help=f.metadata["help"], **options
+        )
     ns = vars(p.parse_args(argv))
     ns["variants"] = tuple(ns["variants"])
     return Args(**ns)
@@ -140,7 +188,12 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        return f"{self.env}__{self.variant}__{self.algo}__seed{self.seed}"
+        options = ""
+        if "vehicles_observed" in self.env_kwargs:
+            options += f"__observed{self.env_kwargs['vehicles_observed']}"
+        if "reward" in self.env_kwargs:
+            options += f"__reward-{self.env_kwargs['reward']}"
+        return f"{self.env}__{self.variant}__{self.algo}{options}__seed{self.seed}"
 
     def key(self) -> str:
         return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
@@ -149,11 +202,14 @@ class RunSpec:
 def plan_runs(args: Args) -> list[RunSpec]:
     from agents import AgentConfig
 
-    env_kwargs = (
-        {"detector": args.detector, "classifier": args.classifier}
-        if args.env.startswith("Complexity")
-        else {}
-    )
+    env_kwargs: dict[str, Any] = {}
+    if args.env.startswith("Complexity"):
+        env_kwargs = {"detector": args.detector, "classifier": args.classifier}
+        # only when set, so that the runs (and keys) of the defaults stay as they were
+        if args.vehicles_observed is not None:
+            env_kwargs["vehicles_observed"] = args.vehicles_observed
+        if args.reward != "highway":
+            env_kwargs["reward"] = args.reward
     agent = AgentConfig.for_algo(args.algo).to_dict()
     return [
         RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)
@@ -162,8 +218,16 @@ def plan_runs(args: Args) -> list[RunSpec]:
     ]
 
 
-def train_and_evaluate(spec: RunSpec, run_dir: Path, progress: Any = None) -> dict[str, Any]:
-    """Train one agent, evaluate it, and return its result (rows, curve, timing)."""
+def train_and_evaluate(
+    spec: RunSpec, run_dir: Path, progress: Any = None
+) -> tuple[dict[str, Any], bytes]:
+    """Train one agent and evaluate it.
+
+    Returns:
+        Its result (rows, curve, timing) and the trained model as SB3's ``model.save`` zip.
+    """
+    import io
+
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
@@ -196,8 +260,10 @@ def train_and_evaluate(spec: RunSpec, run_dir: Path, progress: Any = None) -> di
     episodes = evaluate(model, eval_env, eval_seeds(spec.eval_episodes))
     eval_env.close()
     env.close()
+    model_zip = io.BytesIO()
+    model.save(model_zip)
     last = curve["returns"][-100:]
-    return {
+    result = {
         "key": spec.key(),
         "spec": asdict(spec),
         "train_s": train_s,
@@ -207,6 +273,7 @@ def train_and_evaluate(spec: RunSpec, run_dir: Path, progress: Any = None) -> di
         "curve": curve,
         "episodes": [{"variant": spec.variant, "seed": spec.seed, **e.to_dict()} for e in episodes],
     }
+    return result, model_zip.getvalue()
 
 
 def _cumsum(values: list[int]) -> list[int]:
@@ -217,14 +284,16 @@ def _cumsum(values: list[int]) -> list[int]:
     return out
 
 
-def _worker(job: tuple[RunSpec, str, Any]) -> tuple[str, dict[str, Any] | None, str | None]:
-    spec, run_dir, progress = job
-    try:
-        result = train_and_evaluate(spec, Path(run_dir), progress)
-    except Exception:  # a failed run is reported; the others go on
-        return spec.name, None, traceback.format_exc()
-    atomic_write_json(Path(run_dir) / "result.json", result)
-    return spec.name, result, None
+def _train_task(job: tuple[RunSpec, str], progress: Any) -> tuple[dict[str, Any], bytes]:
+    """One run as an executor's task: its result and model come back to be saved."""
+    spec, run_dir = job
+    return train_and_evaluate(spec, Path(run_dir), progress)
+
+
+def save_run(run_dir: Path, result: dict[str, Any], model_zip: bytes) -> None:
+    """Write a finished run: ``model.zip``, then ``result.json`` (which marks it done)."""
+    atomic_write_bytes(run_dir / "model.zip", model_zip)
+    atomic_write_json(run_dir / "result.json", result)
 
 
 def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
@@ -241,50 +310,56 @@ def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
     return result
 
 
+class UsageError(ValueError):
+    """A bad value on the command line or an output folder of other settings."""
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from tqdm import tqdm
 
     from benchmarks._agent_report import git_commit, write_report
 
-    args = parse_args(argv).resolved()
+    try:
+        args = parse_args(argv).resolved()
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     commit = git_commit()  # at the start: the code that trains is the code reported
     out: Path = args.out  # type: ignore[assignment]
     specs = plan_runs(args)
+
+    # skip the runs finished before
     results, failures, todo = {}, {}, []
     for spec in specs:
-        done = load_finished(out / "runs" / spec.name, spec)
+        try:
+            done = load_finished(out / "runs" / spec.name, spec)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
         if done is None:
             todo.append(spec)
         else:
             results[spec.name] = done
     print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
+
+    # train the others; each is saved as it finishes
     bar = tqdm(total=sum(s.timesteps for s in todo), unit="step", desc="training", smoothing=0)
+    jobs = [(s, str(out / "runs" / s.name)) for s in todo]
     try:
-        if args.workers == 1 or len(todo) <= 1:
-            queue = _InlineQueue(bar)
-            for spec in todo:
-                name, result, error = _worker((spec, str(out / "runs" / spec.name), queue))
-                _collect(name, result, error, results, failures, bar)
-        else:
-            with mp.get_context("spawn").Manager() as manager:
-                queue = manager.Queue()
-                jobs = [(s, str(out / "runs" / s.name), queue) for s in todo]
-                with mp.get_context("spawn").Pool(args.workers) as pool:
-                    pending = pool.imap_unordered(_worker, jobs)
-                    for _ in jobs:
-                        while True:
-                            _drain(queue, bar)
-                            try:
-                                name, result, error = pending.next(timeout=0.5)
-                                break
-                            except mp.TimeoutError:
-                                continue
-                        _collect(name, result, error, results, failures, bar)
+        for (spec, run_dir), outcome, error in run_tasks(
+            _train_task, jobs, args.executor(), progress=bar.update
+        ):
+            if error is None:
+                save_run(Path(run_dir), *outcome)
+                results[spec.name] = outcome[0]
+            else:
+                failures[spec.name] = error
+                bar.write(f"run {spec.name} failed:\n{error.strip().splitlines()[-1]}")
     except KeyboardInterrupt:
         bar.close()
         print(f"\ninterrupted: {len(results)} finished runs are kept in {out}; rerun to resume")
         raise SystemExit(130) from None
     bar.close()
+
+    # report
     command = "python -m benchmarks.compare_agents " + shlex.join(
         sys.argv[1:] if argv is None else argv
     )
@@ -297,31 +372,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     return summary
 
 
-class _InlineQueue:
-    def __init__(self, bar: Any) -> None:
-        self.bar = bar
-
-    def put(self, n: int) -> None:
-        self.bar.update(n)
-
-
-def _drain(queue: Any, bar: Any) -> None:
-    import queue as queue_module
-
-    while True:
-        try:
-            bar.update(queue.get_nowait())
-        except queue_module.Empty:
-            return
-
-
-def _collect(name, result, error, results, failures, bar) -> None:
-    if error is None:
-        results[name] = result
-    else:
-        failures[name] = error
-        bar.write(f"run {name} failed:\n{error.strip().splitlines()[-1]}")
-
-
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
