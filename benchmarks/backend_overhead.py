@@ -25,6 +25,10 @@ from envcomplex.io import atomic_write_json
 __all__ = ["main", "ray_startup_s"]
 
 
+def _pid() -> int:
+    return os.getpid()
+
+
 def ray_startup_s(cpus: int) -> dict[str, float]:
     """Seconds to import Ray, start a local Ray of ``cpus`` CPUs, run a first task on each
     CPU, and shut it down."""
@@ -34,7 +38,7 @@ def ray_startup_s(cpus: int) -> dict[str, float]:
     imported = time.perf_counter()
     ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     started = time.perf_counter()
-    ray.get([ray.remote(num_cpus=1)(os.getpid).remote() for _ in range(cpus)])
+    ray.get([ray.remote(num_cpus=1)(_pid).remote() for _ in range(cpus)])
     first = time.perf_counter()
     ray.shutdown()
     return {
