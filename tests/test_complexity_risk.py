@@ -1,0 +1,203 @@
+"""benchmarks.complexity_risk: AUC and its episode bootstrap, windows and labels, a real run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.complexity_risk import (
+    CONDITIONS,
+    SCORES,
+    bootstrap_aucs,
+    label_windows,
+    main,
+    roc_auc,
+    scene_scores,
+)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+# -- AUC ----------------------------------------------------------------------------------------
+
+
+def test_auc_of_separated_reversed_and_tied_scores() -> None:
+    labels = [0, 0, 1, 1]
+    assert roc_auc([0.1, 0.2, 0.8, 0.9], labels) == 1.0
+    assert roc_auc([0.9, 0.8, 0.2, 0.1], labels) == 0.0
+    assert roc_auc([3, 3, 3, 3], labels) == 0.5
+    # positives 1, 2 against negatives 0, 1: pairs 1-0, 2-0, 2-1 win, 1-1 ties: 3.5 / 4
+    assert roc_auc([0, 1, 1, 2], labels) == pytest.approx(0.875)
+    assert math.isnan(roc_auc([1, 2], [0, 0]))
+
+
+def test_auc_agrees_with_sklearn_and_weights_count_as_copies() -> None:
+    from sklearn.metrics import roc_auc_score
+
+    rng = np.random.default_rng(0)
+    scores = rng.integers(0, 6, 300).astype(float)  # many ties
+    labels = rng.random(300) < 0.2 + 0.1 * scores
+    assert roc_auc(scores, labels) == pytest.approx(roc_auc_score(labels, scores))
+    copies = rng.integers(0, 4, 300)
+    assert roc_auc(scores, labels, copies) == pytest.approx(
+        roc_auc(np.repeat(scores, copies), np.repeat(labels, copies))
+    )
+
+
+def test_auc_rejects_nan_scores_and_unequal_lengths() -> None:
+    with pytest.raises(ValueError, match="NaN"):
+        roc_auc([0.1, math.nan], [0, 1])
+    with pytest.raises(ValueError, match="equal"):
+        roc_auc([0.1, 0.2, 0.3], [0, 1])
+
+
+# -- the bootstrap resamples episodes -----------------------------------------------------------
+
+
+def _episodes_data(n_episodes: int, shift: float, seed: int = 0):
+    """Each episode: 5 negative windows ~ N(0, 1) and, in every third, 2 positive ones
+    ~ N(shift, 1): the AUC is Phi(shift / sqrt 2)."""
+    rng = np.random.default_rng(seed)
+    scores, labels, episodes = [], [], []
+    for e in range(n_episodes):
+        n_pos = 2 if e % 3 == 0 else 0
+        scores += list(rng.normal(0, 1, 5)) + list(rng.normal(shift, 1, n_pos))
+        labels += [False] * 5 + [True] * n_pos
+        episodes += [e] * (5 + n_pos)
+    return np.array(scores), np.array(labels), np.array(episodes)
+
+
+def test_bootstrap_covers_the_known_auc_and_counts_what_it_used() -> None:
+    scores, labels, episodes = _episodes_data(300, shift=1.0)
+    a = bootstrap_aucs({"s": scores}, labels, episodes, n_boot=500)["s"]
+    expected = 0.5 * (1 + math.erf(1.0 / 2))  # Phi(1 / sqrt 2)
+    assert a.low < expected < a.high
+    assert a.low < a.auc < a.high and a.high - a.low < 0.1
+    assert (a.n_pos, a.n_neg, a.n_episodes, a.n_crash_episodes) == (200, 1500, 300, 100)
+    assert a.n_boot == 500 and a.readable
+
+
+def test_bootstrap_of_separated_scores_is_one_and_of_few_crashes_not_readable() -> None:
+    scores = np.array([0.0, 0.1, 0.9, 0.2, 0.3, 0.8])
+    labels = np.array([0, 0, 1, 0, 0, 1], bool)
+    a = bootstrap_aucs({"s": scores}, labels, [0, 0, 0, 1, 1, 1], n_boot=200)["s"]
+    assert (a.auc, a.low, a.high) == (1.0, 1.0, 1.0)
+    assert a.n_crash_episodes == 2 and not a.readable
+    assert a.n_boot == 200  # every replicate holds a positive and a negative here
+    one_crash = bootstrap_aucs({"s": scores}, labels & (np.arange(6) < 3), [0, 0, 0, 1, 1, 1], 200)
+    assert one_crash["s"].n_boot < 200  # replicates without the crashed episode have no AUC
+
+
+def test_copying_windows_within_episodes_leaves_the_interval_as_it_is() -> None:
+    """The unit is the episode: more correlated windows of the same episodes add nothing."""
+    scores, labels, episodes = _episodes_data(60, shift=0.5)
+    once = bootstrap_aucs({"s": scores}, labels, episodes, n_boot=300)["s"]
+    thrice = bootstrap_aucs(
+        {"s": np.repeat(scores, 3)}, np.repeat(labels, 3), np.repeat(episodes, 3), n_boot=300
+    )["s"]
+    assert (thrice.auc, thrice.low, thrice.high) == pytest.approx((once.auc, once.low, once.high))
+    assert thrice.n_pos == 3 * once.n_pos and thrice.n_crash_episodes == once.n_crash_episodes
+
+
+# -- windows and labels -------------------------------------------------------------------------
+
+
+def test_windows_holding_the_crash_are_left_out_and_labels_follow_the_horizon() -> None:
+    # 10 steps, crash during step 8, windows full from step 4
+    steps, labels = label_windows(10, 8, 4, 2)
+    assert steps.tolist() == [4, 5, 6, 7]  # the window ending at 8 holds the crash
+    assert labels.tolist() == [False, False, True, True]  # 8 - t <= 2
+    steps, labels = label_windows(10, 8, 4, 4)
+    assert steps.tolist() == [4, 5, 6, 7] and labels.all()
+    steps, labels = label_windows(10, 3, 4, 2)  # crashed before the first full window
+    assert len(steps) == 0
+
+
+def test_windows_without_a_crash_need_their_whole_horizon_seen() -> None:
+    steps, labels = label_windows(10, None, 4, 2)
+    assert steps.tolist() == [4, 5, 6, 7, 8] and not labels.any()
+    assert label_windows(10, None, 4, 4)[0].tolist() == [4, 5, 6]
+
+
+def test_label_windows_rejects_bad_steps() -> None:
+    with pytest.raises(ValueError, match="crash_step"):
+        label_windows(10, 11, 4, 2)
+    with pytest.raises(ValueError, match="horizon_steps"):
+        label_windows(10, None, 4, 0)
+
+
+# -- the scene's baselines ----------------------------------------------------------------------
+
+
+def test_scene_scores_take_the_closing_vehicles_ahead_in_the_lane() -> None:
+    from highway_env.road.road import Road, RoadNetwork
+    from highway_env.vehicle.kinematics import Vehicle
+
+    road = Road(RoadNetwork.straight_road_network(3))
+    ego = Vehicle(road, [0.0, 4.0], 0.0, 25.0)  # middle lane (y = 4 m)
+    ahead = Vehicle(road, [30.0, 4.0], 0.0, 20.0)  # gap 30 - 5 = 25 m, closing 5 m/s
+    farther = Vehicle(road, [60.0, 4.0], 0.0, 10.0)  # gap 55 m, closing 15 m/s: 1/TTC 0.27
+    faster = Vehicle(road, [10.0, 3.5], 0.0, 30.0)  # ahead, in the lane, moving away
+    beside = Vehicle(road, [8.0, 8.0], 0.0, 0.0)  # the next lane: not ahead in the lane
+    behind = Vehicle(road, [-20.0, 4.0], 0.0, 40.0)
+    got = scene_scores(ego, [ego, ahead, farther, faster, beside, behind])
+    assert got["inverse_ttc"] == pytest.approx(15.0 / 55.0)
+    assert got["neg_nearest_distance"] == pytest.approx(-math.hypot(8.0, 4.0))
+    assert scene_scores(ego, [ego, ahead])["inverse_ttc"] == pytest.approx(5.0 / 25.0)
+    assert scene_scores(ego, [ego, faster, behind])["inverse_ttc"] == 0.0
+
+
+# -- a tiny real run ----------------------------------------------------------------------------
+
+
+def test_a_tiny_run_adds_up_resumes_and_refuses_other_settings(tmp_path, capsys) -> None:
+    out, figures_path, png = tmp_path / "episodes", tmp_path / "risk.json", tmp_path / "roc.png"
+    argv = ["--episodes", "2", "--duration", "8", "--boot", "20", "--out", str(out)]
+    result = main([*argv, "--json", str(figures_path), "--plot", str(png)])
+    assert json.loads(figures_path.read_text())["policies"].keys() == {"idm"}
+    idm = result["policies"]["idm"]
+    episodes = [json.loads(p.read_text()) for p in sorted((out / "idm").glob("1*.json"))]
+    assert len(episodes) == idm["episodes"] == 2
+    assert sum(idm["episodes_by_condition"].values()) == 2
+    for e in episodes:
+        assert e["n_steps"] == 8 and all(len(v) == 8 for v in e["scores"].values())
+        assert set(e["scores"]) == set(SCORES) and e["condition"] in CONDITIONS
+    for h in ("2", "4"):
+        expected = [label_windows(e["n_steps"], e["crash_step"], 4, int(h)) for e in episodes]
+        n_pos = sum(int(y.sum()) for _, y in expected)
+        n_windows = sum(len(y) for _, y in expected)
+        cells = idm["auc"][h]
+        for score in SCORES:
+            overall = cells["overall"][score]
+            assert (overall["n_pos"], overall["n_pos"] + overall["n_neg"]) == (n_pos, n_windows)
+            by_condition = [cells[c][score] for c in CONDITIONS]
+            assert sum(a["n_pos"] + a["n_neg"] for a in by_condition) == n_windows
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    before = {p: p.stat().st_mtime_ns for p in (out / "idm").glob("1*.json")}
+    again = main(argv)  # every episode is on disk: nothing is driven
+    assert again["policies"]["idm"]["driven_now_steps"] == 0
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+    with pytest.raises(SystemExit) as exit_info:
+        main([*argv[:-2], "--out", str(out), "--duration", "9"])
+    assert exit_info.value.code == 2
+    assert "error:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--scenario", "calm"], "--scenario"),
+        (["--horizons", "2.5"], "whole number"),
+        (["--policy", "nowhere/model.zip"], "no such file"),
+    ],
+)
+def test_bad_input_is_one_error_line(tmp_path, capsys, args, message) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--episodes", "1", "--out", str(tmp_path), *args])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and message in err
