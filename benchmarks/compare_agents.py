@@ -372,9 +372,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     return summary
 
 
-if __name__ == "__main__":
+def cli(argv: list[str] | None = None) -> int:
+    """The command: :func:`main`, with a usage error as one ``error:`` line and exit 2."""
     try:
-        main()
+        main(argv)
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -12,13 +12,13 @@ method and each fold's training run under ``fold-<k>/``. ``--resume`` reuses the
 finished or interrupted runs. ``--workers N`` trains N folds at a time in spawned processes
 of ``threads / N`` torch threads each (small networks use two processes of one thread better
 than one of two); the weights can then differ from a one-process run in the last digits, as
-a thread count changes the order of float sums.
+a thread count changes the order of float sums. ``--backend ray`` trains each as a Ray task
+declaring those threads as CPUs (docs/cluster.md: the store and ``--out`` on shared disk).
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import statistics
 import time
 from dataclasses import asdict, replace
@@ -34,6 +34,7 @@ from envcomplex.folds import grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
 from envcomplex.model import ComplexityConfig
+from envcomplex.parallel import Backend, add_backend_arguments, run_tasks
 from envcomplex.train import (
     TrainConfig,
     add_train_arguments,
@@ -92,9 +93,9 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _fit_in_worker(task: tuple) -> str:
-    """One training run of ``--workers``, in a spawned process; the main process then
-    finds it finished in its folder."""
+def _fit_task(task: tuple) -> str:
+    """One training run as an executor's task (a spawned process or a Ray task), which
+    writes its run folder; the main process then finds it finished there."""
     root, train_idx, val_idx, model_config, train_config, folder, resume, threads, init = task
     torch.set_num_threads(threads)
     fit(
@@ -112,19 +113,33 @@ def _fit_in_worker(task: tuple) -> str:
 
 
 def _train_in_workers(store: SampleStore, runs: list[tuple], args, tc: TrainConfig) -> int:
-    """Train ``runs`` (train, val, config, folder) in ``args.workers`` processes; returns
-    the torch threads each used."""
+    """Train ``runs`` (train, val, config, folder) ``args.workers`` at a time, on
+    ``args.backend``; returns the torch threads each used.
+
+    Raises:
+        FileExistsError: a run's folder holds a checkpoint and ``--resume`` is not given.
+        RuntimeError: runs failed (each is named, after the others finished).
+    """
     threads = max(1, torch.get_num_threads() // args.workers)
     init = getattr(args, "init", None)
+    for *_, folder in runs:  # refused before any work starts, as fit() would refuse it
+        ckpt = Path(folder) / "checkpoint"
+        if not args.resume and (ckpt / "state.json").exists():
+            raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
     tasks = [
         (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), args.resume, threads, init)
         for t, v, c, f in runs
     ]
-    context = multiprocessing.get_context("spawn")
-    with context.Pool(min(args.workers, len(tasks))) as pool:
-        done = pool.imap_unordered(_fit_in_worker, tasks)
-        for _ in tqdm(done, total=len(tasks), desc="training runs", unit="run"):
-            pass
+    backend = Backend(
+        getattr(args, "backend", "local"), args.workers, threads, getattr(args, "ray_address", None)
+    )
+    failed = []
+    done = run_tasks(_fit_task, tasks, backend)
+    for task, _, error in tqdm(done, total=len(tasks), desc="training runs", unit="run"):
+        if error is not None:
+            failed.append(f"{task[5]}: {error.strip().splitlines()[-1]}")
+    if failed:
+        raise RuntimeError(f"{len(failed)} training run(s) failed: " + "; ".join(failed))
     return threads
 
 
@@ -141,9 +156,10 @@ def evaluate(
     variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
     inner = [validation_split(store, tr, tc, tc.seed + k) for k, (tr, _) in enumerate(splits)]
     workers = getattr(args, "workers", 1)
+    in_tasks = workers > 1 or getattr(args, "backend", "local") == "ray"
     threads = torch.get_num_threads()
     started = time.perf_counter()
-    if workers > 1:
+    if in_tasks:
         runs = [
             (
                 tr[inner[k][0]],
@@ -166,15 +182,15 @@ def evaluate(
         inner_train, inner_val = inner[k]
         fold_dir = out_dir / f"fold-{k}"
         for variant in variants:
-            result = fit(  # with workers: loads the finished run
+            result = fit(  # trained in tasks: loads the finished run
                 store,
                 train_idx[inner_train],
                 train_idx[inner_val],
                 replace(model_config, branches=variant),
                 tc,
                 fold_dir / variant,
-                resume=args.resume or workers > 1,
-                progress=workers == 1,
+                resume=args.resume or in_tasks,
+                progress=not in_tasks,
                 init=getattr(args, "init", None),
             )
             predictions[ABLATIONS[variant]][test_idx] = predict_indices(
@@ -211,6 +227,7 @@ def evaluate(
         "box_counts_estimated_from_heat": features.n_estimated_boxes,
         "threads": threads,
         "workers": workers,
+        "backend": getattr(args, "backend", "local"),
         "wall_s": time.perf_counter() - started,
         "summary": summary,
         "per_fold": {m: [r.to_dict() for r in reps] for m, reps in per_fold.items()},
@@ -272,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--workers", type=int, default=1, help="training runs at a time, in spawned processes"
     )
+    add_backend_arguments(p)
     add_train_arguments(p)
     return p
 
@@ -279,8 +297,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> dict:
     p = build_parser()
     args, store = parse_with_store(p, argv)
-    if args.workers < 1:
-        p.error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        Backend(args.backend, args.workers, 1, args.ray_address)
+    except ValueError as e:
+        p.error(str(e))
     if args.init and args.ablations:
         p.error("--init trains the weights' own branches: drop --ablations")
     try:

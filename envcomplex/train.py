@@ -38,7 +38,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from envcomplex.data.samples import DYNAMICS_COLUMNS, SampleStore
+from envcomplex.data.samples import DYNAMICS_COLUMNS, SampleStore, SampleStoreError
 from envcomplex.folds import grouped_holdout
 from envcomplex.io import atomic_directory, atomic_write_json, atomic_write_text
 from envcomplex.metrics import classification_report, plot_confusion
@@ -704,7 +704,8 @@ def parse_with_store(
     parser: argparse.ArgumentParser, argv: list[str] | None
 ) -> tuple[argparse.Namespace, SampleStore]:
     """Parse a command's arguments (a bad combination of training flags is a usage error,
-    before any data is read), apply ``--threads`` and open ``--data``."""
+    before any data is read), apply ``--threads`` and open ``--data`` (a folder that is no
+    sample store is a usage error too)."""
     args = parser.parse_args(argv)
     try:
         train_config_from_args(args)
@@ -713,7 +714,11 @@ def parse_with_store(
     if args.threads:
         torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
-    return args, SampleStore(args.data)
+    try:
+        store = SampleStore(args.data)
+    except SampleStoreError as e:  # no store there: a usage error, not a traceback
+        parser.error(str(e))
+    return args, store
 
 
 def build_parser() -> argparse.ArgumentParser:

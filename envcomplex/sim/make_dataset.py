@@ -1,6 +1,6 @@
 """``python -m envcomplex.sim.make_dataset``: a BDD100K-format dataset made by the simulator.
 
-    python -m envcomplex.sim.make_dataset --videos 800 --out DIR [--workers N]
+    python -m envcomplex.sim.make_dataset --videos 800 --out DIR [--workers N] [--backend ray]
 
 Video ``k`` is one drive (:mod:`envcomplex.sim.drive`) with seed ``--seed + k``, written as
 BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads it::
@@ -18,6 +18,8 @@ Labels are the rubric's (:mod:`envcomplex.sim.rubric`): each 4 s segment is scor
 oracle's boxes of its 12 keyframes (the frames ``prepare`` takes) and its crash flag, and
 the thresholds are calibrated on *all* segments to the paper's Table II, so ``labels.csv``
 and ``rubric.json`` are rewritten from the score files at the end of every run.
+Each video is made in a temporary folder of its worker (a spawned process or, with
+``--backend ray``, a Ray task on any node: docs/cluster.md) and its files are written here.
 Resumable: a video whose score file exists is done (written last, every file atomically);
 failed videos are listed and retried; ``--videos`` may grow between runs. The simulation
 rate, the drivers and the phone model: docs/simulator.md ("The simulated dataset").
@@ -32,12 +34,10 @@ import io
 import json
 import logging
 import math
-import multiprocessing
 import os
 import sys
 import tempfile
 import time
-import traceback
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -51,6 +51,7 @@ from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
 from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.parallel import Backend, add_backend_arguments, read_folder, run_tasks, write_folder
 from envcomplex.plotting import pyplot, save_png
 from envcomplex.sim.camera import parse_frame_size
 from envcomplex.sim.drive import (
@@ -289,18 +290,20 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
     return record
 
 
-def _work(task: tuple[DatasetConfig, int, str]) -> dict[str, Any]:
-    """One video in a worker; never raises (a failure is returned with its reason)."""
-    config, k, out = task
+def _make_files(task: tuple[DatasetConfig, int]) -> dict[str, Any]:
+    """One video, made in a temporary folder of the process that runs it (a Ray node's
+    too); its files come back to be written under the dataset, or why it gave no clip."""
+    config, k = task
     name = video_name(config.seed, k)
-    try:
-        make_video(config, k, Path(out))
-        return {"index": k, "video": name, "reason": "", "detail": ""}
-    except DriveError as e:
-        return {"index": k, "video": name, "reason": "too short", "detail": str(e)}
-    except Exception as e:  # a bug or a broken scene must not lose the other videos
-        log.error("%s failed:\n%s", name, traceback.format_exc())
-        return {"index": k, "video": name, "reason": "error", "detail": f"{type(e).__name__}: {e}"}
+    with tempfile.TemporaryDirectory(prefix=f"{name}.") as tmp:
+        root = Path(tmp)
+        for sub in (root / "videos" / config.split, root / "info" / config.split):
+            sub.mkdir(parents=True)
+        try:
+            make_video(config, k, root)
+        except DriveError as e:
+            return {"index": k, "video": name, "reason": "too short", "detail": str(e)}
+        return {"index": k, "video": name, "files": read_folder(root)}
 
 
 def read_records(out: Path, config: DatasetConfig, videos: int) -> list[dict[str, Any]]:
@@ -468,6 +471,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=d.seed, help="video k uses seed SEED + k")
     p.add_argument("--split", default=d.split, help="the BDD split folder to write")
     p.add_argument("--workers", type=int, default=1, help="processes making videos")
+    add_backend_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -479,6 +483,7 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --videos and --workers must be >= 1", file=sys.stderr)
         return 2
     try:
+        backend = Backend(args.backend, args.workers, 1, args.ray_address)
         config = DatasetConfig(
             seconds=args.seconds,
             fps=args.fps,
@@ -529,30 +534,29 @@ def main(argv: list[str] | None = None) -> int:
     if failed_path.is_file():
         with open(failed_path, newline="", encoding="utf-8") as f:
             failed = [r for r in csv.DictReader(f) if int(r["index"]) not in pending]
-    tasks = [(config, k, str(out)) for k in pending]
+    tasks = [(config, k) for k in pending]
 
     from tqdm import tqdm
 
     start = time.perf_counter()
     bar = tqdm(total=len(tasks), unit="video", disable=args.no_progress, desc="make_dataset")
-    pool = None
     try:
-        if args.workers == 1 or len(tasks) <= 1:
-            results = map(_work, tasks)
-        else:
-            pool = multiprocessing.get_context("spawn").Pool(args.workers)
-            results = pool.imap_unordered(_work, tasks, chunksize=1)
-        for result in results:
-            if result["reason"]:
-                failed.append(result)
-                _write_failed(failed_path, failed)
-            bar.update(1)
-            bar.set_postfix(failed=len(failed))
+        with contextlib.closing(run_tasks(_make_files, tasks, backend)) as results:
+            for (_, k), result, error in results:
+                if error is not None:  # a bug or a broken scene must not lose the other videos
+                    name = video_name(config.seed, k)
+                    log.error("%s failed:\n%s", name, error)
+                    detail = error.strip().splitlines()[-1]
+                    result = {"index": k, "video": name, "reason": "error", "detail": detail}
+                if "files" in result:  # the score file last: it marks the video done
+                    write_folder(out, result["files"], last=f"scores/{result['video']}.json")
+                else:
+                    failed.append(result)
+                    _write_failed(failed_path, failed)
+                bar.update(1)
+                bar.set_postfix(failed=len(failed))
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate()
-            pool.join()
         _write_failed(failed_path, failed)
         with contextlib.suppress(OSError):  # only when empty: nothing half-made is lost
             (out / ".tmp").rmdir()
