@@ -17,7 +17,7 @@ level and probabilities; the rubric's level and score; the inverse time-to-colli
 the vehicles ahead in the ego's lane, the nearest vehicle's distance (negated), and the
 vehicles in view. Each gets a ROC AUC (Mann-Whitney, ties count half) with a 95 % bootstrap
 interval that resamples episodes (the windows of one episode are correlated), per horizon,
-per condition and overall. Each episode is written to its own file under ``--out``; a rerun
+per condition and overall, and its paired difference to the AUC of ``inverse_ttc``. Each episode is written to its own file under ``--out``; a rerun
 skips the episodes already there.
 """
 
@@ -28,7 +28,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,7 @@ SCENARIOS: dict[str, dict[str, Any]] = {
     },
 }
 CONDITIONS = ("day", "night", "rain")
+REFERENCE = "inverse_ttc"  # the baseline every score's AUC is compared with, paired
 MIN_CRASH_EPISODES = 10  # a cell with fewer crashed episodes has an AUC not to be read
 NO_VEHICLE_M = 1000.0  # the nearest distance when the ego is alone [m]
 _IDLE = 1  # highway-env's DiscreteMetaAction IDLE (the IDM ego ignores its action)
@@ -146,6 +147,9 @@ class AucInterval:
     n_crash_episodes: int  # episodes with a positive window: the independent positives
     n_boot: int  # replicates with both classes (the others have no AUC)
     level: float = 0.95
+    diff: float = math.nan  # this AUC less the reference score's, on the same windows
+    diff_low: float = math.nan  # and its interval, from the same replicates
+    diff_high: float = math.nan
 
     @property
     def readable(self) -> bool:
@@ -163,10 +167,12 @@ def bootstrap_aucs(
     n_boot: int = 2000,
     level: float = 0.95,
     seed: int = 0,
+    reference: str | None = None,
 ) -> dict[str, AucInterval]:
     """The AUC of every score, with percentile intervals from resampling whole episodes.
 
-    Every score is resampled with the same replicates, so their intervals are comparable.
+    Every score is resampled with the same replicates, so their intervals are comparable,
+    and each score's difference to the ``reference`` score's AUC is a paired one.
 
     Args:
         scores: name -> one score per window.
@@ -175,9 +181,12 @@ def bootstrap_aucs(
         n_boot: bootstrap replicates.
         level: the intervals' confidence level.
         seed: seed of the resampling.
+        reference: a score of ``scores`` whose AUC every other is compared with.
     """
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
+    if reference is not None and reference not in scores:
+        raise ValueError(f"reference must be one of the scores {sorted(scores)}, got {reference!r}")
     y = np.asarray(labels, bool)
     groups, group_of = np.unique(np.asarray(episodes), return_inverse=True)
     n_crash = len(np.unique(group_of[y]))
@@ -193,13 +202,14 @@ def bootstrap_aucs(
         else np.zeros((0, 0), int)
     )
     alpha = (1 - level) / 2
-    out = {}
+    out, replicates = {}, {}
     for name, values in scores.items():
         auc = roc_auc(values, y)
         unique, ranks = np.unique(np.asarray(values, np.float64), return_inverse=True)
         boot = np.array(
             [_auc_of_ranks(ranks, y, c[group_of].astype(float), len(unique)) for c in counts]
         )
+        replicates[name] = boot
         boot = boot[np.isfinite(boot)]
         low, high = np.quantile(boot, [alpha, 1 - alpha]) if len(boot) else (math.nan, math.nan)
         out[name] = AucInterval(
@@ -213,6 +223,13 @@ def bootstrap_aucs(
             len(boot),
             level,
         )
+    if reference is not None:
+        for name, a in out.items():
+            d = replicates[name] - replicates[reference]
+            d = d[np.isfinite(d)]
+            low, high = np.quantile(d, [alpha, 1 - alpha]) if len(d) else (math.nan, math.nan)
+            diff = a.auc - out[reference].auc
+            out[name] = replace(a, diff=diff, diff_low=float(low), diff_high=float(high))
     return out
 
 
@@ -437,6 +454,7 @@ def risk_table(
                 which[keep],
                 n_boot,
                 seed=seed,
+                reference=REFERENCE,
             )
             out[f"{h:g}"][cell] = {name: a.to_dict() for name, a in table.items()}
     return out
@@ -566,9 +584,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--episodes", type=int, default=200, help="held-out episodes per policy")
     p.add_argument("--seed", type=int, default=EVAL_SEED_OFFSET, help="first scenario seed")
     p.add_argument("--horizons", type=float, nargs="+", default=[2.0, 4.0], help="horizons [s]")
-    p.add_argument(
-        "--scenario", default="aggressive", help=f"scenario ranges: {', '.join(SCENARIOS)}"
-    )
+    p.add_argument("--scenario", default="default", help=f"scenario ranges: {', '.join(SCENARIOS)}")
     p.add_argument("--duration", type=int, default=30, help="episode length [s]")
     p.add_argument("--classifier", default="sim", help="ComplexityNet weights (name or path)")
     p.add_argument("--policy", type=Path, default=None, help="a trained agent's model.zip")
@@ -645,6 +661,7 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
         "horizons_s": list(args.horizons),
         "n_boot": args.boot,
         "min_crash_episodes": MIN_CRASH_EPISODES,
+        "reference_score": REFERENCE,
         "scores": SCORES,
         "policies": figures,
     }

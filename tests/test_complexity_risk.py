@@ -201,3 +201,39 @@ def test_bad_input_is_one_error_line(tmp_path, capsys, args, message) -> None:
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and message in err
+
+
+def test_a_trained_agent_drives_its_own_variant(tmp_path) -> None:
+    from agents import AgentConfig, make_agent, make_variant_env
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    spec = {"variant": "baseline", "seed": 0, "env": "ComplexityHighway-v0", "algo": "dqn"}
+    env = make_variant_env(spec["env"], "baseline", 0)
+    make_agent(env, AgentConfig.for_algo("dqn", buffer_size=100), seed=0).save(
+        run_dir / "model.zip"
+    )
+    env.close()
+    (run_dir / "result.json").write_text(json.dumps({"spec": spec}))
+    argv = ["--episodes", "1", "--duration", "5", "--boot", "10", "--out", str(tmp_path / "ep")]
+    result = main([*argv, "--policy", str(run_dir / "model.zip")])
+    assert result["policies"].keys() == {"idm", "baseline-dqn"}
+    (episode,) = [json.loads(p.read_text()) for p in (tmp_path / "ep" / "baseline-dqn").glob("1*")]
+    assert 1 <= episode["n_steps"] <= 5 and set(episode["scores"]) == set(SCORES)
+    (run_dir / "result.json").unlink()
+    with pytest.raises(SystemExit):  # without result.json nothing names the algorithm
+        main([*argv, "--policy", str(run_dir / "model.zip")])
+
+
+def test_differences_to_the_reference_are_paired() -> None:
+    scores, labels, episodes = _episodes_data(120, shift=1.5)
+    noise = np.random.default_rng(1).normal(size=len(scores))
+    table = bootstrap_aucs(
+        {"signal": scores, "noise": noise}, labels, episodes, n_boot=300, reference="noise"
+    )
+    assert (table["noise"].diff, table["noise"].diff_low, table["noise"].diff_high) == (0, 0, 0)
+    signal = table["signal"]
+    assert signal.diff == pytest.approx(signal.auc - table["noise"].auc)
+    assert 0 < signal.diff_low < signal.diff < signal.diff_high
+    with pytest.raises(ValueError, match="reference"):
+        bootstrap_aucs({"s": scores}, labels, episodes, n_boot=10, reference="other")
