@@ -17,7 +17,8 @@ level and probabilities; the rubric's level and score; the inverse time-to-colli
 the vehicles ahead in the ego's lane, the nearest vehicle's distance (negated), and the
 vehicles in view. Each gets a ROC AUC (Mann-Whitney, ties count half) with a 95 % bootstrap
 interval that resamples episodes (the windows of one episode are correlated), per horizon,
-per condition and overall, and its paired difference to the AUC of ``inverse_ttc``. Each episode is written to its own file under ``--out``; a rerun
+per condition, overall and within the crashed episodes alone, and its paired difference
+to the AUC of ``inverse_ttc``. Each episode is written to its own file under ``--out``; a rerun
 skips the episodes already there.
 """
 
@@ -60,6 +61,9 @@ SCENARIOS: dict[str, dict[str, Any]] = {
     },
 }
 CONDITIONS = ("day", "night", "rain")
+# the sets of windows an AUC is taken on: all, each condition, and the crashed episodes'
+# alone (whether a score times the crash, rather than telling crashing episodes apart)
+CELLS = ("overall", *CONDITIONS, "crashed_episodes")
 REFERENCE = "inverse_ttc"  # the baseline every score's AUC is compared with, paired
 MIN_CRASH_EPISODES = 10  # a cell with fewer crashed episodes has an AUC not to be read
 NO_VEHICLE_M = 1000.0  # the nearest distance when the ego is alone [m]
@@ -438,16 +442,22 @@ def risk_table(
     n_boot: int = 2000,
     seed: int = 0,
 ) -> dict[str, dict[str, dict[str, dict[str, Any]]]]:
-    """``{horizon_s: {cell: {score: AucInterval.to_dict()}}}``, the cells ``overall`` and
-    each condition; every cell resamples its own episodes."""
+    """``{horizon_s: {cell: {score: AucInterval.to_dict()}}}`` for the :data:`CELLS`; every
+    cell resamples its own episodes."""
     out: dict[str, dict[str, dict[str, dict[str, Any]]]] = {}
     for h in horizons_s:
         scores, labels, which, conditions = samples(
             episodes, horizon_steps(h, policy_hz), first_step
         )
+        crashed = np.array([e["crash_step"] is not None for e in episodes], bool)
         out[f"{h:g}"] = {}
-        for cell in ("overall", *CONDITIONS):
-            keep = np.ones(len(labels), bool) if cell == "overall" else conditions == cell
+        for cell in CELLS:
+            if cell == "overall":
+                keep = np.ones(len(labels), bool)
+            elif cell == "crashed_episodes":  # negatives only from windows long before a crash
+                keep = crashed[which] if len(which) else np.zeros(0, bool)
+            else:
+                keep = conditions == cell
             table = bootstrap_aucs(
                 {name: v[keep] for name, v in scores.items()},
                 labels[keep],

@@ -14,6 +14,7 @@ from benchmarks.complexity_risk import (
     bootstrap_aucs,
     label_windows,
     main,
+    risk_table,
     roc_auc,
     scene_scores,
 )
@@ -237,3 +238,27 @@ def test_differences_to_the_reference_are_paired() -> None:
     assert 0 < signal.diff_low < signal.diff < signal.diff_high
     with pytest.raises(ValueError, match="reference"):
         bootstrap_aucs({"s": scores}, labels, episodes, n_boot=10, reference="other")
+
+
+def test_the_crashed_episodes_cell_keeps_only_their_windows() -> None:
+    """A score that only tells crashing episodes apart scores high overall, 0.5 within them."""
+
+    def episode(seed: int, crash_step: int | None, condition: str) -> dict:
+        flag = float(crash_step is not None)  # the same in every window of the episode
+        scores = {name: [flag] * 20 for name in SCORES}
+        return {
+            "seed": seed,
+            "condition": condition,
+            "n_steps": crash_step or 20,
+            "crash_step": crash_step,
+            "scores": scores,
+        }
+
+    episodes = [episode(k, 15 if k % 2 else None, CONDITIONS[k % 3]) for k in range(12)]
+    table = risk_table(episodes, [2.0], first_step=4, n_boot=50)["2"]
+    # overall: positives beat the 6 x 15 windows of episodes without a crash and tie with
+    # the 6 x 9 negatives of the crashed ones
+    assert table["overall"]["rubric_level"]["auc"] == pytest.approx((90 + 0.5 * 54) / 144)
+    within = table["crashed_episodes"]["rubric_level"]
+    assert within["auc"] == 0.5 and within["n_episodes"] == 6
+    assert (within["n_pos"], within["n_neg"]) == (6 * 2, 6 * 9)  # steps 4..14, 13 and 14 positive
