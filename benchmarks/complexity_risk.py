@@ -598,14 +598,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--duration", type=int, default=30, help="episode length [s]")
     p.add_argument("--classifier", default="sim", help="ComplexityNet weights (name or path)")
     p.add_argument("--policy", type=Path, default=None, help="a trained agent's model.zip")
-    p.add_argument("--algo", default=None, help="dqn or ppo (default: the run's result.json)")
+    p.add_argument(
+        "--algo", default=None, help="dqn or ppo; unset: the algo in result.json beside --policy"
+    )
     p.add_argument("--boot", type=int, default=2000, help="bootstrap replicates")
     p.add_argument("--out", type=Path, default=Path("runs/complexity_risk"), help="episode files")
     p.add_argument("--plot", type=Path, default=None, help="write a PNG of the ROC curves")
     args = p.parse_args(argv)
     try:
         return _run(args, eval_seeds)
-    except ValueError as err:
+    except (ValueError, FileNotFoundError) as err:  # bad input: one line, no traceback
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
 

@@ -194,6 +194,7 @@ def test_a_tiny_run_adds_up_resumes_and_refuses_other_settings(tmp_path, capsys)
         (["--scenario", "calm"], "--scenario"),
         (["--horizons", "2.5"], "whole number"),
         (["--policy", "nowhere/model.zip"], "no such file"),
+        (["--classifier", "no-such-weights"], "no-such-weights"),
     ],
 )
 def test_bad_input_is_one_error_line(tmp_path, capsys, args, message) -> None:
