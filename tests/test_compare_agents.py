@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import benchmarks.compare_agents as compare
@@ -138,3 +139,20 @@ def test_complexity_env_variants_without_shipped_weights(tmp_path) -> None:
     by_variant = {r["variant"]: r for r in rows}
     assert by_variant["complexity"]["mean_complexity_predicted"] >= 0
     assert all(0 <= r["mean_complexity_true"] <= 4 for r in rows)
+
+
+def test_vehicles_observed_and_reward_reach_the_env_and_name_the_runs() -> None:
+    from agents import make_variant_env
+
+    default = compare.plan_runs(compare.parse_args([]).resolved())
+    assert set(default[0].env_kwargs) == {"detector", "classifier"}  # keys of old runs kept
+    assert default[0].name == "ComplexityHighway-v0__baseline__dqn__seed0"
+    args = compare.parse_args(["--vehicles-observed", "2", "--reward", "crash-averse"])
+    spec = compare.plan_runs(args.resolved())[0]
+    assert spec.env_kwargs["vehicles_observed"] == 2 and spec.env_kwargs["reward"] == "crash-averse"
+    assert spec.name == "ComplexityHighway-v0__baseline__dqn__observed2__reward-crash-averse__seed0"
+    assert spec.key() != default[0].key()
+    env = make_variant_env(spec.env, spec.variant, 0, spec.env_kwargs)
+    obs, _ = env.reset(seed=0)
+    assert np.asarray(obs["kinematics"]).shape[0] == 2  # the env's default is 5
+    env.close()
