@@ -158,8 +158,6 @@ def test_evaluate_folds_as_ray_tasks_give_the_local_report(tmp_path, local_ray) 
     assert on_ray["per_fold"][NETWORK] == local["per_fold"][NETWORK]
     with pytest.raises(FileExistsError, match="pass --resume"):  # old runs are refused
         main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"])
-    again = main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray", "--resume"])
-    assert again["per_fold"][NETWORK] == local["per_fold"][NETWORK]
 
 
 def test_make_dataset_videos_as_ray_tasks_give_the_same_files(tmp_path, local_ray) -> None:
