@@ -8,6 +8,7 @@ import math
 import sys
 
 import pytest
+from test_evaluate import SMALL  # the evaluate tests' small network
 
 import benchmarks.compare_agents as compare
 from envcomplex.parallel import Backend, read_folder, run_tasks, write_folder
@@ -136,18 +137,7 @@ def test_evaluate_folds_as_ray_tasks_give_the_local_report(tmp_path, local_ray) 
         seed=2,
     )
     small = tmp_path / "small.json"
-    small.write_text(
-        json.dumps(
-            {
-                "head_dim": 8,
-                "camera_layers": 1,
-                "dynamics_layers": 1,
-                "mlp_hidden": 16,
-                "branch_dim": 16,
-                "dynamics_conv_channels": 8,
-            }
-        )
-    )
+    small.write_text(json.dumps(SMALL))
     args = ["--data", str(store.root), "--folds", "2", "--epochs", "1"]
     args += ["--model-config", str(small), "--val-fraction", "0.25"]
     # one process of one thread, and two Ray tasks of one thread: the same runs
