@@ -12,14 +12,13 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from envcomplex.data.labels import SEGMENT_S
 from envcomplex.inference import NumpyComplexityNet
-from envcomplex.model import WEIGHTS_DIR, ComplexityNet
+from envcomplex.model import ComplexityNet, pretrained_path
 
 SIMULATOR_WARNING = (
     "this classifier was trained in the simulator (highway-env drives labelled by a rubric), "
@@ -58,9 +57,8 @@ class Classifier:
         """A shipped name (``complexity-sim``) or a ``.safetensors`` path (JSON beside it)."""
         text = str(name_or_path)
         model = ComplexityNet.from_pretrained(text)
-        named = not (text.endswith(".safetensors") or "/" in text or os.sep in text)
-        path = WEIGHTS_DIR / f"{text}.safetensors" if named else Path(text)
-        return cls(model, text, json.loads(path.with_suffix(".json").read_text()))
+        meta = json.loads(pretrained_path(text).with_suffix(".json").read_text())
+        return cls(model, text, meta)
 
     def describe(self) -> str:
         return f"{self.name} (trained on: {self.trained_on})"

@@ -343,6 +343,15 @@ def as_tensor(x: Any, name: str) -> torch.Tensor:
     raise TypeError(f"{name} must be a numpy array or a torch tensor, got {type(x).__name__}")
 
 
+def pretrained_path(path_or_name: str | os.PathLike[str]) -> Path:
+    """The ``.safetensors`` file a name or path means: a path as given, a bare name
+    (``complexity-sim``) in ``envcomplex/weights/``."""
+    text = str(path_or_name)
+    if text.endswith(".safetensors") or os.sep in text or "/" in text:
+        return Path(text)
+    return WEIGHTS_DIR / f"{text}.safetensors"
+
+
 class ComplexityNet(nn.Module):
     """The attention-based classifier: heat maps and dynamics -> 5 complexity logits.
 
@@ -485,10 +494,7 @@ class ComplexityNet(nn.Module):
         from safetensors.torch import load_file
 
         text = str(path_or_name)
-        if text.endswith(".safetensors") or os.sep in text or "/" in text:
-            path = Path(text)
-        else:
-            path = WEIGHTS_DIR / f"{text}.safetensors"
+        path = pretrained_path(text)
         config_path = path.with_suffix(".json")
         for p in (path, config_path):
             if not p.is_file():
@@ -514,4 +520,4 @@ class ComplexityNet(nn.Module):
         return model.eval()
 
 
-__all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "as_tensor"]
+__all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "as_tensor", "pretrained_path"]
