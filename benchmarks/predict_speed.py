@@ -4,7 +4,9 @@ Decode, YOLOv3-tiny (COCO) on the 12 keyframes of every 4 s segment, heat maps, 
 and classification, as ``python -m envcomplex.predict`` runs them (decoding overlapped with
 detection), timed over ``--rounds`` runs. One more run without the overlap gives each
 stage's share of the time; the annotated video, which the command also writes, is timed
-on its own.
+on its own. Each round also runs the same pipeline with the frame stretched to a square
+network input (416x416, the baseline of ``keep_aspect``), so that the ratio of the two is
+measured on the same machine state.
 
     python -m benchmarks.predict_speed --json docs/results/predict_speed.json
 
@@ -57,6 +59,9 @@ def main(argv: list[str] | None = None) -> dict:
     try:
         extra = {} if args.input_size is None else {"input_size": args.input_size}
         detector = make_detector("yolov3-tiny", model_dir=_model_dir(args.model_dir), **extra)
+        square = make_detector(  # the baseline: the frame stretched to a square input
+            "yolov3-tiny", model_dir=_model_dir(args.model_dir), keep_aspect=False, **extra
+        )
         classifier = Classifier.load(args.classifier)
         if not args.video.is_file():
             raise ValueError(f"--video {args.video}: no such file")
@@ -65,11 +70,15 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(2) from None
 
     predict_video(args.video, detector, classifier)  # warm-up: OpenCV's DNN set-up, caches
-    walls = []
-    for _ in range(args.rounds):
+    predict_video(args.video, square, classifier)
+    walls, square_walls = [], []
+    for _ in range(args.rounds):  # interleaved, so that both see the same machine
         start = time.perf_counter()
         result = predict_video(args.video, detector, classifier)
         walls.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        square_result = predict_video(args.video, square, classifier)
+        square_walls.append(time.perf_counter() - start)
     start = time.perf_counter()
     staged = predict_video(args.video, detector, classifier, prefetch=False)
     sequential = time.perf_counter() - start
@@ -100,6 +109,9 @@ def main(argv: list[str] | None = None) -> dict:
         **{f"share_{k}": v / sequential for k, v in stages.items()},
         "share_other": 1 - sum(stages.values()) / sequential,
         "annotated_video_seconds_per_video_second": annotate / video_s,
+        "square_input_seconds_per_video_second": statistics.median(square_walls) / video_s,
+        "square_input_boxes": sum(len(d) for d in square_result.keyframes.values()),
+        "speedup_over_square_input": statistics.median(square_walls) / wall,
     }
     finish(figures, args.json)
     return figures

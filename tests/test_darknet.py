@@ -35,6 +35,28 @@ def test_known_network_gives_known_boxes(tmp_path: Path) -> None:
     np.testing.assert_allclose(large.boxes[:, 3] - large.boxes[:, 1], 45.0, atol=1e-3)  # 720/16
 
 
+def test_keep_aspect_runs_the_network_at_the_frame_shape(tmp_path: Path) -> None:
+    """A 2:1 frame at input 64: a 32x16 grid of one-cell boxes, 2x2 px, not 32x32 of 2x1."""
+    paths = write_tiny_darknet(tmp_path, box_cells=1.0, class_index=1)
+    frame = np.zeros((32, 64, 3), np.uint8)
+    (square,) = make_detector("darknet", **paths, input_size=64).detect([frame])
+    det = make_detector("darknet", **paths, input_size=64, keep_aspect="true")
+    assert det.config.keep_aspect is True and "aspect kept" in det.settings
+    (kept,) = det.detect([frame])
+    assert len(square) == 1024 and len(kept) == 512
+    np.testing.assert_allclose(kept.boxes[:, 2] - kept.boxes[:, 0], 2.0, atol=1e-4)
+    np.testing.assert_allclose(kept.boxes[:, 3] - kept.boxes[:, 1], 2.0, atol=1e-4)
+    cfg = det.config
+    assert cfg.network_size(1280, 720) == (64, 64)  # 36 rounded up to 64
+    assert cfg.network_size(640, 320) == (64, 32)
+    assert cfg.network_size(320, 640) == (32, 64)  # portrait: the longer side is 64
+    assert make_detector("darknet", **paths, input_size=416).config.network_size(
+        1280, 720
+    ) == (416, 416)
+    with pytest.raises(ValueError, match="keep_aspect must be true or false, got 'maybe'"):
+        make_detector("darknet", **paths, keep_aspect="maybe")
+
+
 def test_confidence_threshold_drops_weak_boxes(tmp_path: Path) -> None:
     paths = write_tiny_darknet(tmp_path, box_cells=1.0)
     det = make_detector("darknet", **paths, input_size=32, conf_threshold=0.95)
@@ -125,6 +147,7 @@ def test_yolov3_tiny_finds_the_cars_of_a_real_freeway(
 
     det = make_detector("yolov3-tiny", model_dir=str(yolov3_tiny_dir))
     assert "yolov3-tiny" in det.description and "conf 0.25" in det.description
+    assert det.config.network_size(960, 540) == (416, 256)  # the aspect kept
     (seg,) = KeyframeReader(real_dashcam_dir / "udacity-solidWhiteRight.mp4").segments([(4, 8)])
     found = det.detect(seg.frames)
     assert sum(len(d) > 0 for d in found) >= 10

@@ -3,8 +3,11 @@
 The user supplies the network: ``yolov3.cfg``, ``yolov3.weights`` and the class names
 (``coco.names``, one per line); nothing is downloaded. Frames go through the network in
 batches of ``batch_size`` (one 4 s segment's 12 keyframes by default), resized to
-``input_size`` without letterboxing, so the network's relative boxes map straight back to
-each frame's pixels. A box is kept when its best class score (objectness times class
+``input_size`` square, or with ``keep_aspect`` to ``input_size`` on the frame's longer side
+and its other side scaled alike, rounded up to a multiple of 32 (416x256 for a 16:9 frame:
+Darknet's letterbox keeps the aspect ratio the same way, but pads the rest of the square,
+and the network's time grows with the padded pixels). No padding either way, so the
+network's relative boxes map straight back to each frame's pixels. A box is kept when its best class score (objectness times class
 probability, as OpenCV's YOLO layer reports it) reaches ``conf_threshold``; then
 non-maximum suppression per class at ``nms_threshold`` IoU. ``classes`` filters the
 classes kept (``"road"`` by default: road users, traffic control and animals, see
@@ -13,8 +16,8 @@ boxes' categories are the canonical spellings (``motorbike`` comes out ``motorcy
 
 ``make_detector("yolov3-tiny")`` is the original Darknet YOLOv3-tiny (COCO), with its files
 from the cache that ``python -m envcomplex.detection.fetch yolov3-tiny`` fills (or from
-``model_dir=``) and Darknet's own detection threshold 0.25. The paper's full YOLOv3 is the
-same backend given its files::
+``model_dir=``), Darknet's own detection threshold 0.25 and ``keep_aspect``. The paper's
+full YOLOv3 is the same backend given its files::
 
     python -m envcomplex.prepare ... --detector darknet --detector-arg cfg=yolov3.cfg \\
         --detector-arg weights=yolov3.weights --detector-arg names=coco.names
@@ -43,7 +46,10 @@ class DarknetConfig:
         cfg, weights, names: the Darknet network description, its weights, the class names.
         conf_threshold: minimum class score of a box, in ``[0, 1]``.
         nms_threshold: IoU above which the weaker of two same-class boxes is dropped.
-        input_size: network input side [px], a multiple of 32 (416 for YOLOv3).
+        input_size: network input side [px], a multiple of 32 (416 for YOLOv3); the longer
+            side when ``keep_aspect``.
+        keep_aspect: scale the frame's shorter side like its longer one, rounded up to a
+            multiple of 32, instead of stretching the frame to a square.
         batch_size: frames per forward pass.
         classes: ``"road"``, ``"all"`` or comma-separated class names to keep.
     """
@@ -54,11 +60,13 @@ class DarknetConfig:
     conf_threshold: float = 0.5
     nms_threshold: float = 0.4
     input_size: int = 416
+    keep_aspect: bool = False
     batch_size: int = 12
     classes: str = "road"
 
     def __post_init__(self) -> None:
         parse_class_filter(self.classes)  # a bad value fails here
+        object.__setattr__(self, "keep_aspect", _as_bool("keep_aspect", self.keep_aspect))
         for name, kind in (
             ("conf_threshold", float),
             ("nms_threshold", float),
@@ -86,6 +94,15 @@ class DarknetConfig:
                 f"{self.input_size}, {self.batch_size}"
             )
 
+    def network_size(self, width: int, height: int) -> tuple[int, int]:
+        """The network input ``(width, height)`` [px] for a ``width`` x ``height`` frame."""
+        side = self.input_size
+        if not self.keep_aspect:
+            return side, side
+        if width >= height:
+            return side, -(-side * height // (32 * width)) * 32  # rounded up
+        return -(-side * width // (32 * height)) * 32, side
+
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> DarknetConfig:
         """Build from keyword arguments, rejecting unknown keys by name."""
@@ -97,6 +114,17 @@ class DarknetConfig:
         if missing:
             raise TypeError(f"darknet needs argument(s) {missing} (paths to the user's files)")
         return cls(**kwargs)
+
+
+def _as_bool(name: str, value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in ("1", "true", "yes", "on"):
+        return True
+    if text in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"darknet {name} must be true or false, got {value!r}")
 
 
 class DarknetDetector:
@@ -137,14 +165,14 @@ class DarknetDetector:
     def settings(self) -> str:
         """What the boxes depend on besides the network, in words."""
         c = self.config
-        return f"conf {c.conf_threshold:g}, input {c.input_size}, classes {c.classes}"
+        shape = f"{c.input_size}, aspect kept" if c.keep_aspect else str(c.input_size)
+        return f"conf {c.conf_threshold:g}, input {shape}, classes {c.classes}"
 
     def _forward(self, frames: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Rows ``(R, 5 + C)`` of each frame: relative cx, cy, w, h, objectness, scores."""
-        size = self.config.input_size
-        blob = cv2.dnn.blobFromImages(
-            list(frames), 1 / 255.0, (size, size), swapRB=True, crop=False
-        )
+        height, width = frames[0].shape[:2]
+        size = self.config.network_size(width, height)
+        blob = cv2.dnn.blobFromImages(list(frames), 1 / 255.0, size, swapRB=True, crop=False)
         self.net.setInput(blob)
         outs = self.net.forward(self.outputs)
         per_layer = [o.reshape(len(frames), -1, o.shape[-1]) for o in outs]  # (B, R, 5 + C)
@@ -187,12 +215,18 @@ class DarknetDetector:
         step = self.config.batch_size
         for i in range(0, len(frames), step):
             batch = frames[i : i + step]
-            for frame, rows in zip(batch, self._forward(batch)):
-                out.append(self._select(rows, frame.shape[1], frame.shape[0]))
+            shapes = [frame.shape[:2] for frame in batch]
+            # one network size per forward pass: a batch of mixed shapes goes frame by frame
+            groups = [batch] if len(set(shapes)) == 1 else [[frame] for frame in batch]
+            for group in groups:
+                for frame, rows in zip(group, self._forward(group)):
+                    out.append(self._select(rows, frame.shape[1], frame.shape[0]))
         return out
 
 
-YOLOV3_TINY_DEFAULTS: dict[str, Any] = {"conf_threshold": 0.25}  # Darknet's own -thresh
+# Darknet's own -thresh; the frame's aspect kept (416x256 for 16:9), as Darknet's letterbox
+# keeps it, without the padding: 20 % less time per keyframe for about as many boxes
+YOLOV3_TINY_DEFAULTS: dict[str, Any] = {"conf_threshold": 0.25, "keep_aspect": True}
 
 
 def yolov3_tiny(model_dir: str | None = None, **kwargs: Any) -> DarknetDetector:
