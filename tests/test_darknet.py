@@ -50,10 +50,8 @@ def test_keep_aspect_runs_the_network_at_the_frame_shape(tmp_path: Path) -> None
     assert cfg.network_size(1280, 720) == (64, 64)  # 36 rounded up to 64
     assert cfg.network_size(640, 320) == (64, 32)
     assert cfg.network_size(320, 640) == (32, 64)  # portrait: the longer side is 64
-    assert make_detector("darknet", **paths, input_size=416).config.network_size(1280, 720) == (
-        416,
-        416,
-    )
+    square = make_detector("darknet", **paths, input_size=416).config
+    assert square.network_size(1280, 720) == (416, 416)
     with pytest.raises(ValueError, match="keep_aspect must be true or false, got 'maybe'"):
         make_detector("darknet", **paths, keep_aspect="maybe")
 
