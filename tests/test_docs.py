@@ -159,7 +159,12 @@ def predict_speed_rows(figures: dict) -> list[str]:
             f"{figures['seconds_per_video_second']:.3f}",
             "<= 0.2",
         ),
-        _row("YOLOv3-tiny per keyframe", f"{figures['detector_ms_per_frame']:.1f} ms", ""),
+        _row(
+            "the same, the frame stretched to a square 416x416 input (same rounds)",
+            f"{figures['square_input_seconds_per_video_second']:.3f}",
+            "",
+        ),
+        _row("YOLOv3-tiny per keyframe (416x256)", f"{figures['detector_ms_per_frame']:.1f} ms", ""),
         _row("share of the time: detect / decode / classify", f"{shares} %", ""),
     ]
 
