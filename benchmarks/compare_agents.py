@@ -78,6 +78,13 @@ class Args:
         default="highway",
         metadata={"help": "Complexity* envs: a named reward of envs.factory.REWARDS"},
     )
+    speeds: str = field(
+        default="highway",
+        metadata={
+            "help": "Complexity* envs: the ego's target speeds, a name of envs.factory.SPEEDS "
+            "(highway: 20-30 m/s; full-range: 0-30 m/s)"
+        },
+    )
     workers: int = field(
         default=min(2, os.cpu_count() or 1),
         metadata={
@@ -119,7 +126,7 @@ class Args:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
         self.executor()  # checks --workers, --backend and --ray-address
         _check_env_id(self.env)
-        _check_env_options(self.env, self.vehicles_observed, self.reward)
+        _check_env_options(self.env, self.vehicles_observed, self.reward, self.speeds)
         out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
         return replace(self, **filled, out=Path(out))
 
@@ -142,19 +149,24 @@ def _check_env_id(env_id: str) -> None:
         )
 
 
-def _check_env_options(env_id: str, vehicles_observed: int | None, reward: str) -> None:
-    from envs.factory import REWARDS
+def _check_env_options(
+    env_id: str, vehicles_observed: int | None, reward: str, speeds: str = "highway"
+) -> None:
+    from envs.factory import REWARDS, SPEEDS
 
-    if vehicles_observed is None and reward == "highway":
+    if vehicles_observed is None and reward == "highway" and speeds == "highway":
         return
     if not env_id.startswith("Complexity"):
         raise ValueError(
-            f"--vehicles-observed and --reward apply to the Complexity* envs, not {env_id!r}"
+            "--vehicles-observed, --reward and --speeds apply to the Complexity* envs, "
+            f"not {env_id!r}"
         )
     if vehicles_observed is not None and vehicles_observed < 1:
         raise ValueError(f"--vehicles-observed must be >= 1, got {vehicles_observed}")
     if reward not in REWARDS:
         raise ValueError(f"--reward must be one of {sorted(REWARDS)}, got {reward!r}")
+    if speeds not in SPEEDS:
+        raise ValueError(f"--speeds must be one of {sorted(SPEEDS)}, got {speeds!r}")
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -193,6 +205,8 @@ class RunSpec:
             options += f"__observed{self.env_kwargs['vehicles_observed']}"
         if "reward" in self.env_kwargs:
             options += f"__reward-{self.env_kwargs['reward']}"
+        if "speeds" in self.env_kwargs:
+            options += f"__speeds-{self.env_kwargs['speeds']}"
         return f"{self.env}__{self.variant}__{self.algo}{options}__seed{self.seed}"
 
     def key(self) -> str:
@@ -210,6 +224,8 @@ def plan_runs(args: Args) -> list[RunSpec]:
             env_kwargs["vehicles_observed"] = args.vehicles_observed
         if args.reward != "highway":
             env_kwargs["reward"] = args.reward
+        if args.speeds != "highway":
+            env_kwargs["speeds"] = args.speeds
     agent = AgentConfig.for_algo(args.algo).to_dict()
     return [
         RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)

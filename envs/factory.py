@@ -17,6 +17,13 @@ REWARDS: dict[str, dict[str, Any]] = {
     "crash-averse": {"collision_reward": -3.0},
 }
 
+# Named target speeds of the ego's DiscreteMetaAction (FASTER / SLOWER step between them) [m/s].
+SPEEDS: dict[str, tuple[float, ...] | None] = {
+    "highway": None,  # highway-env's own: 20, 25, 30; no slower than 20 m/s, even in a jam
+    # down to a standstill, so that the ego can stay behind a jam that its lane cannot leave
+    "full-range": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0),
+}
+
 WRAPPER_KWARGS = (
     "classifier",
     "detector",
@@ -37,6 +44,7 @@ def make_complexity_env(
     render_mode: str | None = None,
     vehicles_observed: int | None = None,
     reward: str = "highway",
+    speeds: str = "highway",
     **kwargs: Any,
 ) -> gym.Env:
     """``base_id`` with per-episode scenarios and the complexity observation.
@@ -51,6 +59,8 @@ def make_complexity_env(
             observation; None keeps highway-env's 5. The complexity the wrapper computes
             still sees everything in the camera's view.
         reward: a name of :data:`REWARDS` (``"highway"``: highway-env's own).
+        speeds: a name of :data:`SPEEDS`, the ego's target speeds (``"highway"``: highway-env's
+            20, 25 and 30 m/s; ``"full-range"``: 0 to 30 m/s by 5).
         **kwargs: arguments of :class:`ComplexityObservation` (``classifier``, ``detector``,
             ``feature``, ``keyframe_hz``, ``window_s``, ``flatten``, ``image_size``,
             ``rubric_thresholds``, ``torch_threads``); any other raises ``TypeError`` naming it.
@@ -59,11 +69,13 @@ def make_complexity_env(
     if unknown:
         raise TypeError(
             f"unknown argument(s) for {base_id} with complexity: {', '.join(unknown)}; "
-            f"known: scenario, config, render_mode, vehicles_observed, reward, "
+            f"known: scenario, config, render_mode, vehicles_observed, reward, speeds, "
             f"{', '.join(WRAPPER_KWARGS)}"
         )
     if reward not in REWARDS:
         raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {reward!r}")
+    if speeds not in SPEEDS:
+        raise ValueError(f"speeds must be one of {sorted(SPEEDS)}, got {speeds!r}")
     if vehicles_observed is not None and (
         isinstance(vehicles_observed, bool)
         or not isinstance(vehicles_observed, int)
@@ -81,8 +93,12 @@ def make_complexity_env(
     if vehicles_observed is not None:
         observation = dict(overrides.get("observation", {"type": "Kinematics"}))
         overrides["observation"] = {**observation, "vehicles_count": vehicles_observed}
+    target_speeds = SPEEDS[speeds]
+    if target_speeds is not None:
+        action = dict(overrides.get("action", {"type": "DiscreteMetaAction"}))
+        overrides["action"] = {**action, "target_speeds": list(target_speeds)}
     base = gym.make(base_id, render_mode=render_mode, config=overrides)
     return ComplexityObservation(ScenarioRandomization(base, ranges), **kwargs)
 
 
-__all__ = ["REWARDS", "WRAPPER_KWARGS", "make_complexity_env"]
+__all__ = ["REWARDS", "SPEEDS", "WRAPPER_KWARGS", "make_complexity_env"]

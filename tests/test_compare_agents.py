@@ -94,6 +94,8 @@ def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
         (["--seeds", "0"], "--seeds must be >= 1"),
         (["--workers", "0"], "--workers must be >= 1"),
         (["--env", "Nowhere-v0"], "'Nowhere-v0' is not a registered gymnasium id"),
+        (["--speeds", "fast"], "--speeds must be one of"),
+        (["--env", "highway-fast-v0", "--speeds", "full-range"], "apply to the Complexity"),
     ],
 )
 def test_bad_arguments(argv, message) -> None:
@@ -155,4 +157,11 @@ def test_vehicles_observed_and_reward_reach_the_env_and_name_the_runs() -> None:
     env = make_variant_env(spec.env, spec.variant, 0, spec.env_kwargs)
     obs, _ = env.reset(seed=0)
     assert np.asarray(obs["kinematics"]).shape[0] == 2  # the env's default is 5
+    env.close()
+    spec = compare.plan_runs(compare.parse_args(["--speeds", "full-range"]).resolved())[0]
+    assert spec.env_kwargs["speeds"] == "full-range"
+    assert spec.name == "ComplexityHighway-v0__baseline__dqn__speeds-full-range__seed0"
+    env = make_variant_env(spec.env, spec.variant, 0, spec.env_kwargs)
+    env.reset(seed=0)
+    assert min(env.unwrapped.vehicle.target_speeds) == 0
     env.close()

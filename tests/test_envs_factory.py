@@ -1,4 +1,4 @@
-"""Tests of envs.factory: the study's env options (vehicles observed, named rewards)."""
+"""Tests of envs.factory: the study's env options (vehicles observed, rewards, speeds)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401  (registers the ids)
-from envs.factory import REWARDS
+from envs.factory import REWARDS, SPEEDS
 
 
 def test_vehicles_observed_sets_the_kinematics_rows() -> None:
@@ -45,3 +45,21 @@ def test_named_rewards() -> None:
 def test_bad_vehicles_observed(bad) -> None:
     with pytest.raises(ValueError, match="vehicles_observed must be an int >= 1"):
         gym.make("ComplexityHighway-v0", classifier=None, vehicles_observed=bad)
+
+
+def test_full_range_speeds_let_the_ego_slow_below_20() -> None:
+    """highway-env's ego cannot target less than 20 m/s; with "full-range" it can stop."""
+    env = gym.make("ComplexityHighway-v0", classifier=None, speeds="full-range")
+    env.reset(seed=2)
+    ego = env.unwrapped.vehicle
+    np.testing.assert_allclose(ego.target_speeds, SPEEDS["full-range"])
+    for _ in range(5):  # SLOWER, one target speed a step
+        env.step(4)
+    assert ego.target_speed <= 5 and ego.speed < 10
+    default = gym.make("ComplexityHighway-v0", classifier=None)
+    default.reset(seed=2)
+    for _ in range(5):
+        default.step(4)
+    assert default.unwrapped.vehicle.target_speed == 20
+    with pytest.raises(ValueError, match="speeds must be one of"):
+        gym.make("ComplexityHighway-v0", classifier=None, speeds="fast")
