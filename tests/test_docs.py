@@ -164,7 +164,9 @@ def predict_speed_rows(figures: dict) -> list[str]:
             f"{figures['square_input_seconds_per_video_second']:.3f}",
             "",
         ),
-        _row("YOLOv3-tiny per keyframe (416x256)", f"{figures['detector_ms_per_frame']:.1f} ms", ""),
+        _row(
+            "YOLOv3-tiny per keyframe (416x256)", f"{figures['detector_ms_per_frame']:.1f} ms", ""
+        ),
         _row("share of the time: detect / decode / classify", f"{shares} %", ""),
     ]
 
