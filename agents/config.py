@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from envcomplex.config import reject_unknown_keys
@@ -55,6 +56,33 @@ class AgentConfig:
         if algo == "ppo":
             base = replace(base, learning_rate=3e-4, batch_size=64, gamma=0.8)
         return replace(base, **overrides)
+
+    @classmethod
+    def parse_overrides(cls, items: Sequence[str]) -> dict[str, Any]:
+        """``["gamma=0.95", "net_arch=256,256"]`` as typed overrides; a bad item raises
+        ``ValueError`` naming it."""
+        kinds = {f.name: f.default for f in fields(cls)}
+        out: dict[str, Any] = {}
+        for item in items:
+            key, sep, text = item.partition("=")
+            key = key.strip()
+            if not sep or not key:
+                raise ValueError(f"agent setting {item!r} is not K=V")
+            if key not in kinds or key == "algo":
+                known = ", ".join(k for k in kinds if k != "algo")
+                raise ValueError(f"unknown agent setting {key!r}; known: {known}")
+            default = kinds[key]
+            try:
+                if isinstance(default, tuple):
+                    out[key] = tuple(int(v) for v in text.split(","))
+                else:
+                    out[key] = type(default)(text)
+            except ValueError:
+                kind = (
+                    "comma-separated ints" if isinstance(default, tuple) else type(default).__name__
+                )
+                raise ValueError(f"agent setting {key} must be {kind}, got {text!r}") from None
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -155,6 +155,21 @@ def _fmt(d: dict[str, Any], digits: int = 3) -> str:
     return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
 
+def _settings_line(args: Any, specs: list[Any]) -> str:
+    """The env options and agent hyper-parameters every run shares, in one line."""
+    env = ", ".join(
+        f"{k.replace('_', ' ')} {v}"
+        for k, v in (
+            ("vehicles_observed", getattr(args, "vehicles_observed", None) or "the env's (5)"),
+            ("reward", getattr(args, "reward", None) or "highway"),
+            ("speeds", getattr(args, "speeds", None) or "highway"),
+        )
+    )
+    agent = specs[0].agent if specs else {}
+    hyper = ", ".join(f"{k} {v}" for k, v in agent.items() if k != "algo")
+    return f"Env options: {env}. Agent: {hyper}."
+
+
 def write_report(
     out: Path,
     args: Any,
@@ -202,6 +217,8 @@ def write_report(
         f"{args.timesteps} steps per variant, {args.eval_episodes} held-out evaluation "
         f"scenarios per run (deterministic policy). Runs finished: {len(results)} of "
         f"{len(specs)}.",
+        "",
+        _settings_line(args, specs),
         "",
         "## Per variant (mean [95 % hierarchical bootstrap interval])",
         "",

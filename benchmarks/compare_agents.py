@@ -74,15 +74,26 @@ class Args:
             "type": int,
         },
     )
-    reward: str = field(
-        default="highway",
-        metadata={"help": "Complexity* envs: a named reward of envs.factory.REWARDS"},
+    reward: str | None = field(
+        default=None,
+        metadata={
+            "help": "Complexity* envs: a named reward of envs.factory.REWARDS "
+            "(None: the preset's, else highway)"
+        },
     )
-    speeds: str = field(
-        default="highway",
+    speeds: str | None = field(
+        default=None,
         metadata={
             "help": "Complexity* envs: the ego's target speeds, a name of envs.factory.SPEEDS "
-            "(highway: 20-30 m/s; full-range: 0-30 m/s)"
+            "(highway: 20-30 m/s; full-range: 0-30 m/s; None: the preset's, else highway)"
+        },
+    )
+    agent: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "help": "agent hyper-parameters K=V over the preset's and agents.AgentConfig's "
+            "(e.g. gamma=0.95 net_arch=256,256)",
+            "nargs": "*",
         },
     )
     workers: int = field(
@@ -110,12 +121,17 @@ class Args:
 
     def resolved(self) -> Args:
         """Fill what the preset decides, and check every value."""
-        from agents import ALGOS, VARIANTS
+        from agents import ALGOS, VARIANTS, AgentConfig
 
         if self.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         preset = PRESETS[self.preset]
-        filled = {k: preset[k] if getattr(self, k) is None else getattr(self, k) for k in preset}
+        filled = {
+            k: preset.get(k) if getattr(self, k) is None else getattr(self, k)
+            for k in ("seeds", "timesteps", "eval_episodes")
+        }
+        for k in ("reward", "speeds"):
+            filled[k] = getattr(self, k) or preset.get(k, "highway")
         unknown = [v for v in self.variants if v not in VARIANTS]
         if unknown or not self.variants:
             raise ValueError(f"--variants must be among {VARIANTS}, got {list(self.variants)}")
@@ -126,13 +142,29 @@ class Args:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
         self.executor()  # checks --workers, --backend and --ray-address
         _check_env_id(self.env)
-        _check_env_options(self.env, self.vehicles_observed, self.reward, self.speeds)
+        _check_env_options(self.env, self.vehicles_observed, filled["reward"], filled["speeds"])
+        try:
+            agent = {**preset.get("agent", {}), **AgentConfig.parse_overrides(self.agent)}
+            AgentConfig.for_algo(self.algo, **agent)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"--agent: {e}") from None
+        filled["agent"] = tuple(f"{k}={_text(v)}" for k, v in sorted(agent.items()))
         out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
         return replace(self, **filled, out=Path(out))
+
+    def agent_config(self) -> Any:
+        """The :class:`agents.AgentConfig` of every run."""
+        from agents import AgentConfig
+
+        return AgentConfig.for_algo(self.algo, **AgentConfig.parse_overrides(self.agent))
 
     def executor(self) -> Backend:
         """Where the runs train (one CPU each)."""
         return Backend(self.backend, self.workers, 1, self.ray_address)
+
+
+def _text(value: Any) -> str:
+    return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
 
 
 def _check_env_id(env_id: str) -> None:
@@ -182,6 +214,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         )
     ns = vars(p.parse_args(argv))
     ns["variants"] = tuple(ns["variants"])
+    ns["agent"] = tuple(ns["agent"])
     return Args(**ns)
 
 
@@ -214,8 +247,7 @@ class RunSpec:
 
 
 def plan_runs(args: Args) -> list[RunSpec]:
-    from agents import AgentConfig
-
+    """Every (variant, seed) run of ``args`` (resolved)."""
     env_kwargs: dict[str, Any] = {}
     if args.env.startswith("Complexity"):
         env_kwargs = {"detector": args.detector, "classifier": args.classifier}
@@ -226,7 +258,7 @@ def plan_runs(args: Args) -> list[RunSpec]:
             env_kwargs["reward"] = args.reward
         if args.speeds != "highway":
             env_kwargs["speeds"] = args.speeds
-    agent = AgentConfig.for_algo(args.algo).to_dict()
+    agent = args.agent_config().to_dict()
     return [
         RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)
         for s in range(args.seeds)

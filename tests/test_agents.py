@@ -137,3 +137,15 @@ def test_evaluation_uses_fixed_seeds_and_is_deterministic() -> None:
     for r in first:
         assert r.length >= 1 and r.distance > 0 and 15 < r.mean_speed < 45
         assert np.isnan(r.mean_complexity_predicted) and np.isnan(r.mean_complexity_true)
+
+
+def test_agent_overrides_are_typed_and_bad_ones_named() -> None:
+    from agents import AgentConfig
+
+    got = AgentConfig.parse_overrides(["gamma=0.95", "net_arch=128,64", "buffer_size=50000"])
+    assert got == {"gamma": 0.95, "net_arch": (128, 64), "buffer_size": 50_000}
+    assert AgentConfig.for_algo("dqn", **got).net_arch == (128, 64)
+    with pytest.raises(ValueError, match="buffer_size must be int, got '1e4'"):
+        AgentConfig.parse_overrides(["buffer_size=1e4"])
+    with pytest.raises(ValueError, match="unknown agent setting 'algo'"):
+        AgentConfig.parse_overrides(["algo=ppo"])

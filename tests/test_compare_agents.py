@@ -95,6 +95,9 @@ def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
         (["--workers", "0"], "--workers must be >= 1"),
         (["--env", "Nowhere-v0"], "'Nowhere-v0' is not a registered gymnasium id"),
         (["--speeds", "fast"], "--speeds must be one of"),
+        (["--agent", "gamma=2"], "--agent: gamma must be in"),
+        (["--agent", "gama=0.9"], "--agent: unknown agent setting 'gama'"),
+        (["--agent", "gamma"], "--agent: agent setting 'gamma' is not K=V"),
         (["--env", "highway-fast-v0", "--speeds", "full-range"], "apply to the Complexity"),
     ],
 )
@@ -165,3 +168,20 @@ def test_vehicles_observed_and_reward_reach_the_env_and_name_the_runs() -> None:
     env.reset(seed=0)
     assert min(env.unwrapped.vehicle.target_speeds) == 0
     env.close()
+
+
+def test_agent_settings_and_the_presets_env_options_reach_the_runs(monkeypatch) -> None:
+    monkeypatch.setitem(
+        compare.PRESETS,
+        "trial",
+        {**compare.PRESETS["quick"], "reward": "crash-averse", "speeds": "full-range",
+         "agent": {"gamma": 0.9}},
+    )  # fmt: skip
+    args = compare.parse_args(["--preset", "trial", "--agent", "batch_size=64"]).resolved()
+    (spec, *_) = compare.plan_runs(args)
+    assert spec.agent["gamma"] == 0.9 and spec.agent["batch_size"] == 64
+    assert spec.env_kwargs["reward"] == "crash-averse"
+    assert spec.env_kwargs["speeds"] == "full-range"
+    given = compare.parse_args(["--preset", "trial", "--reward", "highway", "--agent", "gamma=0.8"])
+    (spec, *_) = compare.plan_runs(given.resolved())
+    assert spec.agent["gamma"] == 0.8 and "reward" not in spec.env_kwargs  # the command wins
