@@ -6,18 +6,27 @@ fixed held-out scenarios with the deterministic policy.
 """
 
 from agents.config import ALGOS, AgentConfig
-from agents.evaluation import EpisodeResult, eval_seeds, evaluate, run_episode
+from agents.evaluation import (
+    CRASH_KINDS,
+    EpisodeResult,
+    crash_kind,
+    eval_seeds,
+    evaluate,
+    run_episode,
+)
 from agents.extractor import DictFlattenExtractor
 from agents.factory import make_agent
 from agents.variants import VARIANTS, VariantObservation, make_variant_env
 
 __all__ = [
     "ALGOS",
+    "CRASH_KINDS",
     "VARIANTS",
     "AgentConfig",
     "DictFlattenExtractor",
     "EpisodeResult",
     "VariantObservation",
+    "crash_kind",
     "eval_seeds",
     "evaluate",
     "make_agent",

@@ -33,9 +33,32 @@ class EpisodeResult:
     lane_changes: int
     mean_complexity_predicted: float  # expected level, NaN where the env predicts none
     mean_complexity_true: float  # rubric level, NaN where the env has none
+    crash_kind: str = ""  # one of CRASH_KINDS when crashed, else ""
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+CRASH_KINDS = ("rear-end", "struck from behind", "side", "other")
+
+
+def crash_kind(env: gym.Env) -> str:
+    """How the ego's crash happened, from the crashed vehicle nearest to it, in the ego
+    lane's frame: ``rear-end`` (the ego ran into the vehicle ahead in its lane), ``struck
+    from behind``, ``side`` (the two were in different lanes: a lane change, theirs or the
+    ego's) or ``other`` (no crashed vehicle: an obstacle or the road's edge)."""
+    road = env.unwrapped.road
+    ego = env.unwrapped.vehicle
+    others = [v for v in road.vehicles + road.objects if v is not ego and v.crashed]
+    if not others:
+        return "other"
+    hit = min(others, key=lambda v: float(np.linalg.norm(v.position - ego.position)))
+    lane = road.network.get_lane(ego.lane_index)
+    s_ego, lat_ego = lane.local_coordinates(ego.position)
+    s_hit, lat_hit = lane.local_coordinates(hit.position)
+    if abs(lat_hit - lat_ego) >= (ego.WIDTH + hit.WIDTH) / 2:
+        return "side"
+    return "rear-end" if s_hit > s_ego else "struck from behind"
 
 
 def _lane_changes(before: tuple | None, after: tuple | None) -> int:
@@ -84,6 +107,7 @@ def run_episode(model: BaseAlgorithm, env: gym.Env, scenario_seed: int) -> Episo
         lane_changes=lane_changes,
         mean_complexity_predicted=float(np.mean(predicted)) if predicted else math.nan,
         mean_complexity_true=float(np.mean(true)) if true else math.nan,
+        crash_kind=crash_kind(env) if crashed else "",
     )
 
 
@@ -92,4 +116,12 @@ def evaluate(model: BaseAlgorithm, env: gym.Env, seeds: Sequence[int]) -> list[E
     return [run_episode(model, env, s) for s in seeds]
 
 
-__all__ = ["EVAL_SEED_OFFSET", "EpisodeResult", "eval_seeds", "evaluate", "run_episode"]
+__all__ = [
+    "CRASH_KINDS",
+    "EVAL_SEED_OFFSET",
+    "EpisodeResult",
+    "crash_kind",
+    "eval_seeds",
+    "evaluate",
+    "run_episode",
+]

@@ -34,6 +34,20 @@ def _by_seed(rows: list[dict], variant: str, metric: str) -> dict[int, dict[int,
     return out
 
 
+def crash_kinds(rows: list[dict], variants: list[str]) -> dict[str, dict[str, int]]:
+    """Per variant, how many crashed episodes were of each kind (``agents.CRASH_KINDS``);
+    rows of runs older than the field count as ``unknown``."""
+    from agents import CRASH_KINDS
+
+    out = {}
+    for v in variants:
+        crashed = [r for r in rows if r["variant"] == v and r["crashed"]]
+        counts = {k: sum(r.get("crash_kind") == k for r in crashed) for k in CRASH_KINDS}
+        unknown = sum(not r.get("crash_kind") for r in crashed)
+        out[v] = {**counts, **({"unknown": unknown} if unknown else {})}
+    return out
+
+
 def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
     """Per-variant intervals and paired differences against ``baseline``."""
     summary: dict[str, Any] = {"variants": {}, "differences_vs_baseline": {}}
@@ -42,6 +56,7 @@ def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
             m: bootstrap_ci([list(s.values()) for s in _by_seed(rows, v, m).values()]).to_dict()
             for m in METRICS
         }
+    summary["crash_kinds"] = crash_kinds(rows, variants)
     if "baseline" not in variants:
         return summary
     for v in variants:
@@ -155,6 +170,12 @@ def _fmt(d: dict[str, Any], digits: int = 3) -> str:
     return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
 
+def _kind_order(kind: str) -> int:
+    from agents import CRASH_KINDS
+
+    return CRASH_KINDS.index(kind) if kind in CRASH_KINDS else len(CRASH_KINDS)
+
+
 def _settings_line(args: Any, specs: list[Any]) -> str:
     """The env options and agent hyper-parameters every run shares, in one line."""
     env = ", ".join(
@@ -249,6 +270,21 @@ def write_report(
                 p = d[m]["p_sign_flip"]
                 cells += [_fmt(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    if any(sum(c.values()) for c in summary["crash_kinds"].values()):
+        kinds = sorted({k for c in summary["crash_kinds"].values() for k in c}, key=_kind_order)
+        lines += [
+            "",
+            "## How the agents crashed (crashed episodes of each kind)",
+            "",
+            "`rear-end`: the ego ran into the vehicle ahead in its lane; `struck from behind`; "
+            "`side`: the two were in different lanes (a lane change); `other`: an object or "
+            "the road's edge.",
+            "",
+            "| variant | " + " | ".join(kinds) + " |",
+            "|---|" + "---|" * len(kinds),
+        ]
+        for v, c in summary["crash_kinds"].items():
+            lines.append(f"| {v} | " + " | ".join(str(c.get(k, 0)) for k in kinds) + " |")
     lines += [
         "",
         "## Training",

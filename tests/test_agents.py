@@ -149,3 +149,26 @@ def test_agent_overrides_are_typed_and_bad_ones_named() -> None:
         AgentConfig.parse_overrides(["buffer_size=1e4"])
     with pytest.raises(ValueError, match="unknown agent setting 'algo'"):
         AgentConfig.parse_overrides(["algo=ppo"])
+
+
+@pytest.mark.parametrize(
+    ("dx", "lane_offset", "kind"),
+    [(8.0, 0, "rear-end"), (-8.0, 0, "struck from behind"), (1.0, 1, "side")],
+)
+def test_crash_kind_reads_where_the_other_vehicle_was(dx, lane_offset, kind) -> None:
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from agents import crash_kind
+
+    env = gym.make("highway-fast-v0", config={"lanes_count": 3, "vehicles_count": 0})
+    env.reset(seed=0)
+    road, ego = env.unwrapped.road, env.unwrapped.vehicle
+    lane = road.network.get_lane(ego.lane_index)
+    s, _ = lane.local_coordinates(ego.position)
+    index = (ego.lane_index[0], ego.lane_index[1], (ego.lane_index[2] + lane_offset) % 3)
+    other = Vehicle(road, road.network.get_lane(index).position(s + dx, 0), speed=20)
+    road.vehicles.append(other)
+    ego.crashed = other.crashed = True
+    assert crash_kind(env) == kind
+    other.crashed = False
+    assert crash_kind(env) == "other"  # nothing crashed near: the road's edge or an object

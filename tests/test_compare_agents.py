@@ -47,13 +47,20 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
         "lane_changes",
         "mean_complexity_predicted",
         "mean_complexity_true",
+        "crash_kind",
     ):
         assert key in rows[0]
+    for v in ("baseline", "noise"):
+        crashed = [r for r in rows if r["variant"] == v and r["crashed"]]
+        assert sum(summary["crash_kinds"][v].values()) == len(crashed)
+    assert all((r["crash_kind"] != "") == r["crashed"] for r in rows)
     assert set(summary["variants"]) == {"baseline", "noise"}
     assert "noise" in summary["differences_vs_baseline"]
     assert json.loads((tmp_path / "s.json").read_text())["runs_finished"] == 2
     report = (out / "report.md").read_text()
     assert "| baseline |" in report and "Git commit" in report and "stable-baselines3" in report
+    assert "Env options: vehicles observed the env's (5), reward highway" in report
+    assert "gamma 0.8" in report
     assert list((out / "tb").iterdir())  # TensorBoard logs per run
 
     def must_not_train(*_args, **_kwargs):
@@ -185,3 +192,17 @@ def test_agent_settings_and_the_presets_env_options_reach_the_runs(monkeypatch) 
     given = compare.parse_args(["--preset", "trial", "--reward", "highway", "--agent", "gamma=0.8"])
     (spec, *_) = compare.plan_runs(given.resolved())
     assert spec.agent["gamma"] == 0.8 and "reward" not in spec.env_kwargs  # the command wins
+
+
+def test_crash_kinds_count_each_variant_and_mark_old_rows() -> None:
+    from benchmarks._agent_report import crash_kinds
+
+    rows = [
+        {"variant": "baseline", "crashed": True, "crash_kind": "rear-end"},
+        {"variant": "baseline", "crashed": True, "crash_kind": "side"},
+        {"variant": "baseline", "crashed": False, "crash_kind": ""},
+        {"variant": "oracle", "crashed": True},  # a row written before crash_kind existed
+    ]
+    got = crash_kinds(rows, ["baseline", "oracle"])
+    assert got["baseline"] == {"rear-end": 1, "struck from behind": 0, "side": 1, "other": 0}
+    assert got["oracle"]["unknown"] == 1 and sum(got["oracle"].values()) == 1
