@@ -9,6 +9,7 @@ and the paired differences against ``baseline``.
     python -m benchmarks.compare_agents                      # quick preset (< 15 min)
     python -m benchmarks.compare_agents --preset full        # >= 5 seeds, 2e4 steps each
     python -m benchmarks.compare_agents --env highway-fast-v0 --variants baseline noise
+    python -m benchmarks.compare_agents --preset study --variants baseline complexity oracle
     python -m benchmarks.compare_agents --preset study --backend ray --ray-address auto
 
 Each finished (variant, seed) is written atomically under ``--out``
@@ -37,7 +38,10 @@ from envcomplex.parallel import Backend, run_tasks
 PRESETS: dict[str, dict[str, Any]] = {
     "quick": {"seeds": 2, "timesteps": 3000, "eval_episodes": 10},
     "full": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30},
-    "study": {"seeds": 5, "timesteps": 30_000, "eval_episodes": 30},  # every variant
+    # the agent study (docs/agents.md): highway-env's DQN example and reward, with target
+    # speeds down to a standstill, so that an agent can stay behind a jam instead of
+    # running into it (highway-env's lowest is 20 m/s)
+    "study": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30, "speeds": "full-range"},
 }
 
 
