@@ -488,11 +488,13 @@ def plot_roc(
     policy_hz: float = 1.0,
 ) -> Path:
     """ROC curves of the :data:`PLOTTED` scores: a row per policy and horizon, a column per
-    cell (overall, day, night, rain), each panel titled with its crashed episodes."""
+    cell (overall, day, night, rain), each panel titled with its crashed episodes. A policy
+    that never crashed has no curve and gets no row (unless no policy crashed)."""
     from sklearn.metrics import roc_curve
 
     plt = pyplot()
-    rows = [(name, h) for name in by_policy for h in horizons_s]
+    crashing = [n for n, eps in by_policy.items() if any(e["crash_step"] is not None for e in eps)]
+    rows = [(name, h) for name in crashing or list(by_policy) for h in horizons_s]
     cells = ("overall", *CONDITIONS)
     fig, axes = plt.subplots(
         len(rows), len(cells), figsize=(3.2 * len(cells), 3.0 * len(rows)), squeeze=False

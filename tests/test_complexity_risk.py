@@ -241,20 +241,21 @@ def test_differences_to_the_reference_are_paired() -> None:
         bootstrap_aucs({"s": scores}, labels, episodes, n_boot=10, reference="other")
 
 
+def _flag_episode(seed: int, crash_step: int | None, condition: str) -> dict:
+    flag = float(crash_step is not None)  # the same in every window of the episode
+    scores = {name: [flag] * 20 for name in SCORES}
+    return {
+        "seed": seed,
+        "condition": condition,
+        "n_steps": crash_step or 20,
+        "crash_step": crash_step,
+        "scores": scores,
+    }
+
+
 def test_the_crashed_episodes_cell_keeps_only_their_windows() -> None:
     """A score that only tells crashing episodes apart scores high overall, 0.5 within them."""
-
-    def episode(seed: int, crash_step: int | None, condition: str) -> dict:
-        flag = float(crash_step is not None)  # the same in every window of the episode
-        scores = {name: [flag] * 20 for name in SCORES}
-        return {
-            "seed": seed,
-            "condition": condition,
-            "n_steps": crash_step or 20,
-            "crash_step": crash_step,
-            "scores": scores,
-        }
-
+    episode = _flag_episode
     episodes = [episode(k, 15 if k % 2 else None, CONDITIONS[k % 3]) for k in range(12)]
     table = risk_table(episodes, [2.0], first_step=4, n_boot=50)["2"]
     # overall: positives beat the 6 x 15 windows of episodes without a crash and tie with
@@ -263,3 +264,17 @@ def test_the_crashed_episodes_cell_keeps_only_their_windows() -> None:
     within = table["crashed_episodes"]["rubric_level"]
     assert within["auc"] == 0.5 and within["n_episodes"] == 6
     assert (within["n_pos"], within["n_neg"]) == (6 * 2, 6 * 9)  # steps 4..14, 13 and 14 positive
+
+
+def test_the_plot_leaves_out_a_policy_that_never_crashed(tmp_path) -> None:
+    import cv2
+
+    from benchmarks.complexity_risk import plot_roc
+
+    crashing = [_flag_episode(k, 15 if k % 2 else None, CONDITIONS[k % 3]) for k in range(12)]
+    safe = [_flag_episode(k, None, CONDITIONS[k % 3]) for k in range(12)]
+    one = cv2.imread(str(plot_roc({"agent": crashing}, [2.0, 4.0], 4, tmp_path / "a.png")))
+    both = plot_roc({"idm": safe, "agent": crashing}, [2.0, 4.0], 4, tmp_path / "b.png")
+    assert cv2.imread(str(both)).shape == one.shape  # two rows, not four
+    only_safe = cv2.imread(str(plot_roc({"idm": safe}, [2.0], 4, tmp_path / "c.png")))
+    assert only_safe.shape[0] > 0  # nothing crashed: the empty panels still say so

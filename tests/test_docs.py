@@ -226,6 +226,22 @@ def domain_gap_rows(figures: dict) -> list[str]:
     ]
 
 
+RISK_SCORES = ("predicted_expected", "rubric_score", "inverse_ttc", "neg_nearest_distance")
+
+
+def risk_rows(figures: dict) -> list[str]:
+    """ROC AUC of a crash within 2 s / 4 s for the trained agent's held-out episodes."""
+    auc = figures["policies"]["baseline-dqn"]["auc"]
+
+    def cell(a: dict) -> str:
+        return f"{a['auc']:.2f} [{a['low']:.2f}, {a['high']:.2f}]"
+
+    return [
+        _row(f"{h} s", *(cell(auc[h]["overall"][score]) for score in RISK_SCORES))
+        for h in ("2", "4")
+    ]
+
+
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
@@ -234,6 +250,7 @@ HEADLINES = {
     "agents": (DOCS / "compare-full" / "summary.json", agent_rows),
     "agent differences": (DOCS / "compare-full" / "summary.json", agent_difference_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
+    "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
 }
 
 # tables of the docs pages that are read from JSON files too: (page, file, rows)
