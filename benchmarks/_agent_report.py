@@ -14,7 +14,12 @@ import numpy as np
 
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.plotting import pyplot, save_png
-from envcomplex.stats import bootstrap_ci, sign_flip_p_value
+from envcomplex.stats import (
+    bootstrap_ci,
+    detectable_difference,
+    sign_flip_p_value,
+    smallest_sign_flip_p,
+)
 
 METRICS = {  # key in an episode row -> (label, how a row gives the value)
     "return": ("return", lambda r: r["episode_return"]),
@@ -71,7 +76,12 @@ def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
                 per_seed.append([other[seed][k] - base[seed][k] for k in shared])
             interval = bootstrap_ci(per_seed)
             seed_means = [float(np.mean(d)) for d in per_seed if d]
-            diffs[m] = {**interval.to_dict(), "p_sign_flip": sign_flip_p_value(seed_means)}
+            diffs[m] = {
+                **interval.to_dict(),
+                "p_sign_flip": sign_flip_p_value(seed_means),
+                "smallest_p_sign_flip": smallest_sign_flip_p(max(1, len(seed_means))),
+                "detectable_80": detectable_difference(interval),
+            }
         summary["differences_vs_baseline"][v] = diffs
     return summary
 
@@ -168,6 +178,23 @@ def _fmt(d: dict[str, Any], digits: int = 3) -> str:
     if _missing(d["mean"]):
         return "–"
     return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
+
+
+def _power_sentence(differences: dict[str, Any]) -> str:
+    """What these seeds could have found: the sign-flip floor and the detectable effects."""
+    crash = [d["crash_rate"] for d in differences.values()]
+    widths = [d["detectable_80"] for d in crash if not _missing(d["detectable_80"])]
+    if not widths:
+        return ""
+    floor = min(d["smallest_p_sign_flip"] for d in crash)
+    n = crash[0]["n_seeds"]
+    return (
+        f"Power: with {n} paired seed{'s' if n != 1 else ''} the sign-flip test cannot give "
+        f"p below "
+        f"{floor:.4f}. A true difference in crash rate smaller than about "
+        f"{min(widths):.2f} to {max(widths):.2f} (80 % power at the 5 % level, from the width "
+        "of each interval) would most likely be missed."
+    )
 
 
 def _kind_order(kind: str) -> int:
@@ -270,6 +297,7 @@ def write_report(
                 p = d[m]["p_sign_flip"]
                 cells += [_fmt(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
+        lines += ["", _power_sentence(summary["differences_vs_baseline"])]
     if any(sum(c.values()) for c in summary["crash_kinds"].values()):
         kinds = sorted({k for c in summary["crash_kinds"].values() for k in c}, key=_kind_order)
         lines += [

@@ -13,6 +13,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
 
@@ -108,4 +109,30 @@ def sign_flip_p_value(
     return float(np.mean(flipped >= observed - 1e-12))
 
 
-__all__ = ["Interval", "bootstrap_ci", "sign_flip_p_value"]
+def smallest_sign_flip_p(n_seeds: int) -> float:
+    """The smallest two-sided p-value the exact sign-flip test can give with ``n_seeds``
+    paired seeds (all differences of one sign): ``2 / 2**n``, 0.0625 for 5 seeds."""
+    if n_seeds < 1:
+        raise ValueError(f"n_seeds must be >= 1, got {n_seeds}")
+    return min(1.0, 2.0 / 2**n_seeds)
+
+
+def detectable_difference(interval: Interval, power: float = 0.8) -> float:
+    """The smallest true difference that a study as noisy as ``interval`` would find with
+    ``power``, two-sided at the interval's level (normal approximation: the interval's
+    half-width gives the standard error, and the effect must clear it by ``z_power`` more
+    standard errors). NaN when the interval is."""
+    if not 0 < power < 1:
+        raise ValueError(f"power must be in (0, 1), got {power}")
+    z_level = NormalDist().inv_cdf(1 - (1 - interval.level) / 2)
+    se = (interval.high - interval.low) / (2 * z_level)
+    return float((z_level + NormalDist().inv_cdf(power)) * se)
+
+
+__all__ = [
+    "Interval",
+    "bootstrap_ci",
+    "detectable_difference",
+    "sign_flip_p_value",
+    "smallest_sign_flip_p",
+]

@@ -61,6 +61,7 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
     assert "| baseline |" in report and "Git commit" in report and "stable-baselines3" in report
     assert "Env options: vehicles observed the env's (5), reward highway" in report
     assert "gamma 0.8" in report
+    assert "Power: with 1 paired seed the sign-flip test cannot give p below 1.0000" in report
     assert list((out / "tb").iterdir())  # TensorBoard logs per run
 
     def must_not_train(*_args, **_kwargs):

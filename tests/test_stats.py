@@ -57,3 +57,17 @@ def test_sign_flip_exact_values() -> None:
 def test_sign_flip_monte_carlo_for_many_seeds() -> None:
     p = sign_flip_p_value(np.full(20, 0.5) + np.random.default_rng(0).normal(0, 0.1, 20))
     assert p < 0.001
+
+
+def test_smallest_sign_flip_p_and_detectable_difference() -> None:
+    from envcomplex.stats import Interval, detectable_difference, smallest_sign_flip_p
+
+    assert smallest_sign_flip_p(5) == 0.0625 and smallest_sign_flip_p(1) == 1.0
+    # a 95 % interval of half-width 1.96 is one standard error: 1.96 + 0.84 of them
+    got = detectable_difference(Interval(0.0, -1.96, 1.96, 5, 150))
+    assert got == pytest.approx(1.96 + 0.8416, abs=1e-3)
+    assert detectable_difference(Interval(0.0, -1.96, 1.96, 5, 150), power=0.5) == pytest.approx(
+        1.96, abs=1e-3
+    )
+    with pytest.raises(ValueError, match="power"):
+        detectable_difference(Interval(0.0, -1, 1, 5, 150), power=1.0)
