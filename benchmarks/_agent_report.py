@@ -204,15 +204,10 @@ def _kind_order(kind: str) -> int:
 
 
 def _settings_line(args: Any, specs: list[Any]) -> str:
-    """The env options and agent hyper-parameters every run shares, in one line."""
-    env = ", ".join(
-        f"{k.replace('_', ' ')} {v}"
-        for k, v in (
-            ("vehicles_observed", getattr(args, "vehicles_observed", None) or "the env's (5)"),
-            ("reward", getattr(args, "reward", None) or "highway"),
-            ("speeds", getattr(args, "speeds", None) or "highway"),
-        )
-    )
+    """The env options and agent hyper-parameters every run shares, in one line (``args``
+    resolved: its reward and speeds are filled)."""
+    observed = args.vehicles_observed or "the env's (5)"
+    env = f"vehicles observed {observed}, reward {args.reward}, speeds {args.speeds}"
     agent = specs[0].agent if specs else {}
     hyper = ", ".join(f"{k} {v}" for k, v in agent.items() if k != "algo")
     return f"Env options: {env}. Agent: {hyper}."
