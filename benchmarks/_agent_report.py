@@ -188,12 +188,12 @@ def _power_sentence(differences: dict[str, Any]) -> str:
         return ""
     floor = min(d["smallest_p_sign_flip"] for d in crash)
     n = crash[0]["n_seeds"]
+    low, high = f"{min(widths):.2f}", f"{max(widths):.2f}"
     return (
         f"Power: with {n} paired seed{'s' if n != 1 else ''} the sign-flip test cannot give "
-        f"p below "
-        f"{floor:.4f}. A true difference in crash rate smaller than about "
-        f"{min(widths):.2f} to {max(widths):.2f} (80 % power at the 5 % level, from the width "
-        "of each interval) would most likely be missed."
+        f"p below {floor:.4f}. A true difference in crash rate smaller than about "
+        f"{low if low == high else f'{low} to {high}'} (80 % power at the 5 % level, from "
+        "the width of each interval) would most likely be missed."
     )
 
 
@@ -243,9 +243,14 @@ def write_report(
                     "ep_rew_mean_last100": r["ep_rew_mean_last100"],
                     "ep_len_mean_last100": r["ep_len_mean_last100"],
                     "train_s": r["train_s"],
+                    "eval_s": r.get("eval_s"),
                 }
                 for name, r in sorted(results.items())
             },
+            # one CPU per run: the study's cost in CPU-hours, whatever the workers
+            "run_seconds_total": sum(
+                r["train_s"] + (r.get("eval_s") or 0.0) for r in results.values()
+            ),
         }
     )
     atomic_write_json(out / "summary.json", summary)
@@ -262,6 +267,9 @@ def write_report(
         f"{len(specs)}.",
         "",
         _settings_line(args, specs),
+        "",
+        f"Compute: the finished runs took {summary['run_seconds_total'] / 3600:.2f} h of "
+        "training and evaluation, one CPU each (divide by the workers for wall time).",
         "",
         "## Per variant (mean [95 % hierarchical bootstrap interval])",
         "",
@@ -312,13 +320,14 @@ def write_report(
         "",
         "## Training",
         "",
-        "| run | ep_rew_mean (last 100) | ep_len_mean | train s |",
-        "|---|---|---|---|",
+        "| run | ep_rew_mean (last 100) | ep_len_mean | train s | eval s |",
+        "|---|---|---|---|---|",
     ]
     for name, t in summary["training"].items():
         rew = "–" if t["ep_rew_mean_last100"] is None else f"{t['ep_rew_mean_last100']:.2f}"
         length = "–" if t["ep_len_mean_last100"] is None else f"{t['ep_len_mean_last100']:.1f}"
-        lines.append(f"| {name} | {rew} | {length} | {t['train_s']:.0f} |")
+        evals = "–" if t["eval_s"] is None else f"{t['eval_s']:.0f}"
+        lines.append(f"| {name} | {rew} | {length} | {t['train_s']:.0f} | {evals} |")
     if results:
         plot_learning_curves(results, variants, out / "learning_curves.png")
         plot_bars(summary, variants, out / "evaluation.png")

@@ -14,8 +14,9 @@ and the paired differences against ``baseline``.
 
 Each finished (variant, seed) is written atomically under ``--out``
 (``runs/<name>/result.json`` and its trained ``model.zip``); rerunning the same command
-skips them, Ctrl-C keeps them, and a failed run is reported while the others go on. Runs
-train in ``--workers`` local processes or as Ray tasks (``--backend ray``, docs/cluster.md).
+skips them, Ctrl-C keeps them, and a failed run is reported while the others go on;
+``--report-only`` reports the runs finished so far and trains nothing. Runs train in
+``--workers`` local processes or as Ray tasks (``--backend ray``, docs/cluster.md).
 """
 
 from __future__ import annotations
@@ -122,6 +123,14 @@ class Args:
     json: Path | None = field(
         default=None, metadata={"help": "also write summary.json here", "type": Path}
     )
+    report_only: bool = field(
+        default=False,
+        metadata={
+            "help": "train nothing: write the report of the runs finished so far (a study "
+            "in progress)",
+            "action": "store_true",
+        },
+    )
 
     def resolved(self) -> Args:
         """Fill what the preset decides, and check every value."""
@@ -212,7 +221,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     for f in fields(Args):
-        options = {k: v for k, v in f.metadata.items() if k in ("type", "nargs")}
+        options = {k: v for k, v in f.metadata.items() if k in ("type", "nargs", "action")}
         p.add_argument(
             "--" + f.name.replace("_", "-"), default=f.default, help=f.metadata["help"], **options
         )
@@ -390,7 +399,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             todo.append(spec)
         else:
             results[spec.name] = done
-    print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
+    if args.report_only:
+        if not results:
+            raise UsageError(f"--report-only: no finished runs of these settings in {out}")
+        print(f"{len(specs)} runs in {out}: {len(results)} finished, {len(todo)} not trained yet")
+        todo = []
+    else:
+        print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
 
     # train the others; each is saved as it finishes
     bar = tqdm(total=sum(s.timesteps for s in todo), unit="step", desc="training", smoothing=0)

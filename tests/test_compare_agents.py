@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -62,6 +63,8 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
     assert "Env options: vehicles observed the env's (5), reward highway" in report
     assert "gamma 0.8" in report
     assert "Power: with 1 paired seed the sign-flip test cannot give p below 1.0000" in report
+    # one difference: one detectable effect, not a range
+    assert re.search(r"crash rate smaller than about \d\.\d\d \(80 % power", report)
     assert list((out / "tb").iterdir())  # TensorBoard logs per run
 
     def must_not_train(*_args, **_kwargs):
@@ -74,6 +77,32 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
     finally:
         compare.train_and_evaluate = original
     assert "2 finished before, 0 to train" in capsys.readouterr().out
+    assert "Compute: the finished runs took" in report
+    assert summary["run_seconds_total"] > 0
+
+
+def test_report_only_reports_the_finished_runs_and_trains_nothing(tmp_path, capsys) -> None:
+    out = tmp_path / "cmp"
+    compare.main([*TINY, "--variants", "baseline", "--out", str(out)])
+    original = compare.train_and_evaluate
+
+    def must_not_train(*_args, **_kwargs):
+        raise AssertionError("--report-only trained a run")
+
+    compare.train_and_evaluate = must_not_train
+    try:
+        argv = [*TINY, "--variants", "baseline", "noise", "--out", str(out)]
+        summary = compare.main([*argv, "--report-only"])
+    finally:
+        compare.train_and_evaluate = original
+    assert "1 finished, 1 not trained yet" in capsys.readouterr().out
+    assert (summary["runs_planned"], summary["runs_finished"]) == (2, 1)
+    assert set(summary["variants"]) == {"baseline"}
+    assert "Runs finished: 1 of 2." in (out / "report.md").read_text()
+    with pytest.raises(compare.UsageError, match="--report-only: no finished runs"):
+        compare.main(
+            [*TINY, "--variants", "baseline", "--out", str(tmp_path / "empty"), "--report-only"]
+        )
 
 
 def test_other_settings_in_the_same_folder_are_refused(tmp_path) -> None:
