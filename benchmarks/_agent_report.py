@@ -26,6 +26,8 @@ METRICS = {  # key in an episode row -> (label, how a row gives the value)
     "crash_rate": ("crash rate", lambda r: float(r["crashed"])),
     "speed": ("mean speed [m/s]", lambda r: r["mean_speed"]),
 }
+# the vehicles (ego included) in the kinematics observation unless --vehicles-observed
+DEFAULT_VEHICLES_OBSERVED = 5
 PACKAGES = ("envcomplex", "torch", "stable-baselines3", "gymnasium", "highway-env", "numpy")
 
 
@@ -206,7 +208,7 @@ def _kind_order(kind: str) -> int:
 def _settings_line(args: Any, specs: list[Any]) -> str:
     """The env options and agent hyper-parameters every run shares, in one line (``args``
     resolved: its reward and speeds are filled)."""
-    observed = args.vehicles_observed or "the env's (5)"
+    observed = args.vehicles_observed or f"the env's ({DEFAULT_VEHICLES_OBSERVED})"
     env = f"vehicles observed {observed}, reward {args.reward}, speeds {args.speeds}"
     agent = specs[0].agent if specs else {}
     hyper = ", ".join(f"{k} {v}" for k, v in agent.items() if k != "algo")
@@ -345,4 +347,11 @@ def write_report(
     return summary
 
 
-__all__ = ["git_commit", "plot_bars", "plot_learning_curves", "summarise", "write_report"]
+__all__ = [
+    "DEFAULT_VEHICLES_OBSERVED",
+    "git_commit",
+    "plot_bars",
+    "plot_learning_curves",
+    "summarise",
+    "write_report",
+]

@@ -1,0 +1,164 @@
+"""The agent study across its settings: one figure and one JSON of every setting's answer.
+
+    python -m benchmarks.agent_study docs/study/vehicles-5 docs/study/vehicles-2 \\
+        --png docs/study/study.png --json docs/study/study.json
+
+Each folder is a ``benchmarks.compare_agents --out`` folder whose ``summary.json`` has been
+written (when its runs finished, or by ``--report-only`` while they are under way). The
+figure shows, per setting, each variant's crash rate and mean speed with their 95 %
+intervals and its paired difference against ``baseline``; the JSON gathers those figures
+with the runs finished and the CPU-hours they took (docs/agents.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks._agent_report import DEFAULT_VEHICLES_OBSERVED
+from benchmarks.compare_agents import UsageError
+from envcomplex.io import atomic_write_json
+from envcomplex.plotting import pyplot, save_png
+
+METRICS = {"crash_rate": "crash rate", "speed": "mean speed [m/s]"}
+
+
+def setting_label(summary: dict[str, Any]) -> str:
+    """What sets one folder's runs apart: the vehicles in the agent's observation."""
+    observed = summary["settings"].get("vehicles_observed")
+    return f"vehicles observed {DEFAULT_VEHICLES_OBSERVED if observed is None else observed}"
+
+
+def load_setting(folder: Path) -> dict[str, Any]:
+    """The figures of one ``compare_agents`` folder (a bad one: a UsageError naming the file)."""
+    path = folder / "summary.json"
+    if not path.is_file():
+        raise UsageError(
+            f"{path}: no such file; run compare_agents (or it with --report-only) first"
+        )
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+        return {
+            "folder": str(folder),
+            "setting": setting_label(summary),
+            "command": summary["command"],
+            "git_commit": summary["git_commit"],
+            "runs_planned": summary["runs_planned"],
+            "runs_finished": summary["runs_finished"],
+            "run_seconds_total": summary.get("run_seconds_total"),
+            "variants": {v: {m: s[m] for m in METRICS} for v, s in summary["variants"].items()},
+            "differences_vs_baseline": {
+                v: {m: d[m] for m in METRICS} for v, d in summary["differences_vs_baseline"].items()
+            },
+        }
+    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
+        raise UsageError(
+            f"{path}: not a compare_agents summary ({type(e).__name__}: {e})"
+        ) from None
+
+
+def gather(folders: list[Path]) -> dict[str, Any]:
+    """Every setting's figures and the study's compute."""
+    settings = [load_setting(Path(f)) for f in folders]
+    seconds = [s["run_seconds_total"] for s in settings]
+    return {
+        "settings": settings,
+        "runs_planned": sum(s["runs_planned"] for s in settings),
+        "runs_finished": sum(s["runs_finished"] for s in settings),
+        # one CPU per run: the study's cost in CPU-hours, and its wall time on 2 cores
+        "cpu_hours": None if None in seconds else sum(seconds) / 3600,
+        "wall_hours_2_cores": None if None in seconds else sum(seconds) / 3600 / 2,
+    }
+
+
+def plot_study(study: dict[str, Any], path: Path) -> Path:
+    """Per metric: each variant's value per setting, and its difference against baseline."""
+    plt = pyplot()
+    settings = study["settings"]
+    variants = list(dict.fromkeys(v for s in settings for v in s["variants"]))
+    fig, axes = plt.subplots(2, len(METRICS), figsize=(5.2 * len(METRICS), 7), dpi=110)
+    x = np.arange(len(settings))
+    width = 0.8 / max(1, len(variants))
+    for col, (metric, label) in enumerate(METRICS.items()):
+        for row, key in enumerate(("variants", "differences_vs_baseline")):
+            ax = axes[row, col]
+            for i, v in enumerate(variants):
+                stats = [s[key].get(v, {}).get(metric) for s in settings]
+                mean, low, high = (
+                    np.array([np.nan if st is None else st[k] for st in stats], float)
+                    for k in ("mean", "ci_low", "ci_high")
+                )
+                if np.isnan(mean).all():
+                    continue
+                offset = x + (i - (len(variants) - 1) / 2) * width
+                ax.errorbar(
+                    offset,
+                    mean,
+                    yerr=[mean - low, high - mean],
+                    fmt="o",
+                    capsize=4,
+                    label=v,
+                    color=f"C{i}",  # a variant keeps its colour in every panel
+                )
+            ax.set_xticks(x, [s["setting"] for s in settings])
+            ax.set_xlim(-0.5, len(settings) - 0.5)
+            if row == 1:
+                ax.axhline(0.0, color="0.4", lw=0.8)
+                ax.set_title(f"Δ {label} against baseline (paired)")
+            else:
+                ax.set_title(label)
+            ax.legend(fontsize=8)
+    finished = f"{study['runs_finished']} of {study['runs_planned']} runs"
+    fig.suptitle(f"The agent study: held-out evaluation, 95 % intervals ({finished})")
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.agent_study",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("folders", nargs="+", type=Path, help="compare_agents --out folders")
+    p.add_argument("--png", type=Path, default=None, help="write the figure here")
+    p.add_argument("--json", type=Path, default=None, help="write the figures here")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = parse_args(argv)
+    study = gather(args.folders)
+    for s in study["settings"]:
+        print(f"{s['setting']}: {s['runs_finished']} of {s['runs_planned']} runs ({s['folder']})")
+        for v, d in s["differences_vs_baseline"].items():
+            c = d["crash_rate"]
+            print(f"  {v}: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]")
+    if study["cpu_hours"] is not None:
+        print(
+            f"compute: {study['cpu_hours']:.2f} CPU-hours ({study['wall_hours_2_cores']:.2f} h on 2 cores)"
+        )
+    if args.png is not None:
+        print(f"figure: {plot_study(study, args.png)}")
+    if args.json is not None:
+        atomic_write_json(args.json, study)
+    return study
+
+
+def cli(argv: list[str] | None = None) -> int:
+    """The command: :func:`main`, with bad input as one ``error:`` line and exit 2."""
+    try:
+        main(argv)
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

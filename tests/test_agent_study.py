@@ -1,0 +1,66 @@
+"""Tests of benchmarks.agent_study: the study's settings gathered into one figure and JSON."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import benchmarks.agent_study as study
+import benchmarks.compare_agents as compare
+from tests.test_compare_agents import TINY
+
+
+@pytest.fixture(scope="module")
+def two_settings(tmp_path_factory):
+    """A real compare_agents folder, and a copy of it standing for a second setting."""
+    root = tmp_path_factory.mktemp("study")
+    first = root / "observed-5"
+    compare.main([*TINY, "--variants", "baseline", "noise", "--out", str(first)])
+    second = root / "observed-2"
+    second.mkdir()
+    summary = json.loads((first / "summary.json").read_text())
+    summary["settings"]["vehicles_observed"] = 2
+    summary["runs_planned"] = 3  # one run not trained yet
+    (second / "summary.json").write_text(json.dumps(summary))
+    return first, second, summary
+
+
+def test_settings_are_gathered_with_their_differences_and_compute(two_settings, tmp_path):
+    first, second, summary = two_settings
+    out = study.main(
+        [
+            str(first),
+            str(second),
+            "--png",
+            str(tmp_path / "s.png"),
+            "--json",
+            str(tmp_path / "s.json"),
+        ]
+    )
+    assert [s["setting"] for s in out["settings"]] == ["vehicles observed 5", "vehicles observed 2"]
+    assert (out["runs_planned"], out["runs_finished"]) == (5, 4)
+    one = out["settings"][0]
+    assert set(one["variants"]) == {"baseline", "noise"}
+    assert (
+        one["differences_vs_baseline"]["noise"]["crash_rate"]
+        == (summary["differences_vs_baseline"]["noise"]["crash_rate"])
+    )
+    assert out["cpu_hours"] == pytest.approx(2 * summary["run_seconds_total"] / 3600)
+    assert out["wall_hours_2_cores"] == pytest.approx(out["cpu_hours"] / 2)
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((tmp_path / "s.json").read_text()) == out
+
+
+def test_a_folder_without_a_summary_is_one_error_line(two_settings, tmp_path, capsys):
+    first, _, _ = two_settings
+    assert study.cli([str(first), str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "nothing/summary.json: no such file" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_summary_of_something_else_is_named(tmp_path, capsys):
+    (tmp_path / "summary.json").write_text(json.dumps({"variants": {}}))
+    assert study.cli([str(tmp_path)]) == 2
+    assert "summary.json: not a compare_agents summary (KeyError" in capsys.readouterr().err
