@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._agent_report import DEFAULT_VEHICLES_OBSERVED
+from benchmarks._agent_report import DEFAULT_VEHICLES_OBSERVED, git_commit
 from benchmarks.compare_agents import UsageError
 from envcomplex.io import atomic_write_json
 from envcomplex.plotting import pyplot, save_png
@@ -65,8 +65,17 @@ def load_setting(folder: Path) -> dict[str, Any]:
 def gather(folders: list[Path]) -> dict[str, Any]:
     """Every setting's figures and the study's compute."""
     settings = [load_setting(Path(f)) for f in folders]
+    for s in settings:
+        # the power of its seeds: the crash-rate difference found with 80 % power at 5 %
+        found = [
+            d["crash_rate"].get("detectable_80") for d in s["differences_vs_baseline"].values()
+        ]
+        found = [f for f in found if f is not None and f == f]
+        s["detectable_crash_rate_80"] = [min(found), max(found)] if found else None
     seconds = [s["run_seconds_total"] for s in settings]
     return {
+        "command": "python -m benchmarks.agent_study " + " ".join(map(str, folders)),
+        "git_commit": git_commit(),
         "settings": settings,
         "runs_planned": sum(s["runs_planned"] for s in settings),
         "runs_finished": sum(s["runs_finished"] for s in settings),

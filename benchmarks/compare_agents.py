@@ -408,7 +408,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
 
     # train the others; each is saved as it finishes
-    bar = tqdm(total=sum(s.timesteps for s in todo), unit="step", desc="training", smoothing=0)
+    bar = tqdm(
+        total=sum(s.timesteps for s in todo),
+        unit="step",
+        desc="training",
+        smoothing=0,
+        disable=not todo,
+    )
     jobs = [(s, str(out / "runs" / s.name)) for s in todo]
     try:
         for (spec, run_dir), outcome, error in run_tasks(

@@ -40,12 +40,15 @@ def test_settings_are_gathered_with_their_differences_and_compute(two_settings, 
     )
     assert [s["setting"] for s in out["settings"]] == ["vehicles observed 5", "vehicles observed 2"]
     assert (out["runs_planned"], out["runs_finished"]) == (5, 4)
+    assert out["command"].startswith("python -m benchmarks.agent_study ") and out["git_commit"]
     one = out["settings"][0]
     assert set(one["variants"]) == {"baseline", "noise"}
     assert (
         one["differences_vs_baseline"]["noise"]["crash_rate"]
         == (summary["differences_vs_baseline"]["noise"]["crash_rate"])
     )
+    detectable = summary["differences_vs_baseline"]["noise"]["crash_rate"]["detectable_80"]
+    assert one["detectable_crash_rate_80"] == [detectable, detectable]
     assert out["cpu_hours"] == pytest.approx(2 * summary["run_seconds_total"] / 3600)
     assert out["wall_hours_2_cores"] == pytest.approx(out["cpu_hours"] / 2)
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
