@@ -1,7 +1,7 @@
 """README.md and docs/: the headline tables match the JSON files they come from, links resolve.
 
 Each headline table of README is rebuilt here from its JSON file (docs/results/, or
-docs/compare-full/summary.json), row by row and formatted as README shows it; a rerun that
+docs/compare-full/summary.json, docs/study/study.json), row by row and formatted as README shows it; a rerun that
 changes a figure fails here until README is updated.
 """
 
@@ -242,13 +242,51 @@ def risk_rows(figures: dict) -> list[str]:
     ]
 
 
+def study_rows(study: dict) -> list[str]:
+    """The agent study per setting and variant: crash rate and speed, and the paired
+    differences against baseline with the sign-flip p (docs/study/study.json)."""
+
+    def diff(d: dict, fmt: str) -> str:
+        return f"{d['mean']:+{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}], p {d['p_sign_flip']:.2f}"
+
+    rows = []
+    for s in study["settings"]:
+        for v, st in s["variants"].items():
+            d = s["differences_vs_baseline"].get(v)
+            rows.append(
+                _row(
+                    s["setting"],
+                    v,
+                    str(st["crash_rate"]["n_seeds"]),
+                    _interval(st["crash_rate"], ".2f"),
+                    _interval(st["speed"], ".1f"),
+                    diff(d["crash_rate"], ".2f") if d else "",
+                    diff(d["speed"], ".1f") if d else "",
+                )
+            )
+    return rows
+
+
+def study_power_sentence(study: dict) -> str:
+    """README's sentence of the study's power, from each setting's detectable crash-rate
+    difference (80 % power at the 5 % level)."""
+    parts = []
+    for s in study["settings"]:
+        low, high = s["detectable_crash_rate_80"]
+        found = f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f} to {high:.2f}"
+        parts.append(f"{found} at {s['setting']}")
+    return (
+        "Power: with these seeds a true difference in crash rate smaller than about "
+        f"{' and '.join(parts)} would most likely be missed (80 % power at the 5 % level)."
+    )
+
+
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
     "env overhead": (RESULTS / "env_overhead.json", env_overhead_rows),
     "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
-    "agents": (DOCS / "compare-full" / "summary.json", agent_rows),
-    "agent differences": (DOCS / "compare-full" / "summary.json", agent_difference_rows),
+    "agent study": (DOCS / "study" / "study.json", study_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
     "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
 }
@@ -266,6 +304,13 @@ PAGE_TABLES = {
         fallback_rows,
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
+    "agent study": (DOCS / "agents.md", DOCS / "study" / "study.json", study_rows),
+    "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
+    "full comparison differences": (
+        DOCS / "agents.md",
+        DOCS / "compare-full" / "summary.json",
+        agent_difference_rows,
+    ),
 }
 
 
@@ -307,9 +352,17 @@ def test_copied_results_equal_their_source():
     assert copy["evaluation_seed1"] == source["evaluation_seed1"]
 
 
-def test_agent_table_names_the_commit_of_its_summary():
+def test_agent_tables_name_the_commit_of_their_figures():
     summary = _json(DOCS / "compare-full" / "summary.json")
-    assert f"`{summary['git_commit'][:7]}`" in README.read_text(encoding="utf-8")
+    assert f"`{summary['git_commit'][:7]}`" in (DOCS / "agents.md").read_text(encoding="utf-8")
+    study = _json(DOCS / "study" / "study.json")
+    for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
+        assert f"`{study['git_commit'][:7]}`" in text
+
+
+def test_readme_states_the_power_of_the_agent_study():
+    sentence = study_power_sentence(_json(DOCS / "study" / "study.json"))
+    assert " ".join(sentence.split()) in " ".join(README.read_text(encoding="utf-8").split())
 
 
 def test_readme_is_a_first_day_guide():
