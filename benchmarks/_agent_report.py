@@ -182,15 +182,23 @@ def _fmt(d: dict[str, Any], digits: int = 3) -> str:
     return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
 
+def detectable_crash_rate_range(differences: dict[str, Any]) -> tuple[float, float] | None:
+    """The smallest and largest crash-rate difference against baseline that these seeds
+    find with 80 % power at the 5 % level, over the variants (None: none is known)."""
+    found = [d["crash_rate"].get("detectable_80") for d in differences.values()]
+    found = [f for f in found if not _missing(f)]
+    return (min(found), max(found)) if found else None
+
+
 def _power_sentence(differences: dict[str, Any]) -> str:
     """What these seeds could have found: the sign-flip floor and the detectable effects."""
-    crash = [d["crash_rate"] for d in differences.values()]
-    widths = [d["detectable_80"] for d in crash if not _missing(d["detectable_80"])]
-    if not widths:
+    detectable = detectable_crash_rate_range(differences)
+    if detectable is None:
         return ""
+    crash = [d["crash_rate"] for d in differences.values()]
     floor = min(d["smallest_p_sign_flip"] for d in crash)
     n = crash[0]["n_seeds"]
-    low, high = f"{min(widths):.2f}", f"{max(widths):.2f}"
+    low, high = (f"{w:.2f}" for w in detectable)
     return (
         f"Power: with {n} paired seed{'s' if n != 1 else ''} the sign-flip test cannot give "
         f"p below {floor:.4f}. A true difference in crash rate smaller than about "
@@ -349,6 +357,7 @@ def write_report(
 
 __all__ = [
     "DEFAULT_VEHICLES_OBSERVED",
+    "detectable_crash_rate_range",
     "git_commit",
     "plot_bars",
     "plot_learning_curves",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +23,20 @@ def time_ms(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
             fn()
         rounds.append((time.perf_counter() - start) / number * 1e3)
     return statistics.median(rounds)
+
+
+class UsageError(ValueError):
+    """Bad input to a command: a value on its command line, a file or folder it was given."""
+
+
+def usage_cli(main: Callable[[list[str] | None], Any], argv: list[str] | None = None) -> int:
+    """Run a command's ``main``; a :class:`UsageError` becomes one ``error:`` line and exit 2."""
+    try:
+        main(argv)
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def parser(description: str) -> argparse.ArgumentParser:

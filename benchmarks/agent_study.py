@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchmarks._agent_report import DEFAULT_VEHICLES_OBSERVED, git_commit
-from benchmarks.compare_agents import UsageError
+from benchmarks._agent_report import (
+    DEFAULT_VEHICLES_OBSERVED,
+    detectable_crash_rate_range,
+    git_commit,
+)
+from benchmarks._common import UsageError, usage_cli
 from envcomplex.io import atomic_write_json
 from envcomplex.plotting import pyplot, save_png
 
@@ -65,13 +68,9 @@ def load_setting(folder: Path) -> dict[str, Any]:
 def gather(folders: list[Path]) -> dict[str, Any]:
     """Every setting's figures and the study's compute."""
     settings = [load_setting(Path(f)) for f in folders]
-    for s in settings:
-        # the power of its seeds: the crash-rate difference found with 80 % power at 5 %
-        found = [
-            d["crash_rate"].get("detectable_80") for d in s["differences_vs_baseline"].values()
-        ]
-        found = [f for f in found if f is not None and f == f]
-        s["detectable_crash_rate_80"] = [min(found), max(found)] if found else None
+    for s in settings:  # the power of its seeds
+        detectable = detectable_crash_rate_range(s["differences_vs_baseline"])
+        s["detectable_crash_rate_80"] = None if detectable is None else list(detectable)
     seconds = [s["run_seconds_total"] for s in settings]
     return {
         "command": "python -m benchmarks.agent_study " + " ".join(map(str, folders)),
@@ -161,12 +160,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 def cli(argv: list[str] | None = None) -> int:
     """The command: :func:`main`, with bad input as one ``error:`` line and exit 2."""
-    try:
-        main(argv)
-    except UsageError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return usage_cli(main, argv)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from benchmarks._common import UsageError, usage_cli
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.parallel import Backend, run_tasks
 
@@ -371,10 +372,6 @@ def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
     return result
 
 
-class UsageError(ValueError):
-    """A bad value on the command line or an output folder of other settings."""
-
-
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from tqdm import tqdm
 
@@ -446,13 +443,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 def cli(argv: list[str] | None = None) -> int:
-    """The command: :func:`main`, with a usage error as one ``error:`` line and exit 2."""
-    try:
-        main(argv)
-    except UsageError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    """The command: :func:`main`, with a usage error as one ``error:`` line and exit 2
+    (a bad value on the command line, or an output folder of other settings)."""
+    return usage_cli(main, argv)
 
 
 if __name__ == "__main__":
