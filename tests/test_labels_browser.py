@@ -64,9 +64,18 @@ def test_label_by_keys_undo_reload_resume_and_export(real_dashcam_dir, tmp_path)
             wait.until(lambda d: d.find_element(By.ID, "name").get_attribute("value") == "ann")
             driver.find_element(By.ID, "begin").click()
             press("", "1 labelled, 0 skipped of 4")
+
+            # a timing is taken when the next segment's first frame is shown, which may come
+            # after the status line changes; a key pressed before then starts a new timing
+            def timed(n: int) -> list:
+                js = "return window.labelTimings"
+                wait.until(lambda d: len(d.execute_script(js)) >= n, message=f"{n} timings")
+                return driver.execute_script(js)
+
             press("3", "2 labelled")
+            timed(1)
             press("s", "2 labelled, 1 skipped")
-            timings = driver.execute_script("return window.labelTimings")
+            timings = timed(2)
             assert len(timings) == 2 and all(0 <= t < 5000 for t in timings)  # since reload
     finally:
         driver.quit()
