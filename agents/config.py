@@ -37,6 +37,9 @@ class AgentConfig:
     n_steps: int = 256  # [environment steps per update]
     n_epochs: int = 10
     ent_coef: float = 0.0
+    # keep the best policy on validation scenarios (agents.selection); 0: keep the last
+    select_every: int = 0  # [environment steps]
+    select_episodes: int = 20  # validation scenarios each time
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -47,6 +50,11 @@ class AgentConfig:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
         if self.learning_rate <= 0 or self.batch_size <= 0:
             raise ValueError("learning_rate and batch_size must be positive")
+        if self.select_every < 0 or self.select_episodes < 1:
+            raise ValueError(
+                "select_every must be >= 0 and select_episodes >= 1, got "
+                f"{self.select_every}, {self.select_episodes}"
+            )
 
     @classmethod
     def for_algo(cls, algo: str, **overrides: Any) -> AgentConfig:
@@ -85,8 +93,12 @@ class AgentConfig:
         return out
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as JSON; the selection's only when it is on, so that what identifies a
+        run saved before they existed (``compare_agents``' run keys) is unchanged."""
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
+        if not self.select_every:
+            del d["select_every"], d["select_episodes"]
         return d
 
 

@@ -294,14 +294,25 @@ def train_and_evaluate(
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
 
-    from agents import AgentConfig, eval_seeds, evaluate, make_agent, make_variant_env
+    from agents import (
+        AgentConfig,
+        SelectBest,
+        eval_seeds,
+        evaluate,
+        make_agent,
+        make_variant_env,
+    )
     from envcomplex.seeding import seed_everything
 
     torch.set_num_threads(1)
+    config = AgentConfig(**{**spec.agent, "net_arch": tuple(spec.agent["net_arch"])})
+    select = None
+    if config.select_every:  # made before seeding: training runs as it would without it
+        val_env = make_variant_env(spec.env, spec.variant, spec.seed + 20_000, spec.env_kwargs)
+        select = SelectBest(val_env, config.select_every, config.select_episodes)
     seed_everything(spec.seed)
     run_dir.mkdir(parents=True, exist_ok=True)
     env = Monitor(make_variant_env(spec.env, spec.variant, spec.seed, spec.env_kwargs))
-    config = AgentConfig(**{**spec.agent, "net_arch": tuple(spec.agent["net_arch"])})
     model = make_agent(env, config, seed=spec.seed, tensorboard_log=run_dir.parent.parent / "tb")
 
     class Progress(BaseCallback):
@@ -311,7 +322,8 @@ def train_and_evaluate(
             return True
 
     start = time.perf_counter()
-    model.learn(spec.timesteps, callback=Progress(), tb_log_name=spec.name)
+    callbacks = [Progress()] if select is None else [Progress(), select]
+    model.learn(spec.timesteps, callback=callbacks, tb_log_name=spec.name)
     train_s = time.perf_counter() - start
     curve = {
         "timesteps": [int(t) for t in _cumsum(env.get_episode_lengths())],
@@ -319,7 +331,14 @@ def train_and_evaluate(
         "lengths": [int(n) for n in env.get_episode_lengths()],
     }
     eval_env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.env_kwargs)
-    episodes = evaluate(model, eval_env, eval_seeds(spec.eval_episodes))
+    seeds = eval_seeds(spec.eval_episodes)
+    extra: dict[str, Any] = {}
+    if select is not None:  # the last policy's held-out episodes too: what selection buys
+        extra["episodes_last"] = [e.to_dict() for e in evaluate(model, eval_env, seeds)]
+        select.restore(model)
+        extra["selection"] = select.to_dict()
+        select.val_env.close()
+    episodes = evaluate(model, eval_env, seeds)
     eval_env.close()
     env.close()
     model_zip = io.BytesIO()
@@ -334,6 +353,7 @@ def train_and_evaluate(
         "ep_len_mean_last100": (sum(curve["lengths"][-100:]) / len(last) if last else None),
         "curve": curve,
         "episodes": [{"variant": spec.variant, "seed": spec.seed, **e.to_dict()} for e in episodes],
+        **extra,
     }
     return result, model_zip.getvalue()
 

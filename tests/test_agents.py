@@ -63,6 +63,15 @@ def test_config_rejects_unknown_keys_and_bad_values() -> None:
         AgentConfig(algo="sac")
     with pytest.raises(ValueError, match="gamma"):
         AgentConfig(gamma=1.5)
+    with pytest.raises(ValueError, match="select_every must be >= 0.*-1"):
+        AgentConfig(select_every=-1)
+
+
+def test_selection_settings_are_in_the_dict_only_when_on() -> None:
+    assert "select_every" not in AgentConfig().to_dict()  # runs saved before keep their keys
+    on = AgentConfig(select_every=2000).to_dict()
+    assert (on["select_every"], on["select_episodes"]) == (2000, 20)
+    assert AgentConfig(**{**on, "net_arch": (256, 256)}) == AgentConfig(select_every=2000)
 
 
 def test_extractor_concatenates_in_key_order() -> None:

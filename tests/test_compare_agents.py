@@ -236,3 +236,43 @@ def test_crash_kinds_count_each_variant_and_mark_old_rows() -> None:
     got = crash_kinds(rows, ["baseline", "oracle"])
     assert got["baseline"] == {"rear-end": 1, "struck from behind": 0, "side": 1, "other": 0}
     assert got["oracle"]["unknown"] == 1 and sum(got["oracle"].values()) == 1
+
+
+def test_selection_keeps_the_best_validated_policy_and_leaves_training_as_it_was(
+    tmp_path,
+) -> None:
+    args = compare.parse_args([*TINY, "--timesteps", "300", "--variants", "baseline"]).resolved()
+    (spec,) = compare.plan_runs(args)
+    plain = compare.replace(spec, agent={**spec.agent, "learning_starts": 50})
+    selected = compare.replace(
+        plain, agent={**plain.agent, "select_every": 100, "select_episodes": 2}
+    )
+    assert selected.key() != plain.key()
+    last, _ = compare.train_and_evaluate(plain, tmp_path / "plain")
+    best, model_zip = compare.train_and_evaluate(selected, tmp_path / "selected")
+    strip = [{k: v for k, v in e.items() if k not in ("variant", "seed")} for e in last["episodes"]]
+    # the same training, so the same last policy (json: NaN fields compare equal)
+    assert json.dumps(best["episodes_last"]) == json.dumps(strip)
+    sel = best["selection"]
+    assert sel["timesteps"] == [100, 200, 300] and len(sel["val_return"]) == 3
+    assert sel["chosen_timesteps"] == sel["timesteps"][int(np.argmax(sel["val_return"]))]
+    assert all(0 <= c <= 1 for c in sel["val_crash_rate"]) and sel["seconds"] > 0
+    assert model_zip and best["curve"] == last["curve"]
+
+
+def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
+    """docs/study's runs keep their keys: its commands skip every finished run."""
+    from pathlib import Path
+
+    study = Path(__file__).resolve().parents[1] / "docs" / "study"
+    commands = {
+        "vehicles-5": ["--variants", "baseline", "complexity", "oracle"],
+        "vehicles-2": ["--vehicles-observed", "2", "--variants", *compare.Args().variants],
+    }
+    for folder, argv in commands.items():
+        args = compare.parse_args(["--preset", "study", *argv]).resolved()
+        specs = {s.name: s for s in compare.plan_runs(args)}
+        saved = sorted((study / folder / "runs").glob("*/result.json"))
+        assert saved, folder
+        for path in saved:
+            assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
