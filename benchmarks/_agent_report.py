@@ -69,23 +69,55 @@ def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
     for v in variants:
         if v == "baseline":
             continue
-        diffs: dict[str, Any] = {}
-        for m in METRICS:
-            base, other = _by_seed(rows, "baseline", m), _by_seed(rows, v, m)
-            per_seed = []
-            for seed in sorted(set(base) & set(other)):
-                shared = sorted(set(base[seed]) & set(other[seed]))
-                per_seed.append([other[seed][k] - base[seed][k] for k in shared])
-            interval = bootstrap_ci(per_seed)
-            seed_means = [float(np.mean(d)) for d in per_seed if d]
-            diffs[m] = {
-                **interval.to_dict(),
-                "p_sign_flip": sign_flip_p_value(seed_means),
-                "smallest_p_sign_flip": smallest_sign_flip_p(max(1, len(seed_means))),
-                "detectable_80": detectable_difference(interval),
-            }
-        summary["differences_vs_baseline"][v] = diffs
+        summary["differences_vs_baseline"][v] = {
+            m: paired_difference(_by_seed(rows, "baseline", m), _by_seed(rows, v, m))
+            for m in METRICS
+        }
     return summary
+
+
+def paired_difference(
+    base: dict[int, dict[int, float]], other: dict[int, dict[int, float]]
+) -> dict[str, Any]:
+    """``other - base`` paired by training seed and scenario (both ``{seed: {scenario:
+    value}}``): its interval, the sign-flip p of the per-seed means, and its power."""
+    per_seed = []
+    for seed in sorted(set(base) & set(other)):
+        shared = sorted(set(base[seed]) & set(other[seed]))
+        per_seed.append([other[seed][k] - base[seed][k] for k in shared])
+    interval = bootstrap_ci(per_seed)
+    seed_means = [float(np.mean(d)) for d in per_seed if d]
+    return {
+        **interval.to_dict(),
+        "p_sign_flip": sign_flip_p_value(seed_means),
+        "smallest_p_sign_flip": smallest_sign_flip_p(max(1, len(seed_means))),
+        "detectable_80": detectable_difference(interval),
+    }
+
+
+def selection_summary(results: dict[str, dict], variants: list[str]) -> dict[str, Any]:
+    """Per variant whose runs kept their best validated policy (``agents.SelectBest``): the
+    last policies' figures and the difference the choice made (kept - last), paired."""
+    out: dict[str, Any] = {}
+    for v in variants:
+        runs = [r for _, r in sorted(results.items()) if r["spec"]["variant"] == v]
+        if not runs or not all("episodes_last" in r for r in runs):
+            continue
+        kept = [row for r in runs for row in r["episodes"]]
+        last = [
+            {**e, "variant": v, "seed": r["spec"]["seed"]} for r in runs for e in r["episodes_last"]
+        ]
+        out[v] = {
+            "last": {
+                m: bootstrap_ci([list(s.values()) for s in _by_seed(last, v, m).values()]).to_dict()
+                for m in METRICS
+            },
+            "kept_minus_last": {
+                m: paired_difference(_by_seed(last, v, m), _by_seed(kept, v, m)) for m in METRICS
+            },
+            "kept_at_timesteps": [r["selection"]["chosen_timesteps"] for r in runs],
+        }
+    return out
 
 
 def _versions() -> dict[str, str]:
@@ -239,8 +271,10 @@ def write_report(
     rows = [row for name in sorted(results) for row in results[name]["episodes"]]
     atomic_write_json(out / "results.json", rows)
     summary = summarise(rows, variants)
+    selection = selection_summary(results, variants)
     summary.update(
         {
+            **({"selection": selection} if selection else {}),
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
             "versions": _versions(),
@@ -311,6 +345,27 @@ def write_report(
                 cells += [_fmt(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines += ["", _power_sentence(summary["differences_vs_baseline"])]
+    if selection:
+        lines += [
+            "",
+            "## What selection kept (each run's best policy on validation scenarios)",
+            "",
+            "Every few thousand steps the run played its policy on validation scenarios, "
+            "neither training nor held-out ones, and kept the one with the best mean return "
+            "(`agents.SelectBest`). The rows above are of the policies kept; here is each "
+            "run's last policy beside them, and the difference, paired by seed and scenario.",
+            "",
+            "| variant | crash rate, last | Δ crash rate (kept - last) | mean speed, last "
+            "| Δ speed (kept - last) | kept at step |",
+            "|---|---|---|---|---|---|",
+        ]
+        for v, sel in selection.items():
+            last, diff = sel["last"], sel["kept_minus_last"]
+            steps = ", ".join(str(t) for t in sel["kept_at_timesteps"])
+            lines.append(
+                f"| {v} | {_fmt(last['crash_rate'])} | {_fmt(diff['crash_rate'])} "
+                f"| {_fmt(last['speed'], 2)} | {_fmt(diff['speed'], 2)} | {steps} |"
+            )
     if any(sum(c.values()) for c in summary["crash_kinds"].values()):
         kinds = sorted({k for c in summary["crash_kinds"].values() for k in c}, key=_kind_order)
         lines += [
@@ -359,8 +414,10 @@ __all__ = [
     "DEFAULT_VEHICLES_OBSERVED",
     "detectable_crash_rate_range",
     "git_commit",
+    "paired_difference",
     "plot_bars",
     "plot_learning_curves",
+    "selection_summary",
     "summarise",
     "write_report",
 ]

@@ -276,3 +276,16 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
         assert saved, folder
         for path in saved:
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
+
+
+def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
+    out = tmp_path / "cmp"
+    argv = [*TINY, "--variants", "baseline", "--agent", "select_every=20", "select_episodes=1"]
+    summary = compare.main([*argv, "--out", str(out)])
+    sel = summary["selection"]["baseline"]
+    assert sel["kept_at_timesteps"][0] in (20, 40)
+    assert set(sel["last"]) == set(sel["kept_minus_last"]) == {"return", "crash_rate", "speed"}
+    report = (out / "report.md").read_text()
+    assert "## What selection kept" in report and "select_every 20" in report
+    plain = compare.main([*TINY, "--variants", "baseline", "--out", str(tmp_path / "plain")])
+    assert "selection" not in plain
