@@ -42,8 +42,15 @@ PRESETS: dict[str, dict[str, Any]] = {
     "full": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30},
     # the agent study (docs/agents.md): highway-env's DQN example and reward, with target
     # speeds down to a standstill, so that an agent can stay behind a jam instead of
-    # running into it (highway-env's lowest is 20 m/s)
-    "study": {"seeds": 5, "timesteps": 20_000, "eval_episodes": 30, "speeds": "full-range"},
+    # running into it (highway-env's lowest is 20 m/s), and each run's best policy on
+    # validation scenarios every 2000 steps kept (agents.SelectBest), not its last
+    "study": {
+        "seeds": 5,
+        "timesteps": 20_000,
+        "eval_episodes": 30,
+        "speeds": "full-range",
+        "agent": {"select_every": 2000},
+    },
 }
 
 

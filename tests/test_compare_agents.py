@@ -261,21 +261,27 @@ def test_selection_keeps_the_best_validated_policy_and_leaves_training_as_it_was
 
 
 def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
-    """docs/study's runs keep their keys: its commands skip every finished run."""
+    """docs/study's runs keep their keys: the commands of docs/agents.md skip every one."""
     from pathlib import Path
 
     study = Path(__file__).resolve().parents[1] / "docs" / "study"
+    five = ["--variants", "baseline", "complexity", "oracle"]
+    two = ["--vehicles-observed", "2", "--variants", *compare.Args().variants]
+    last = ["--agent", "select_every=0"]  # the runs that kept their last policy
     commands = {
-        "vehicles-5": ["--variants", "baseline", "complexity", "oracle"],
-        "vehicles-2": ["--vehicles-observed", "2", "--variants", *compare.Args().variants],
+        "vehicles-5": five,
+        "vehicles-2": two,
+        "last-policy/vehicles-5": [*five, *last],
+        "last-policy/vehicles-2": [*two, *last],
     }
+    checked = 0
     for folder, argv in commands.items():
         args = compare.parse_args(["--preset", "study", *argv]).resolved()
         specs = {s.name: s for s in compare.plan_runs(args)}
-        saved = sorted((study / folder / "runs").glob("*/result.json"))
-        assert saved, folder
-        for path in saved:
+        for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
+            checked += 1
+    assert checked >= 27  # 23 of the last policy, 4 of the study
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
