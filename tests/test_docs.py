@@ -1,7 +1,7 @@
 """README.md and docs/: the headline tables match the JSON files they come from, links resolve.
 
 Each headline table of README is rebuilt here from its JSON file (docs/results/, or
-docs/compare-full/summary.json, docs/study/study.json), row by row and formatted as README shows it; a rerun that
+docs/compare-full/summary.json, docs/study/), row by row and formatted as README shows it; a rerun that
 changes a figure fails here until README is updated.
 """
 
@@ -244,7 +244,7 @@ def risk_rows(figures: dict) -> list[str]:
 
 def study_rows(study: dict) -> list[str]:
     """The agent study per setting and variant: crash rate and speed, and the paired
-    differences against baseline with the sign-flip p (docs/study/study.json)."""
+    differences against baseline with the sign-flip p (an agent_study JSON)."""
 
     def diff(d: dict, fmt: str) -> str:
         return f"{d['mean']:+{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}], p {d['p_sign_flip']:.2f}"
@@ -281,12 +281,28 @@ def study_power_sentence(study: dict) -> str:
     )
 
 
+def selection_sentence(summary: dict) -> str:
+    """README's figures of what keeping the best validated policy does to the baseline
+    (a compare_agents summary whose runs kept it)."""
+    kept, sel = summary["variants"]["baseline"], summary["selection"]["baseline"]
+    last = sel["last"]
+    return (
+        f"the baseline's held-out crash rate from {_interval(last['crash_rate'], '.2f')} "
+        f"(each run's last policy) to {_interval(kept['crash_rate'], '.2f')}, at "
+        f"{kept['speed']['mean']:.1f} m/s instead of {last['speed']['mean']:.1f}, over "
+        f"{kept['crash_rate']['n_seeds']} seeds"
+    )
+
+
+STUDY = DOCS / "study" / "last-policy" / "study.json"  # the study's runs that kept the last
+STUDY_KEPT = DOCS / "study" / "vehicles-5" / "summary.json"  # the study's, keeping the best
+
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
     "env overhead": (RESULTS / "env_overhead.json", env_overhead_rows),
     "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
-    "agent study": (DOCS / "study" / "study.json", study_rows),
+    "agent study": (STUDY, study_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
     "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
 }
@@ -304,7 +320,7 @@ PAGE_TABLES = {
         fallback_rows,
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
-    "agent study": (DOCS / "agents.md", DOCS / "study" / "study.json", study_rows),
+    "agent study": (DOCS / "agents.md", STUDY, study_rows),
     "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
     "full comparison differences": (
         DOCS / "agents.md",
@@ -355,14 +371,25 @@ def test_copied_results_equal_their_source():
 def test_agent_tables_name_the_commit_of_their_figures():
     summary = _json(DOCS / "compare-full" / "summary.json")
     assert f"`{summary['git_commit'][:7]}`" in (DOCS / "agents.md").read_text(encoding="utf-8")
-    study = _json(DOCS / "study" / "study.json")
-    for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
-        assert f"`{study['git_commit'][:7]}`" in text
+    for path in (STUDY, STUDY_KEPT):
+        commit = _json(path)["git_commit"]
+        for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
+            assert f"`{commit[:7]}`" in text, path
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.split())
 
 
 def test_readme_states_the_power_of_the_agent_study():
-    sentence = study_power_sentence(_json(DOCS / "study" / "study.json"))
-    assert " ".join(sentence.split()) in " ".join(README.read_text(encoding="utf-8").split())
+    sentence = study_power_sentence(_json(STUDY))
+    assert _flat(sentence) in _flat(README.read_text(encoding="utf-8"))
+
+
+def test_readme_and_agents_state_what_keeping_the_best_policy_does():
+    sentence = _flat(selection_sentence(_json(STUDY_KEPT)))
+    for page in (README, DOCS / "agents.md"):
+        assert sentence in _flat(page.read_text(encoding="utf-8")), page.name
 
 
 def test_readme_is_a_first_day_guide():
