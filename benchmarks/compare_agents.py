@@ -166,9 +166,14 @@ class Args:
         _check_env_options(self.env, self.vehicles_observed, filled["reward"], filled["speeds"])
         try:
             agent = {**preset.get("agent", {}), **AgentConfig.parse_overrides(self.agent)}
-            AgentConfig.for_algo(self.algo, **agent)
+            config = AgentConfig.for_algo(self.algo, **agent)
         except (TypeError, ValueError) as e:
             raise ValueError(f"--agent: {e}") from None
+        if config.select_every > filled["timesteps"]:
+            raise ValueError(
+                f"--agent: select_every={config.select_every} is more than --timesteps "
+                f"{filled['timesteps']}: no policy would be scored"
+            )
         filled["agent"] = tuple(f"{k}={_text(v)}" for k, v in sorted(agent.items()))
         out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
         return replace(self, **filled, out=Path(out))

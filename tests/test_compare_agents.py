@@ -135,6 +135,7 @@ def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
         (["--agent", "gamma=2"], "--agent: gamma must be in"),
         (["--agent", "gama=0.9"], "--agent: unknown agent setting 'gama'"),
         (["--agent", "gamma"], "--agent: agent setting 'gamma' is not K=V"),
+        (["--agent", "select_every=5000"], "select_every=5000 is more than --timesteps 3000"),
         (["--env", "highway-fast-v0", "--speeds", "full-range"], "apply to the Complexity"),
     ],
 )
