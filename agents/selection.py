@@ -13,7 +13,9 @@ the episodes the agent is scored on.
     >>> select.restore(model)  # doctest: +SKIP
 
 The validation env is the caller's and plays nothing but validation episodes, so training
-(its env, replay buffer and random streams) runs exactly as without the callback.
+(its env, replay buffer and random streams) runs exactly as without the callback, provided
+the validation env is made before the run is seeded (making an env may draw from the
+global random streams), as ``benchmarks.compare_agents`` does.
 """
 
 from __future__ import annotations
