@@ -55,14 +55,19 @@ def crash_kinds(rows: list[dict], variants: list[str]) -> dict[str, dict[str, in
     return out
 
 
+def _intervals(rows: list[dict], variant: str) -> dict[str, Any]:
+    """One variant's hierarchical-bootstrap interval of each metric (seeds, then scenarios)."""
+    return {
+        m: bootstrap_ci([list(s.values()) for s in _by_seed(rows, variant, m).values()]).to_dict()
+        for m in METRICS
+    }
+
+
 def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
     """Per-variant intervals and paired differences against ``baseline``."""
     summary: dict[str, Any] = {"variants": {}, "differences_vs_baseline": {}}
     for v in variants:
-        summary["variants"][v] = {
-            m: bootstrap_ci([list(s.values()) for s in _by_seed(rows, v, m).values()]).to_dict()
-            for m in METRICS
-        }
+        summary["variants"][v] = _intervals(rows, v)
     summary["crash_kinds"] = crash_kinds(rows, variants)
     if "baseline" not in variants:
         return summary
@@ -108,10 +113,7 @@ def selection_summary(results: dict[str, dict], variants: list[str]) -> dict[str
             {**e, "variant": v, "seed": r["spec"]["seed"]} for r in runs for e in r["episodes_last"]
         ]
         out[v] = {
-            "last": {
-                m: bootstrap_ci([list(s.values()) for s in _by_seed(last, v, m).values()]).to_dict()
-                for m in METRICS
-            },
+            "last": _intervals(last, v),
             "kept_minus_last": {
                 m: paired_difference(_by_seed(last, v, m), _by_seed(kept, v, m)) for m in METRICS
             },
