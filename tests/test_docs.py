@@ -1,8 +1,8 @@
 """README.md and docs/: the headline tables match the JSON files they come from, links resolve.
 
 Each headline table of README is rebuilt here from its JSON file (docs/results/, or
-docs/compare-full/summary.json, docs/study/), row by row and formatted as README shows it; a rerun that
-changes a figure fails here until README is updated.
+docs/compare-full/summary.json, docs/study/), row by row and formatted as README shows it;
+a rerun that changes a figure fails here until README is updated.
 """
 
 from __future__ import annotations
