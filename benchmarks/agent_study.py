@@ -7,7 +7,8 @@ Each folder is a ``benchmarks.compare_agents --out`` folder whose ``summary.json
 written (when its runs finished, or by ``--report-only`` while they are under way). The
 figure shows, per setting, each variant's crash rate and mean speed with their 95 %
 intervals and its paired difference against ``baseline``; the JSON gathers those figures
-with the runs finished and the CPU-hours they took (docs/agents.md).
+with the runs finished and the CPU-hours they took, and, for runs that kept their best
+policy (``--agent select_every``), their last policy's figures beside it (docs/agents.md).
 """
 
 from __future__ import annotations
@@ -57,6 +58,11 @@ def load_setting(folder: Path) -> dict[str, Any]:
             "variants": {v: {m: s[m] for m in METRICS} for v, s in summary["variants"].items()},
             "differences_vs_baseline": {
                 v: {m: d[m] for m in METRICS} for v, d in summary["differences_vs_baseline"].items()
+            },
+            # runs that kept their best policy (--agent select_every): their last one beside it
+            "selection": {
+                v: {k: {m: sel[k][m] for m in METRICS} for k in ("last", "kept_minus_last")}
+                for v, sel in summary.get("selection", {}).items()
             },
         }
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
@@ -147,6 +153,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for v, d in s["differences_vs_baseline"].items():
             c = d["crash_rate"]
             print(f"  {v}: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]")
+        for v, sel in s["selection"].items():
+            c = sel["kept_minus_last"]["crash_rate"]
+            print(
+                f"  {v}, kept - last policy: Δ crash rate {c['mean']:+.3f}"
+                f" [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
+            )
     if study["cpu_hours"] is not None:
         print(
             f"compute: {study['cpu_hours']:.2f} CPU-hours ({study['wall_hours_2_cores']:.2f} h on 2 cores)"

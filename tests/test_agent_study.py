@@ -13,16 +13,18 @@ from tests.test_compare_agents import TINY
 
 @pytest.fixture(scope="module")
 def two_settings(tmp_path_factory):
-    """A real compare_agents folder, and a copy of it standing for a second setting."""
+    """A real compare_agents folder that kept its best policies, and a copy of it standing for
+    a second setting that kept its last."""
     root = tmp_path_factory.mktemp("study")
     first = root / "observed-5"
-    compare.main([*TINY, "--variants", "baseline", "noise", "--out", str(first)])
+    selection = ["--agent", "select_every=20", "select_episodes=1"]
+    compare.main([*TINY, "--variants", "baseline", "noise", *selection, "--out", str(first)])
     second = root / "observed-2"
     second.mkdir()
     summary = json.loads((first / "summary.json").read_text())
     summary["settings"]["vehicles_observed"] = 2
     summary["runs_planned"] = 3  # one run not trained yet
-    (second / "summary.json").write_text(json.dumps(summary))
+    (second / "summary.json").write_text(json.dumps({**summary, "selection": {}}))
     return first, second, summary
 
 
@@ -49,6 +51,10 @@ def test_settings_are_gathered_with_their_differences_and_compute(two_settings, 
     )
     detectable = summary["differences_vs_baseline"]["noise"]["crash_rate"]["detectable_80"]
     assert one["detectable_crash_rate_80"] == [detectable, detectable]
+    last = summary["selection"]["noise"]["last"]
+    assert one["selection"]["noise"]["last"] == {m: last[m] for m in study.METRICS}
+    assert set(one["selection"]["baseline"]) == {"last", "kept_minus_last"}
+    assert out["settings"][1]["selection"] == {}
     assert out["cpu_hours"] == pytest.approx(2 * summary["run_seconds_total"] / 3600)
     assert out["wall_hours_2_cores"] == pytest.approx(out["cpu_hours"] / 2)
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
