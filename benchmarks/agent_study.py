@@ -91,7 +91,8 @@ def gather(folders: list[Path]) -> dict[str, Any]:
 
 
 def plot_study(study: dict[str, Any], path: Path) -> Path:
-    """Per metric: each variant's value per setting, and its difference against baseline."""
+    """Per metric: each variant's value per setting (hollow: the runs' last policies, where
+    they kept their best), and its difference against baseline."""
     plt = pyplot()
     settings = study["settings"]
     variants = list(dict.fromkeys(v for s in settings for v in s["variants"]))
@@ -101,6 +102,7 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
     for col, (metric, label) in enumerate(METRICS.items()):
         for row, key in enumerate(("variants", "differences_vs_baseline")):
             ax = axes[row, col]
+            first_last = None  # the first variant with last policies names them in the legend
             for i, v in enumerate(variants):
                 stats = [s[key].get(v, {}).get(metric) for s in settings]
                 mean, low, high = (
@@ -119,6 +121,24 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
                     label=v,
                     color=f"C{i}",  # a variant keeps its colour in every panel
                 )
+                last = [s["selection"].get(v, {}).get("last", {}).get(metric) for s in settings]
+                first_last = first_last if first_last is not None or not any(last) else i
+                if row == 0 and any(last):  # the runs' last policies beside the kept ones
+                    mean, low, high = (
+                        np.array([np.nan if st is None else st[k] for st in last], float)
+                        for k in ("mean", "ci_low", "ci_high")
+                    )
+                    ax.errorbar(
+                        offset + width / 3,
+                        mean,
+                        yerr=[mean - low, high - mean],
+                        fmt="o",
+                        mfc="none",
+                        capsize=2,
+                        alpha=0.6,
+                        color=f"C{i}",
+                        label="hollow: last policy" if i == first_last else None,
+                    )
             ax.set_xticks(x, [s["setting"] for s in settings])
             ax.set_xlim(-0.5, len(settings) - 0.5)
             if row == 1:
