@@ -90,6 +90,18 @@ def gather(folders: list[Path]) -> dict[str, Any]:
     }
 
 
+def _errorbar(ax: Any, x: np.ndarray, stats: list[dict[str, Any] | None], **kw: Any) -> bool:
+    """Means with their intervals at x (None: no point there); False when none is drawn."""
+    mean, low, high = (
+        np.array([np.nan if st is None else st[k] for st in stats], float)
+        for k in ("mean", "ci_low", "ci_high")
+    )
+    if np.isnan(mean).all():
+        return False
+    ax.errorbar(x, mean, yerr=[mean - low, high - mean], fmt="o", **kw)
+    return True
+
+
 def plot_study(study: dict[str, Any], path: Path) -> Path:
     """Per metric: each variant's value per setting (hollow: the runs' last policies, where
     they kept their best), and its difference against baseline."""
@@ -102,42 +114,24 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
     for col, (metric, label) in enumerate(METRICS.items()):
         for row, key in enumerate(("variants", "differences_vs_baseline")):
             ax = axes[row, col]
-            first_last = None  # the first variant with last policies names them in the legend
+            last_named = False  # the first hollow point names them all in the legend
             for i, v in enumerate(variants):
-                stats = [s[key].get(v, {}).get(metric) for s in settings]
-                mean, low, high = (
-                    np.array([np.nan if st is None else st[k] for st in stats], float)
-                    for k in ("mean", "ci_low", "ci_high")
-                )
-                if np.isnan(mean).all():
-                    continue
                 offset = x + (i - (len(variants) - 1) / 2) * width
-                ax.errorbar(
-                    offset,
-                    mean,
-                    yerr=[mean - low, high - mean],
-                    fmt="o",
-                    capsize=4,
-                    label=v,
-                    color=f"C{i}",  # a variant keeps its colour in every panel
-                )
-                last = [s["selection"].get(v, {}).get("last", {}).get(metric) for s in settings]
-                first_last = first_last if first_last is not None or not any(last) else i
-                if row == 0 and any(last):  # the runs' last policies beside the kept ones
-                    mean, low, high = (
-                        np.array([np.nan if st is None else st[k] for st in last], float)
-                        for k in ("mean", "ci_low", "ci_high")
-                    )
-                    ax.errorbar(
+                colour = f"C{i}"  # a variant keeps its colour in every panel
+                stats = [s[key].get(v, {}).get(metric) for s in settings]
+                if not _errorbar(ax, offset, stats, capsize=4, label=v, color=colour):
+                    continue
+                if row == 0:  # the runs' last policies beside the kept ones
+                    last = [s["selection"].get(v, {}).get("last", {}).get(metric) for s in settings]
+                    last_named |= _errorbar(
+                        ax,
                         offset + width / 3,
-                        mean,
-                        yerr=[mean - low, high - mean],
-                        fmt="o",
+                        last,
                         mfc="none",
                         capsize=2,
                         alpha=0.6,
-                        color=f"C{i}",
-                        label="hollow: last policy" if i == first_last else None,
+                        color=colour,
+                        label=None if last_named else "hollow: last policy",
                     )
             ax.set_xticks(x, [s["setting"] for s in settings])
             ax.set_xlim(-0.5, len(settings) - 0.5)
