@@ -1,7 +1,7 @@
 """The agent study across its settings: one figure and one JSON of every setting's answer.
 
     python -m benchmarks.agent_study docs/study/vehicles-5 docs/study/vehicles-2 \\
-        --png docs/study/study.png --json docs/study/study.json
+        --png docs/study/study.png --json docs/study/study.json --md docs/study/study.md
 
 Each folder is a ``benchmarks.compare_agents --out`` folder whose ``summary.json`` has been
 written (when its runs finished, or by ``--report-only`` while they are under way). The
@@ -9,6 +9,8 @@ figure shows, per setting, each variant's crash rate and mean speed with their 9
 intervals and its paired difference against ``baseline``; the JSON gathers those figures
 with the runs finished and the CPU-hours they took, and, for runs that kept their best
 policy (``--agent select_every``), their last policy's figures beside it (docs/agents.md).
+The markdown holds the table and the sentence of statistical power that README and
+docs/agents.md show, built from that JSON (tests/test_docs.py checks the pages against it).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from benchmarks._agent_report import (
     git_commit,
 )
 from benchmarks._common import UsageError, usage_cli
-from envcomplex.io import atomic_write_json
+from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.plotting import pyplot, save_png
 
 METRICS = {"crash_rate": "crash rate", "speed": "mean speed [m/s]"}
@@ -147,6 +149,73 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
     return save_png(fig, path)
 
 
+def _interval(st: dict[str, Any], fmt: str) -> str:
+    return f"{st['mean']:{fmt}} [{st['ci_low']:{fmt}}, {st['ci_high']:{fmt}}]"
+
+
+def _difference(d: dict[str, Any], fmt: str) -> str:
+    return (
+        f"{d['mean']:+{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}], p {d['p_sign_flip']:.2f}"
+    )
+
+
+TABLE_HEADER = (
+    "| setting | variant | seeds | crash rate | crash rate, last policy | mean speed [m/s] "
+    "| Δ crash rate | Δ speed [m/s] |",
+    "|---|---|---|---|---|---|---|---|",
+)
+
+
+def table_rows(study: dict[str, Any]) -> list[str]:
+    """Per setting and variant: the kept policies' crash rate (and their runs' last policies'
+    beside it) and speed, and the paired differences against baseline with the sign-flip p."""
+    rows = []
+    for s in study["settings"]:
+        for v, st in s["variants"].items():
+            d = s["differences_vs_baseline"].get(v)
+            last = s["selection"].get(v, {}).get("last")
+            cells = (
+                s["setting"],
+                v,
+                str(st["crash_rate"]["n_seeds"]),
+                _interval(st["crash_rate"], ".2f"),
+                _interval(last["crash_rate"], ".2f") if last else "",
+                _interval(st["speed"], ".1f"),
+                _difference(d["crash_rate"], ".2f") if d else "",
+                _difference(d["speed"], ".1f") if d else "",
+            )
+            rows.append("| " + " | ".join(cells) + " |")
+    return rows
+
+
+def power_sentence(study: dict[str, Any]) -> str:
+    """The study's power: per setting, the range of crash-rate differences its seeds would
+    most likely miss (80 % power at the 5 % level)."""
+    parts = []
+    for s in study["settings"]:
+        if s["detectable_crash_rate_80"] is None:
+            continue
+        low, high = s["detectable_crash_rate_80"]
+        found = f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f} to {high:.2f}"
+        parts.append(f"{found} at {s['setting']}")
+    return (
+        "Power: with these seeds a true difference in crash rate smaller than about "
+        f"{' and '.join(parts)} would most likely be missed (80 % power at the 5 % level)."
+    )
+
+
+def markdown(study: dict[str, Any]) -> str:
+    """The table and the power sentence, as README and docs/agents.md show them."""
+    lines = [*TABLE_HEADER, *table_rows(study), "", power_sentence(study)]
+    if study["cpu_hours"] is not None:
+        lines += [
+            "",
+            f"Runs finished: {study['runs_finished']} of {study['runs_planned']}, "
+            f"{study['cpu_hours']:.1f} CPU-hours ({study['wall_hours_2_cores']:.1f} h on 2 cores).",
+        ]
+    return "\n".join(lines) + "\n"
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="python -m benchmarks.agent_study",
@@ -156,6 +225,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("folders", nargs="+", type=Path, help="compare_agents --out folders")
     p.add_argument("--png", type=Path, default=None, help="write the figure here")
     p.add_argument("--json", type=Path, default=None, help="write the figures here")
+    p.add_argument("--md", type=Path, default=None, help="write the table and power sentence here")
     return p.parse_args(argv)
 
 
@@ -181,6 +251,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"figure: {plot_study(study, args.png)}")
     if args.json is not None:
         atomic_write_json(args.json, study)
+    if args.md is not None:
+        atomic_write_text(args.md, markdown(study))
     return study
 
 

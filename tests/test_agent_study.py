@@ -61,6 +61,31 @@ def test_settings_are_gathered_with_their_differences_and_compute(two_settings, 
     assert json.loads((tmp_path / "s.json").read_text()) == out
 
 
+def test_the_markdown_holds_the_table_and_the_power_of_the_seeds(two_settings, tmp_path):
+    first, second, summary = two_settings
+    out = study.main([str(first), str(second), "--md", str(tmp_path / "s.md")])
+    text = (tmp_path / "s.md").read_text()
+    rows = study.table_rows(out)
+    assert text.startswith("\n".join([*study.TABLE_HEADER, *rows]))
+    assert study.power_sentence(out) in text and "Runs finished: 4 of 5" in text
+    cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
+    assert [c[:3] for c in cells] == [
+        ["vehicles observed 5", "baseline", "1"],
+        ["vehicles observed 5", "noise", "1"],
+        ["vehicles observed 2", "baseline", "1"],
+        ["vehicles observed 2", "noise", "1"],
+    ]
+    assert all(len(c) == len(study.TABLE_HEADER[1].split("|")) - 2 for c in cells)
+    # the kept policy's crash rate, and its runs' last policies' beside it where they kept one
+    last = summary["selection"]["noise"]["last"]["crash_rate"]
+    assert cells[1][4] == f"{last['mean']:.2f} [{last['ci_low']:.2f}, {last['ci_high']:.2f}]"
+    assert cells[3][4] == ""
+    # differences only for the variants against baseline
+    assert cells[0][6] == "" and cells[1][6].endswith(
+        f"p {summary['differences_vs_baseline']['noise']['crash_rate']['p_sign_flip']:.2f}"
+    )
+
+
 def test_a_folder_without_a_summary_is_one_error_line(two_settings, tmp_path, capsys):
     first, _, _ = two_settings
     assert study.cli([str(first), str(tmp_path / "nothing")]) == 2
