@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+import benchmarks.agent_study as agent_study
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DOCS = ROOT / "docs"
@@ -242,50 +244,11 @@ def risk_rows(figures: dict) -> list[str]:
     ]
 
 
-def study_rows(study: dict) -> list[str]:
-    """The agent study per setting and variant: crash rate and speed, and the paired
-    differences against baseline with the sign-flip p (an agent_study JSON)."""
-
-    def diff(d: dict, fmt: str) -> str:
-        return f"{d['mean']:+{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}], p {d['p_sign_flip']:.2f}"
-
-    rows = []
-    for s in study["settings"]:
-        for v, st in s["variants"].items():
-            d = s["differences_vs_baseline"].get(v)
-            rows.append(
-                _row(
-                    s["setting"],
-                    v,
-                    str(st["crash_rate"]["n_seeds"]),
-                    _interval(st["crash_rate"], ".2f"),
-                    _interval(st["speed"], ".1f"),
-                    diff(d["crash_rate"], ".2f") if d else "",
-                    diff(d["speed"], ".1f") if d else "",
-                )
-            )
-    return rows
-
-
-def study_power_sentence(study: dict) -> str:
-    """README's sentence of the study's power, from each setting's detectable crash-rate
-    difference (80 % power at the 5 % level)."""
-    parts = []
-    for s in study["settings"]:
-        low, high = s["detectable_crash_rate_80"]
-        found = f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f} to {high:.2f}"
-        parts.append(f"{found} at {s['setting']}")
-    return (
-        "Power: with these seeds a true difference in crash rate smaller than about "
-        f"{' and '.join(parts)} would most likely be missed (80 % power at the 5 % level)."
-    )
-
-
-def selection_sentence(summary: dict) -> str:
-    """README's figures of what keeping the best validated policy does to the baseline
-    (a compare_agents summary whose runs kept it)."""
-    kept, sel = summary["variants"]["baseline"], summary["selection"]["baseline"]
-    last = sel["last"]
+def selection_sentence(study: dict) -> str:
+    """README's figures of what keeping the best validated policy does to the baseline at the
+    default setting (an agent_study JSON whose runs kept it)."""
+    s = study["settings"][0]
+    kept, last = s["variants"]["baseline"], s["selection"]["baseline"]["last"]
     return (
         f"the baseline's held-out crash rate from {_interval(last['crash_rate'], '.2f')} "
         f"(each run's last policy) to {_interval(kept['crash_rate'], '.2f')}, at "
@@ -294,15 +257,14 @@ def selection_sentence(summary: dict) -> str:
     )
 
 
-STUDY = DOCS / "study" / "last-policy" / "study.json"  # the study's runs that kept the last
-STUDY_KEPT = DOCS / "study" / "vehicles-5" / "summary.json"  # the study's, keeping the best
+STUDY = DOCS / "study" / "study.json"  # the study's settings, gathered by agent_study
 
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
     "env overhead": (RESULTS / "env_overhead.json", env_overhead_rows),
     "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
-    "agent study": (STUDY, study_rows),
+    "agent study": (STUDY, agent_study.table_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
     "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
 }
@@ -320,7 +282,7 @@ PAGE_TABLES = {
         fallback_rows,
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
-    "agent study": (DOCS / "agents.md", STUDY, study_rows),
+    "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
     "full comparison differences": (
         DOCS / "agents.md",
@@ -371,10 +333,9 @@ def test_copied_results_equal_their_source():
 def test_agent_tables_name_the_commit_of_their_figures():
     summary = _json(DOCS / "compare-full" / "summary.json")
     assert f"`{summary['git_commit'][:7]}`" in (DOCS / "agents.md").read_text(encoding="utf-8")
-    for path in (STUDY, STUDY_KEPT):
-        commit = _json(path)["git_commit"]
-        for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
-            assert f"`{commit[:7]}`" in text, path
+    commit = _json(STUDY)["git_commit"]
+    for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
+        assert f"`{commit[:7]}`" in text
 
 
 def _flat(text: str) -> str:
@@ -382,12 +343,12 @@ def _flat(text: str) -> str:
 
 
 def test_readme_states_the_power_of_the_agent_study():
-    sentence = study_power_sentence(_json(STUDY))
+    sentence = agent_study.power_sentence(_json(STUDY))
     assert _flat(sentence) in _flat(README.read_text(encoding="utf-8"))
 
 
 def test_readme_and_agents_state_what_keeping_the_best_policy_does():
-    sentence = _flat(selection_sentence(_json(STUDY_KEPT)))
+    sentence = _flat(selection_sentence(_json(STUDY)))
     for page in (README, DOCS / "agents.md"):
         assert sentence in _flat(page.read_text(encoding="utf-8")), page.name
 
