@@ -210,7 +210,8 @@ def _missing(value: float | None) -> bool:
     return value is None or value != value  # None after JSON, NaN before
 
 
-def _fmt(d: dict[str, Any], digits: int = 3) -> str:
+def format_interval(d: dict[str, Any], digits: int = 3) -> str:
+    """``mean [ci_low, ci_high]`` at ``digits`` decimals ("–" where there is no mean)."""
     if _missing(d["mean"]):
         return "–"
     return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
@@ -325,7 +326,7 @@ def write_report(
     for v in variants:
         s = summary["variants"][v]
         lines.append(
-            f"| {v} | {_fmt(s['return'])} | {_fmt(s['crash_rate'])} | {_fmt(s['speed'], 2)} "
+            f"| {v} | {format_interval(s['return'])} | {format_interval(s['crash_rate'])} | {format_interval(s['speed'], 2)} "
             f"| {s['return']['n_seeds']} |"
         )
     if summary["differences_vs_baseline"]:
@@ -344,7 +345,7 @@ def write_report(
             cells = []
             for m, digits in (("return", 3), ("crash_rate", 3), ("speed", 2)):
                 p = d[m]["p_sign_flip"]
-                cells += [_fmt(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
+                cells += [format_interval(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines += ["", _power_sentence(summary["differences_vs_baseline"])]
     if selection:
@@ -365,8 +366,8 @@ def write_report(
             last, diff = sel["last"], sel["kept_minus_last"]
             steps = ", ".join(str(t) for t in sel["kept_at_timesteps"])
             lines.append(
-                f"| {v} | {_fmt(last['crash_rate'])} | {_fmt(diff['crash_rate'])} "
-                f"| {_fmt(last['speed'], 2)} | {_fmt(diff['speed'], 2)} | {steps} |"
+                f"| {v} | {format_interval(last['crash_rate'])} | {format_interval(diff['crash_rate'])} "
+                f"| {format_interval(last['speed'], 2)} | {format_interval(diff['speed'], 2)} | {steps} |"
             )
     if any(sum(c.values()) for c in summary["crash_kinds"].values()):
         kinds = sorted({k for c in summary["crash_kinds"].values() for k in c}, key=_kind_order)

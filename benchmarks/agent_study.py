@@ -25,6 +25,7 @@ import numpy as np
 from benchmarks._agent_report import (
     DEFAULT_VEHICLES_OBSERVED,
     detectable_crash_rate_range,
+    format_interval,
     git_commit,
 )
 from benchmarks._common import UsageError, usage_cli
@@ -149,10 +150,6 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
     return save_png(fig, path)
 
 
-def _interval(st: dict[str, Any], fmt: str) -> str:
-    return f"{st['mean']:{fmt}} [{st['ci_low']:{fmt}}, {st['ci_high']:{fmt}}]"
-
-
 def _difference(d: dict[str, Any], fmt: str) -> str:
     return (
         f"{d['mean']:+{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}], p {d['p_sign_flip']:.2f}"
@@ -178,9 +175,9 @@ def table_rows(study: dict[str, Any]) -> list[str]:
                 s["setting"],
                 v,
                 str(st["crash_rate"]["n_seeds"]),
-                _interval(st["crash_rate"], ".2f"),
-                _interval(last["crash_rate"], ".2f") if last else "",
-                _interval(st["speed"], ".1f"),
+                format_interval(st["crash_rate"], 2),
+                format_interval(last["crash_rate"], 2) if last else "",
+                format_interval(st["speed"], 1),
                 _difference(d["crash_rate"], ".2f") if d else "",
                 _difference(d["speed"], ".1f") if d else "",
             )
