@@ -187,7 +187,7 @@ def table_rows(study: dict[str, Any]) -> list[str]:
 
 def power_sentence(study: dict[str, Any]) -> str:
     """The study's power: per setting, the range of crash-rate differences its seeds would
-    most likely miss (80 % power at the 5 % level)."""
+    most likely miss (80 % power at the 5 % level); "" where no setting has a difference."""
     parts = []
     for s in study["settings"]:
         if s["detectable_crash_rate_80"] is None:
@@ -195,6 +195,8 @@ def power_sentence(study: dict[str, Any]) -> str:
         low, high = s["detectable_crash_rate_80"]
         found = f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f} to {high:.2f}"
         parts.append(f"{found} at {s['setting']}")
+    if not parts:
+        return ""
     return (
         "Power: with these seeds a true difference in crash rate smaller than about "
         f"{' and '.join(parts)} would most likely be missed (80 % power at the 5 % level)."
@@ -203,7 +205,9 @@ def power_sentence(study: dict[str, Any]) -> str:
 
 def markdown(study: dict[str, Any]) -> str:
     """The table and the power sentence, as README and docs/agents.md show them."""
-    lines = [*TABLE_HEADER, *table_rows(study), "", power_sentence(study)]
+    lines = [*TABLE_HEADER, *table_rows(study)]
+    if power := power_sentence(study):
+        lines += ["", power]
     if study["cpu_hours"] is not None:
         lines += [
             "",

@@ -86,6 +86,14 @@ def test_the_markdown_holds_the_table_and_the_power_of_the_seeds(two_settings, t
     )
 
 
+def test_a_study_of_baselines_only_has_no_power_sentence(two_settings):
+    first, _, _ = two_settings
+    gathered = study.gather([first])
+    gathered["settings"][0]["detectable_crash_rate_80"] = None  # no variant against baseline
+    assert study.power_sentence(gathered) == ""
+    assert "Power:" not in study.markdown(gathered)
+
+
 def test_a_folder_without_a_summary_is_one_error_line(two_settings, tmp_path, capsys):
     first, _, _ = two_settings
     assert study.cli([str(first), str(tmp_path / "nothing")]) == 2
