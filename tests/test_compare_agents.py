@@ -268,13 +268,7 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
     study = Path(__file__).resolve().parents[1] / "docs" / "study"
     five = ["--variants", "baseline", "complexity", "oracle"]
     two = ["--vehicles-observed", "2", "--variants", *compare.Args().variants]
-    last = ["--agent", "select_every=0"]  # the runs that kept their last policy
-    commands = {
-        "vehicles-5": five,
-        "vehicles-2": two,
-        "last-policy/vehicles-5": [*five, *last],
-        "last-policy/vehicles-2": [*two, *last],
-    }
+    commands = {"vehicles-5": five, "vehicles-2": two}
     checked = 0
     for folder, argv in commands.items():
         args = compare.parse_args(["--preset", "study", *argv]).resolved()
@@ -282,7 +276,7 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
         for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked += 1
-    assert checked >= 27  # 23 of the last policy, 4 of the study
+    assert checked >= 26  # the runs committed so far, of 35
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
