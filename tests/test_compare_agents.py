@@ -276,7 +276,7 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
         for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked += 1
-    assert checked >= 26  # the runs committed so far, of 35
+    assert checked >= 34  # the runs committed so far, of 35
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
