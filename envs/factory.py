@@ -15,6 +15,9 @@ REWARDS: dict[str, dict[str, Any]] = {
     # A crash priced like 3 s of the best driving, after normalisation to [0, 1]: the other
     # terms keep their ratio, so speed still pays; only a crash costs more than before.
     "crash-averse": {"collision_reward": -3.0},
+    # Speed paid from a standstill, not only from 20 m/s: with the "full-range" speeds an ego
+    # that slows below 20 m/s otherwise earns nothing for speed, so 10 and 19 m/s pay alike.
+    "speed-from-zero": {"reward_speed_range": [0.0, 30.0]},
 }
 
 # Named target speeds of the ego's DiscreteMetaAction (FASTER / SLOWER step between them) [m/s].

@@ -41,6 +41,18 @@ def test_named_rewards() -> None:
         gym.make("ComplexityHighway-v0", classifier=None, reward="gentle")
 
 
+def test_speed_from_zero_pays_for_speed_below_20() -> None:
+    """highway-env pays nothing for speed below 20 m/s; "speed-from-zero" pays from 0 m/s."""
+    paid = {}
+    for reward in ("highway", "speed-from-zero"):
+        env = gym.make("ComplexityHighway-v0", classifier=None, reward=reward)
+        env.reset(seed=2)
+        env.unwrapped.vehicle.speed = 15.0
+        paid[reward] = env.unwrapped._rewards(1)["high_speed_reward"]
+    assert paid["highway"] == 0.0
+    assert paid["speed-from-zero"] == pytest.approx(0.5, abs=0.01)  # 15 of 30 m/s
+
+
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True, "2"])
 def test_bad_vehicles_observed(bad) -> None:
     with pytest.raises(ValueError, match="vehicles_observed must be an int >= 1"):
