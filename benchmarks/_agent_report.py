@@ -28,6 +28,8 @@ METRICS = {  # key in an episode row -> (label, how a row gives the value)
 }
 # the vehicles (ego included) in the kinematics observation unless --vehicles-observed
 DEFAULT_VEHICLES_OBSERVED = 5
+# the control variant: an input of the complexity's shape that carries nothing
+CONTROL = "noise"
 PACKAGES = ("envcomplex", "torch", "stable-baselines3", "gymnasium", "highway-env", "numpy")
 
 
@@ -69,16 +71,49 @@ def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
     for v in variants:
         summary["variants"][v] = _intervals(rows, v)
     summary["crash_kinds"] = crash_kinds(rows, variants)
-    if "baseline" not in variants:
-        return summary
-    for v in variants:
-        if v == "baseline":
-            continue
-        summary["differences_vs_baseline"][v] = {
-            m: paired_difference(_by_seed(rows, "baseline", m), _by_seed(rows, v, m))
+    if "baseline" in variants:
+        summary["differences_vs_baseline"] = differences(
+            rows, "baseline", [v for v in variants if v != "baseline"]
+        )
+    return summary
+
+
+def differences(rows: list[dict], reference: str, others: list[str]) -> dict[str, Any]:
+    """Each of ``others`` minus ``reference``, paired by seed and scenario, per metric."""
+    return {
+        v: {
+            m: paired_difference(_by_seed(rows, reference, m), _by_seed(rows, v, m))
             for m in METRICS
         }
-    return summary
+        for v in others
+    }
+
+
+def control_summary(
+    results: dict[str, dict], variants: list[str], selection: dict[str, Any]
+) -> dict[str, Any]:
+    """The informative variants (``complexity``, ``oracle``) against :data:`CONTROL`, the
+    input of the same shape that carries nothing, paired: for the policies the report rows
+    are of (``kept``) and, where every run kept its best, their last policies (``last``).
+    Empty when the control or no informative variant ran."""
+    informative = [v for v in variants if v not in ("baseline", CONTROL)]
+    if CONTROL not in variants or not informative:
+        return {}
+    kept = [row for name in sorted(results) for row in results[name]["episodes"]]
+    out = {"kept": differences(kept, CONTROL, informative)}
+    if all(v in selection for v in (CONTROL, *informative)):
+        last = [row for _, r in sorted(results.items()) for row in _last_rows(r)]
+        out["last"] = differences(last, CONTROL, informative)
+    return out
+
+
+def _last_rows(result: dict[str, Any]) -> list[dict]:
+    """A run's last policy's held-out episodes, as report rows (variant and seed added)."""
+    spec = result["spec"]
+    return [
+        {**e, "variant": spec["variant"], "seed": spec["seed"]}
+        for e in result.get("episodes_last", [])
+    ]
 
 
 def paired_difference(
@@ -109,9 +144,7 @@ def selection_summary(results: dict[str, dict], variants: list[str]) -> dict[str
         if not runs or not all("episodes_last" in r for r in runs):
             continue
         kept = [row for r in runs for row in r["episodes"]]
-        last = [
-            {**e, "variant": v, "seed": r["spec"]["seed"]} for r in runs for e in r["episodes_last"]
-        ]
+        last = [row for r in runs for row in _last_rows(r)]
         out[v] = {
             "last": _intervals(last, v),
             "kept_minus_last": {
@@ -242,6 +275,15 @@ def _power_sentence(differences: dict[str, Any]) -> str:
     )
 
 
+def _difference_cells(d: dict[str, Any]) -> str:
+    """A paired difference's table cells: interval and sign-flip p of each metric."""
+    cells = []
+    for m, digits in (("return", 3), ("crash_rate", 3), ("speed", 2)):
+        p = d[m]["p_sign_flip"]
+        cells += [format_interval(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
+    return " | ".join(cells)
+
+
 def _kind_order(kind: str) -> int:
     from agents import CRASH_KINDS
 
@@ -275,9 +317,11 @@ def write_report(
     atomic_write_json(out / "results.json", rows)
     summary = summarise(rows, variants)
     selection = selection_summary(results, variants)
+    control = control_summary(results, variants, selection)
     summary.update(
         {
             **({"selection": selection} if selection else {}),
+            **({"differences_vs_noise": control} if control else {}),
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
             "versions": _versions(),
@@ -341,13 +385,33 @@ def write_report(
             "| variant | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
             "|---|---|---|---|---|---|---|",
         ]
-        for v, d in summary["differences_vs_baseline"].items():
-            cells = []
-            for m, digits in (("return", 3), ("crash_rate", 3), ("speed", 2)):
-                p = d[m]["p_sign_flip"]
-                cells += [format_interval(d[m], digits), "–" if _missing(p) else f"{p:.3f}"]
-            lines.append(f"| {v} | " + " | ".join(cells) + " |")
+        lines += [
+            f"| {v} | {_difference_cells(d)} |"
+            for v, d in summary["differences_vs_baseline"].items()
+        ]
         lines += ["", _power_sentence(summary["differences_vs_baseline"])]
+    if control:
+        lines += [
+            "",
+            f"## Against the control (variant - {CONTROL})",
+            "",
+            f"`{CONTROL}` adds an input of the same shape that carries nothing, so a gain over "
+            "baseline that it shows too is the extra input's, not the information's. Paired "
+            "as above"
+            + (
+                ", for the policies kept and the same runs' last policies."
+                if "last" in control
+                else "."
+            ),
+            "",
+            "| variant | policies | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {v} | {which} | {_difference_cells(d)} |"
+            for which, diffs in control.items()
+            for v, d in diffs.items()
+        ]
     if selection:
         lines += [
             "",
@@ -414,8 +478,11 @@ def write_report(
 
 
 __all__ = [
+    "CONTROL",
     "DEFAULT_VEHICLES_OBSERVED",
+    "control_summary",
     "detectable_crash_rate_range",
+    "differences",
     "git_commit",
     "paired_difference",
     "plot_bars",

@@ -10,7 +10,8 @@ intervals and its paired difference against ``baseline``; the JSON gathers those
 with the runs finished and the CPU-hours they took, and, for runs that kept their best
 policy (``--agent select_every``), their last policy's figures beside it (docs/agents.md).
 The markdown holds the table and the sentence of statistical power that README and
-docs/agents.md show, built from that JSON (tests/test_docs.py checks the pages against it).
+docs/agents.md show, and, for a setting that ran the ``noise`` control, the informative
+variants' paired differences against it, built from that JSON (tests/test_docs.py checks the pages against it).
 """
 
 from __future__ import annotations
@@ -66,6 +67,11 @@ def load_setting(folder: Path) -> dict[str, Any]:
             "selection": {
                 v: {k: {m: sel[k][m] for m in METRICS} for k in ("last", "kept_minus_last")}
                 for v, sel in summary.get("selection", {}).items()
+            },
+            # complexity and oracle against the noise control, kept (and last) policies
+            "differences_vs_noise": {
+                which: {v: {m: d[m] for m in METRICS} for v, d in diffs.items()}
+                for which, diffs in summary.get("differences_vs_noise", {}).items()
             },
         }
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
@@ -185,6 +191,31 @@ def table_rows(study: dict[str, Any]) -> list[str]:
     return rows
 
 
+CONTROL_HEADER = (
+    "| setting | variant | Δ crash rate against noise | the same, last policies "
+    "| Δ speed [m/s] against noise |",
+    "|---|---|---|---|---|",
+)
+
+
+def control_rows(study: dict[str, Any]) -> list[str]:
+    """Per setting that ran the ``noise`` control: each informative variant minus it, paired,
+    for the kept policies and (where the runs kept their best) the same runs' last ones."""
+    rows = []
+    for s in study["settings"]:
+        kept, last = (s["differences_vs_noise"].get(k, {}) for k in ("kept", "last"))
+        for v, d in kept.items():
+            cells = (
+                s["setting"],
+                v,
+                _difference(d["crash_rate"], ".2f"),
+                _difference(last[v]["crash_rate"], ".2f") if v in last else "",
+                _difference(d["speed"], ".1f"),
+            )
+            rows.append("| " + " | ".join(cells) + " |")
+    return rows
+
+
 def power_sentence(study: dict[str, Any]) -> str:
     """The study's power: per setting, the range of crash-rate differences its seeds would
     most likely miss (80 % power at the 5 % level); "" where no setting has a difference."""
@@ -208,6 +239,8 @@ def markdown(study: dict[str, Any]) -> str:
     lines = [*TABLE_HEADER, *table_rows(study)]
     if power := power_sentence(study):
         lines += ["", power]
+    if control := control_rows(study):
+        lines += ["", *CONTROL_HEADER, *control]
     if study["cpu_hours"] is not None:
         lines += [
             "",
@@ -243,6 +276,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(
                 f"  {v}, kept - last policy: Δ crash rate {c['mean']:+.3f}"
                 f" [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
+            )
+        for v, d in s["differences_vs_noise"].get("kept", {}).items():
+            c = d["crash_rate"]
+            print(
+                f"  {v} - noise: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
             )
     if study["cpu_hours"] is not None:
         print(

@@ -86,6 +86,35 @@ def test_the_markdown_holds_the_table_and_the_power_of_the_seeds(two_settings, t
     )
 
 
+def test_a_setting_with_the_noise_control_gets_its_differences_against_it(two_settings, tmp_path):
+    first, _, summary = two_settings
+    d = summary["differences_vs_baseline"]["noise"]  # a real paired difference, as a stand-in
+    third = tmp_path / "observed-2"
+    third.mkdir()
+    control = {"kept": {"complexity": d, "oracle": d}, "last": {"complexity": d}}
+    (third / "summary.json").write_text(json.dumps({**summary, "differences_vs_noise": control}))
+    out = study.gather([first, third])
+    assert out["settings"][0]["differences_vs_noise"] == {}
+    got = out["settings"][1]["differences_vs_noise"]
+    assert got["kept"]["oracle"] == {m: d[m] for m in study.METRICS} and set(got["last"]) == {
+        "complexity"
+    }
+    rows = study.control_rows(out)
+    cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
+    assert [c[:2] for c in cells] == [
+        ["vehicles observed 2", "complexity"],
+        ["vehicles observed 2", "oracle"],
+    ]
+    c = d["crash_rate"]
+    assert (
+        cells[0][2]
+        == f"{c['mean']:+.2f} [{c['ci_low']:.2f}, {c['ci_high']:.2f}], p {c['p_sign_flip']:.2f}"
+    )
+    assert cells[0][3] == cells[0][2] and cells[1][3] == ""  # oracle: no last policies
+    assert "\n".join([*study.CONTROL_HEADER, *rows]) in study.markdown(out)
+    assert study.control_rows(study.gather([first])) == []
+
+
 def test_a_study_of_baselines_only_has_no_power_sentence(two_settings):
     first, _, _ = two_settings
     gathered = study.gather([first])

@@ -276,7 +276,7 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
         for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked += 1
-    assert checked >= 34  # the runs committed so far, of 35
+    assert checked == 35  # the whole study: 15 runs at the default setting, 20 with 2
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
@@ -290,3 +290,53 @@ def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_pa
     assert "## What selection kept" in report and "select_every 20" in report
     plain = compare.main([*TINY, "--variants", "baseline", "--out", str(tmp_path / "plain")])
     assert "selection" not in plain
+
+
+def _episodes(crashed: list[bool], speed: float) -> list[dict]:
+    return [
+        {"scenario_seed": k, "crashed": c, "mean_speed": speed, "episode_return": 10.0 - 5 * c}
+        for k, c in enumerate(crashed)
+    ]
+
+
+def test_the_informative_variants_are_set_against_the_noise_control(tmp_path) -> None:
+    """complexity and oracle minus noise, paired, for the kept and the last policies."""
+    from benchmarks._agent_report import control_summary, selection_summary, write_report
+
+    crashes = {"baseline": [1, 1, 0, 0], "complexity": [0, 0, 0, 0], "noise": [1, 0, 1, 0]}
+    results = {}
+    for v, crashed in crashes.items():
+        for seed in (0, 1):
+            kept = _episodes([bool(c) for c in crashed], 20.0)
+            results[f"{v}{seed}"] = {
+                "spec": {"variant": v, "seed": seed},
+                "episodes": [{**e, "variant": v, "seed": seed} for e in kept],
+                "episodes_last": _episodes([True] * 4 if v == "noise" else [False] * 4, 25.0),
+                "selection": {"chosen_timesteps": 100},
+                "train_s": 1.0,
+                "eval_s": 1.0,
+                "ep_rew_mean_last100": 1.0,
+                "ep_len_mean_last100": 1.0,
+                "curve": {"timesteps": [10, 20], "returns": [1.0, 2.0], "lengths": [5, 5]},
+            }
+            results[f"{v}{seed}"]["spec"]["timesteps"] = 20
+    variants = list(crashes)
+    control = control_summary(results, variants, selection_summary(results, variants))
+    assert set(control) == {"kept", "last"} and set(control["kept"]) == {"complexity"}
+    assert control["kept"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-0.5)
+    assert control["last"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-1.0)
+    assert control["kept"]["complexity"]["speed"]["mean"] == pytest.approx(0.0)
+    args = compare.parse_args(["--variants", *variants, "--seeds", "2"]).resolved()
+    summary = write_report(tmp_path, args, [], results, {}, "cmd", "abc")
+    assert summary["differences_vs_noise"] == json.loads(json.dumps(control))
+    report = (tmp_path / "report.md").read_text()
+    assert "## Against the control (variant - noise)" in report
+    assert "| complexity | kept | " in report and "| complexity | last | " in report
+    # runs that kept their last policy: only the kept (the reported) policies are compared
+    plain = {k: {**r, "selection": None} for k, r in results.items()}
+    for r in plain.values():
+        del r["selection"], r["episodes_last"]
+    assert set(control_summary(plain, variants, selection_summary(plain, variants))) == {"kept"}
+    # without the control, or with nothing but it and the baseline: nothing to compare
+    assert control_summary(results, ["baseline", "complexity"], {}) == {}
+    assert control_summary(results, ["baseline", "noise"], {}) == {}
