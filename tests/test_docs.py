@@ -283,6 +283,7 @@ PAGE_TABLES = {
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
+    "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
     "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
     "full comparison differences": (
         DOCS / "agents.md",
