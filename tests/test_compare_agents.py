@@ -268,7 +268,8 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
     study = Path(__file__).resolve().parents[1] / "docs" / "study"
     five = ["--variants", "baseline", "complexity", "oracle"]
     two = ["--vehicles-observed", "2", "--variants", *compare.Args().variants]
-    commands = {"vehicles-5": five, "vehicles-2": two}
+    speed = ["--variants", "baseline", "--reward", "speed-from-zero"]
+    commands = {"vehicles-5": five, "vehicles-2": two, "speed-from-zero": speed}
     checked = 0
     for folder, argv in commands.items():
         args = compare.parse_args(["--preset", "study", *argv]).resolved()
@@ -276,7 +277,8 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
         for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked += 1
-    assert checked == 35  # the whole study: 15 runs at the default setting, 20 with 2
+    # the whole study (15 runs at the default setting, 20 with 2) and the reward check's 5
+    assert checked == 40
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
