@@ -90,17 +90,16 @@ def differences(rows: list[dict], reference: str, others: list[str]) -> dict[str
 
 
 def control_summary(
-    results: dict[str, dict], variants: list[str], selection: dict[str, Any]
+    rows: list[dict], results: dict[str, dict], variants: list[str], selection: dict[str, Any]
 ) -> dict[str, Any]:
     """The informative variants (``complexity``, ``oracle``) against :data:`CONTROL`, the
-    input of the same shape that carries nothing, paired: for the policies the report rows
-    are of (``kept``) and, where every run kept its best, their last policies (``last``).
-    Empty when the control or no informative variant ran."""
+    input of the same shape that carries nothing, paired: for the policies the report
+    ``rows`` are of (``kept``) and, where every run kept its best, their last policies
+    (``last``, from ``results``). Empty when the control or no informative variant ran."""
     informative = [v for v in variants if v not in ("baseline", CONTROL)]
     if CONTROL not in variants or not informative:
         return {}
-    kept = [row for name in sorted(results) for row in results[name]["episodes"]]
-    out = {"kept": differences(kept, CONTROL, informative)}
+    out = {"kept": differences(rows, CONTROL, informative)}
     if all(v in selection for v in (CONTROL, *informative)):
         last = [row for _, r in sorted(results.items()) for row in _last_rows(r)]
         out["last"] = differences(last, CONTROL, informative)
@@ -317,7 +316,7 @@ def write_report(
     atomic_write_json(out / "results.json", rows)
     summary = summarise(rows, variants)
     selection = selection_summary(results, variants)
-    control = control_summary(results, variants, selection)
+    control = control_summary(rows, results, variants, selection)
     summary.update(
         {
             **({"selection": selection} if selection else {}),

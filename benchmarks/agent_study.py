@@ -11,7 +11,8 @@ with the runs finished and the CPU-hours they took, and, for runs that kept thei
 policy (``--agent select_every``), their last policy's figures beside it (docs/agents.md).
 The markdown holds the table and the sentence of statistical power that README and
 docs/agents.md show, and, for a setting that ran the ``noise`` control, the informative
-variants' paired differences against it, built from that JSON (tests/test_docs.py checks the pages against it).
+variants' paired differences against it, built from that JSON (tests/test_docs.py checks
+the pages against it).
 """
 
 from __future__ import annotations
@@ -268,19 +269,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     study = gather(args.folders)
     for s in study["settings"]:
         print(f"{s['setting']}: {s['runs_finished']} of {s['runs_planned']} runs ({s['folder']})")
-        for v, d in s["differences_vs_baseline"].items():
-            c = d["crash_rate"]
-            print(f"  {v}: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]")
-        for v, sel in s["selection"].items():
-            c = sel["kept_minus_last"]["crash_rate"]
+        lines = [
+            *((v, d["crash_rate"]) for v, d in s["differences_vs_baseline"].items()),
+            *(
+                (f"{v}, kept - last policy", sel["kept_minus_last"]["crash_rate"])
+                for v, sel in s["selection"].items()
+            ),
+            *(
+                (f"{v} - noise", d["crash_rate"])
+                for v, d in s["differences_vs_noise"].get("kept", {}).items()
+            ),
+        ]
+        for label, c in lines:
             print(
-                f"  {v}, kept - last policy: Δ crash rate {c['mean']:+.3f}"
-                f" [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
-            )
-        for v, d in s["differences_vs_noise"].get("kept", {}).items():
-            c = d["crash_rate"]
-            print(
-                f"  {v} - noise: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
+                f"  {label}: Δ crash rate {c['mean']:+.3f} [{c['ci_low']:.3f}, {c['ci_high']:.3f}]"
             )
     if study["cpu_hours"] is not None:
         print(

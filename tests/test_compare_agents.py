@@ -323,7 +323,8 @@ def test_the_informative_variants_are_set_against_the_noise_control(tmp_path) ->
             }
             results[f"{v}{seed}"]["spec"]["timesteps"] = 20
     variants = list(crashes)
-    control = control_summary(results, variants, selection_summary(results, variants))
+    rows = [row for name in sorted(results) for row in results[name]["episodes"]]
+    control = control_summary(rows, results, variants, selection_summary(results, variants))
     assert set(control) == {"kept", "last"} and set(control["kept"]) == {"complexity"}
     assert control["kept"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-0.5)
     assert control["last"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-1.0)
@@ -335,10 +336,12 @@ def test_the_informative_variants_are_set_against_the_noise_control(tmp_path) ->
     assert "## Against the control (variant - noise)" in report
     assert "| complexity | kept | " in report and "| complexity | last | " in report
     # runs that kept their last policy: only the kept (the reported) policies are compared
-    plain = {k: {**r, "selection": None} for k, r in results.items()}
-    for r in plain.values():
-        del r["selection"], r["episodes_last"]
-    assert set(control_summary(plain, variants, selection_summary(plain, variants))) == {"kept"}
+    plain = {
+        k: {f: x for f, x in r.items() if f not in ("selection", "episodes_last")}
+        for k, r in results.items()
+    }
+    selection = selection_summary(plain, variants)
+    assert set(control_summary(rows, plain, variants, selection)) == {"kept"}
     # without the control, or with nothing but it and the baseline: nothing to compare
-    assert control_summary(results, ["baseline", "complexity"], {}) == {}
-    assert control_summary(results, ["baseline", "noise"], {}) == {}
+    assert control_summary(rows, results, ["baseline", "complexity"], {}) == {}
+    assert control_summary(rows, results, ["baseline", "noise"], {}) == {}
