@@ -268,17 +268,19 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
     study = Path(__file__).resolve().parents[1] / "docs" / "study"
     five = ["--variants", "baseline", "complexity", "oracle"]
     two = ["--vehicles-observed", "2", "--variants", *compare.Args().variants]
-    speed = ["--variants", "baseline", "--reward", "speed-from-zero"]
+    speed = [*five, "--reward", "speed-from-zero"]
     commands = {"vehicles-5": five, "vehicles-2": two, "speed-from-zero": speed}
-    checked = 0
+    checked = {}
     for folder, argv in commands.items():
         args = compare.parse_args(["--preset", "study", *argv]).resolved()
         specs = {s.name: s for s in compare.plan_runs(args)}
+        checked[folder] = 0
         for path in sorted((study / folder / "runs").glob("*/result.json")):
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
-            checked += 1
-    # the whole study (15 runs at the default setting, 20 with 2) and the reward check's 5
-    assert checked == 40
+            checked[folder] += 1
+    # the whole study (15 runs at the default setting, 20 with 2) and, under the
+    # speed-from-zero reward, the runs finished so far of its 15 at the default setting
+    assert checked == {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 7}
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
