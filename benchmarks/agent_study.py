@@ -38,9 +38,13 @@ METRICS = {"crash_rate": "crash rate", "speed": "mean speed [m/s]"}
 
 
 def setting_label(summary: dict[str, Any]) -> str:
-    """What sets one folder's runs apart: the vehicles in the agent's observation."""
-    observed = summary["settings"].get("vehicles_observed")
-    return f"vehicles observed {DEFAULT_VEHICLES_OBSERVED if observed is None else observed}"
+    """What sets one folder's runs apart: the vehicles in the agent's observation, and the
+    reward where it is not highway-env's."""
+    settings = summary["settings"]
+    observed = settings.get("vehicles_observed")
+    label = f"vehicles observed {DEFAULT_VEHICLES_OBSERVED if observed is None else observed}"
+    reward = settings.get("reward", "highway")
+    return label if reward == "highway" else f"{label}, reward {reward}"
 
 
 def load_setting(folder: Path) -> dict[str, Any]:

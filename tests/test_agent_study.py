@@ -115,6 +115,14 @@ def test_a_setting_with_the_noise_control_gets_its_differences_against_it(two_se
     assert study.control_rows(study.gather([first])) == []
 
 
+def test_a_setting_is_named_by_its_vehicles_observed_and_a_reward_other_than_highways():
+    settings = {"vehicles_observed": None, "reward": "highway"}
+    assert study.setting_label({"settings": settings}) == "vehicles observed 5"
+    settings = {"vehicles_observed": 2, "reward": "speed-from-zero"}
+    label = study.setting_label({"settings": settings})
+    assert label == "vehicles observed 2, reward speed-from-zero"
+
+
 def test_a_study_of_baselines_only_has_no_power_sentence(two_settings):
     first, _, _ = two_settings
     gathered = study.gather([first])
