@@ -279,8 +279,8 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked[folder] += 1
     # the whole study (15 runs at the default setting, 20 with 2) and, under the
-    # speed-from-zero reward, the runs finished so far of its 15 at the default setting
-    assert checked == {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 13}
+    # speed-from-zero reward, its 15 at the default setting
+    assert checked == {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 15}
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:
