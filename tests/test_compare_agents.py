@@ -269,7 +269,13 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
     five = ["--variants", "baseline", "complexity", "oracle"]
     two = ["--vehicles-observed", "2", "--variants", *compare.Args().variants]
     speed = [*five, "--reward", "speed-from-zero"]
-    commands = {"vehicles-5": five, "vehicles-2": two, "speed-from-zero": speed}
+    speed_two = [*two, "--reward", "speed-from-zero"]
+    commands = {
+        "vehicles-5": five,
+        "vehicles-2": two,
+        "speed-from-zero": speed,
+        "speed-from-zero-2": speed_two,
+    }
     checked = {}
     for folder, argv in commands.items():
         args = compare.parse_args(["--preset", "study", *argv]).resolved()
@@ -279,8 +285,9 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
             assert compare.load_finished(path.parent, specs[path.parent.name]) is not None
             checked[folder] += 1
     # the whole study (15 runs at the default setting, 20 with 2) and, under the
-    # speed-from-zero reward, its 15 at the default setting
-    assert checked == {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 15}
+    # speed-from-zero reward, its 15 at the default setting and those finished of its 20 with 2
+    want = {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 15, "speed-from-zero-2": 0}
+    assert checked == want
 
 
 def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_path) -> None:

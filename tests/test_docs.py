@@ -258,6 +258,7 @@ def selection_sentence(study: dict) -> str:
 
 
 STUDY = DOCS / "study" / "study.json"  # the study's settings, gathered by agent_study
+STUDY_SPEED = DOCS / "study" / "speed-from-zero" / "study.json"  # under speed-from-zero
 
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
@@ -284,6 +285,7 @@ PAGE_TABLES = {
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
+    "agent study under speed-from-zero": (DOCS / "agents.md", STUDY_SPEED, agent_study.table_rows),
     "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
     "full comparison differences": (
         DOCS / "agents.md",
@@ -337,6 +339,8 @@ def test_agent_tables_name_the_commit_of_their_figures():
     commit = _json(STUDY)["git_commit"]
     for text in (README.read_text(encoding="utf-8"), (DOCS / "agents.md").read_text("utf-8")):
         assert f"`{commit[:7]}`" in text
+    commit = _json(STUDY_SPEED)["git_commit"]
+    assert f"`{commit[:7]}`" in (DOCS / "agents.md").read_text(encoding="utf-8")
 
 
 def _flat(text: str) -> str:
