@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
 import platform
 import statistics
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from envcomplex.cli import ArgumentParser
 from envcomplex.io import atomic_write_json
 
 
@@ -25,25 +24,9 @@ def time_ms(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
     return statistics.median(rounds)
 
 
-class UsageError(ValueError):
-    """Bad input to a command: a value on its command line, a file or folder it was given."""
-
-
-def usage_cli(main: Callable[[list[str] | None], Any], argv: list[str] | None = None) -> int:
-    """Run a command's ``main``; a :class:`UsageError` becomes one ``error:`` line and exit 2."""
-    try:
-        main(argv)
-    except UsageError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
-def parser(description: str) -> argparse.ArgumentParser:
+def parser(description: str) -> ArgumentParser:
     """An argument parser with the ``--json PATH`` option every benchmark takes."""
-    p = argparse.ArgumentParser(
-        description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=description)
     p.add_argument("--json", type=Path, default=None, help="write the figures to this file")
     return p
 

@@ -30,7 +30,7 @@ from benchmarks._agent_report import (
     format_interval,
     git_commit,
 )
-from benchmarks._common import UsageError, usage_cli
+from envcomplex.cli import ArgumentParser, UsageError, run
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.plotting import pyplot, save_png
 
@@ -256,10 +256,9 @@ def markdown(study: dict[str, Any]) -> str:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m benchmarks.agent_study",
         description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("folders", nargs="+", type=Path, help="compare_agents --out folders")
     p.add_argument("--png", type=Path, default=None, help="write the figure here")
@@ -303,7 +302,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 def cli(argv: list[str] | None = None) -> int:
     """The command: :func:`main`, with bad input as one ``error:`` line and exit 2."""
-    return usage_cli(main, argv)
+    return run(main, argv)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ changes the times.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import json
 import os
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from envcomplex.cli import ArgumentParser, at_least
 from envcomplex.io import atomic_write_json
 
 __all__ = ["main", "ray_startup_s"]
@@ -76,19 +76,18 @@ def _rows(out: Path) -> list[dict]:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from benchmarks._agent_report import git_commit
 
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m benchmarks.backend_overhead",
         description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--preset", default="quick", help="compare_agents preset")
     p.add_argument("--env", default="ComplexityHighway-v0", help="gymnasium env id")
-    p.add_argument("--workers", type=int, default=2, help="processes, and the local Ray's CPUs")
+    p.add_argument(
+        "--workers", type=at_least(1), default=2, help="processes, and the local Ray's CPUs"
+    )
     p.add_argument("--out", type=Path, default=Path("runs/backend-overhead"), help="folder")
     p.add_argument("--json", type=Path, default=None, help="also write the result here")
     args = p.parse_args(argv)
-    if args.workers < 1:
-        p.error(f"--workers must be >= 1, got {args.workers}")
     commit = git_commit()
     base = ["--preset", args.preset, "--env", args.env, "--workers", str(args.workers)]
     result: dict[str, Any] = {

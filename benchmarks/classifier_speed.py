@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from benchmarks._common import finish, parser, time_ms
+from envcomplex.cli import at_least
 from envcomplex.inference import IncrementalEncoder, NumpyComplexityNet
 from envcomplex.model import ComplexityConfig, ComplexityNet
 from envcomplex.train import model_overrides
@@ -65,9 +66,11 @@ def samples_per_s(step, batch: int, number: int, repeat: int, warmup: int = 2) -
 
 def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--batch", type=int, default=64, help="training batch size")
-    p.add_argument("--repeat", type=int, default=7, help="timing rounds (the median is kept)")
-    p.add_argument("--threads", type=int, default=None, help="torch threads (default: all)")
+    p.add_argument("--batch", type=at_least(1), default=64, help="training batch size")
+    p.add_argument(
+        "--repeat", type=at_least(1), default=7, help="timing rounds (the median is kept)"
+    )
+    p.add_argument("--threads", type=at_least(1), default=None, help="torch threads (default: all)")
     p.add_argument("--compile", action="store_true", help="also time a torch.compile'd step")
     p.add_argument("--skip-direct", action="store_true", help="skip the slow direct baseline")
     p.add_argument("--seed", type=int, default=0, help="seed of weights and inputs")

@@ -21,7 +21,6 @@ skips them, Ctrl-C keeps them, and a failed run is reported while the others go 
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import hashlib
 import json
@@ -33,7 +32,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from benchmarks._common import UsageError, usage_cli
+from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.parallel import Backend, run_tasks
 
@@ -228,10 +227,9 @@ def _check_env_options(
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m benchmarks.compare_agents",
         description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     for f in fields(Args):
         options = {k: v for k, v in f.metadata.items() if k in ("type", "nargs", "action")}
@@ -434,6 +432,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{len(specs)} runs in {out}: {len(results)} finished, {len(todo)} not trained yet")
         todo = []
     else:
+        make_out_dir(out)
         print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
 
     # train the others; each is saved as it finishes
@@ -477,7 +476,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 def cli(argv: list[str] | None = None) -> int:
     """The command: :func:`main`, with a usage error as one ``error:`` line and exit 2
     (a bad value on the command line, or an output folder of other settings)."""
-    return usage_cli(main, argv)
+    return run(main, argv)
 
 
 if __name__ == "__main__":

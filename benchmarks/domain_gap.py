@@ -23,6 +23,7 @@ import numpy as np
 
 from benchmarks._common import finish, parser
 from benchmarks.predict_speed import _SHARED, _model_dir
+from envcomplex.cli import at_least
 from envcomplex.data.bdd import find_videos
 from envcomplex.detection import make_detector
 from envcomplex.detection.classes import OTHER, VEHICLE_OR_CONTROL, VULNERABLE, table_i_group
@@ -94,7 +95,7 @@ def plot(stats: dict[str, dict], path: Path) -> Path:
 def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--sim", type=Path, required=True, help="a make_dataset folder (held out)")
-    p.add_argument("--sim-videos", type=int, default=10, help="how many of its videos")
+    p.add_argument("--sim-videos", type=at_least(1), default=10, help="how many of its videos")
     p.add_argument(
         "--real",
         type=Path,

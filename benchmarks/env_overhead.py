@@ -30,6 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks._common import finish, parser
+from envcomplex.cli import at_least
 from envcomplex.plotting import pyplot, save_png
 
 
@@ -79,8 +80,10 @@ def main(argv: list[str] | None = None) -> dict:
     from envcomplex.sim.scenario import ScenarioRandomization
 
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=150, help="policy steps timed per variant")
-    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median is kept)")
+    p.add_argument("--steps", type=at_least(1), default=150, help="policy steps timed per variant")
+    p.add_argument(
+        "--rounds", type=at_least(1), default=3, help="interleaved rounds (median is kept)"
+    )
     p.add_argument("--classifier", default=None, help="ComplexityNet weights (default: shipped)")
     p.add_argument("--seed", type=int, default=0, help="first scenario seed")
     p.add_argument("--plot", type=Path, default=None, help="write a PNG of every round's step")

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks._common import finish, parser
+from envcomplex.cli import at_least, positive
 
 CLIP = "udacity-project-video-8s.mp4"
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-dashcam"
@@ -122,10 +123,16 @@ def _commit() -> str | None:
 def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=DATA, help="folder of the real dashcam clips")
-    p.add_argument("--copies", type=int, default=10, help="copies of the clip (2 segments each)")
-    p.add_argument("--presses", type=int, default=45, help="key presses timed in the browser")
-    p.add_argument("--dwell-s", type=float, default=0.6, help="watching time per segment [s]")
-    p.add_argument("--volunteers", type=int, default=10, help="simulated volunteers at once")
+    p.add_argument(
+        "--copies", type=at_least(2), default=10, help="copies of the clip (2 segments each)"
+    )
+    p.add_argument(
+        "--presses", type=at_least(1), default=45, help="key presses timed in the browser"
+    )
+    p.add_argument("--dwell-s", type=positive, default=0.6, help="watching time per segment [s]")
+    p.add_argument(
+        "--volunteers", type=at_least(1), default=10, help="simulated volunteers at once"
+    )
     p.add_argument("--screenshot", type=Path, help="save a screenshot of the page here")
     args = p.parse_args(argv)
     from envcomplex.labels.browser import missing_browser

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from benchmarks._common import finish, parser
+from envcomplex.cli import at_least, positive
 from envcomplex.sim import make_dataset
 
 
@@ -36,10 +37,10 @@ def run(videos: int, workers: int, out: Path, seconds: float, size: str) -> tupl
 
 def main(argv: list[str] | None = None) -> dict:
     p = parser("Seconds per simulated BDD-format video, with one and two workers.")
-    p.add_argument("--videos", type=int, default=4, help="videos per run")
-    p.add_argument("--seconds", type=float, default=40.0, help="clip length [s]")
+    p.add_argument("--videos", type=at_least(1), default=4, help="videos per run")
+    p.add_argument("--seconds", type=positive, default=40.0, help="clip length [s]")
     p.add_argument("--size", default="640x360", help="frame size WxH [px]")
-    p.add_argument("--target", type=int, default=800, help="videos to extrapolate to")
+    p.add_argument("--target", type=at_least(1), default=800, help="videos to extrapolate to")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         wall_1, per_video = run(args.videos, 1, Path(tmp) / "one", args.seconds, args.size)

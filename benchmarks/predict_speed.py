@@ -25,6 +25,7 @@ from pathlib import Path
 
 from benchmarks._common import finish, parser
 from envcomplex.annotate import write_annotated_video
+from envcomplex.cli import at_least
 from envcomplex.detection import make_detector
 from envcomplex.detection.fetch import FetchError, model_files
 from envcomplex.predict import Classifier, predict_video
@@ -49,13 +50,16 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--video", type=Path, default=DEFAULT_VIDEO, help="the dashcam clip")
     p.add_argument("--model-dir", type=Path, default=None, help="YOLOv3-tiny's files")
     p.add_argument("--classifier", default="complexity-sim", help="classifier name or path")
-    p.add_argument("--rounds", type=int, default=3, help="timed runs (the median is reported)")
     p.add_argument(
-        "--input-size", type=int, default=None, help="YOLOv3-tiny's input side [px] (default 416)"
+        "--rounds", type=at_least(1), default=3, help="timed runs (the median is reported)"
+    )
+    p.add_argument(
+        "--input-size",
+        type=at_least(32),
+        default=None,
+        help="YOLOv3-tiny's input side [px] (default 416)",
     )
     args = p.parse_args(argv)
-    if args.rounds < 1:
-        p.error(f"--rounds must be >= 1, got {args.rounds}")
     try:
         extra = {} if args.input_size is None else {"input_size": args.input_size}
         detector = make_detector("yolov3-tiny", model_dir=_model_dir(args.model_dir), **extra)

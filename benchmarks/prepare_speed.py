@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from benchmarks._common import finish, parser
+from envcomplex.cli import at_least, positive
 from envcomplex.data.bdd import find_videos
 from envcomplex.data.labels import read_labels, segment_windows
 from envcomplex.data.synthetic import synthetic_info, write_tiny_darknet, write_video
@@ -88,9 +89,9 @@ def _timed(video, rows, settings, detector, repeat: int) -> dict[str, float]:
 
 def main_benchmark(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--repeat", type=int, default=3, help="timed runs per figure (median)")
-    p.add_argument("--duration-s", type=float, default=40.0, help="video length [s]")
-    p.add_argument("--videos", type=int, default=4, help="videos for the 2-worker figure")
+    p.add_argument("--repeat", type=at_least(1), default=3, help="timed runs per figure (median)")
+    p.add_argument("--duration-s", type=positive, default=40.0, help="video length [s]")
+    p.add_argument("--videos", type=at_least(1), default=4, help="videos for the 2-worker figure")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic video")
     args = p.parse_args(argv)
 

@@ -28,6 +28,7 @@ import highway_env  # noqa: F401
 import torch
 
 from benchmarks._common import finish, parser, time_ms
+from envcomplex.cli import at_least
 from envcomplex.heatmap import heat_map
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.dashcam import DashcamRenderer
@@ -64,18 +65,20 @@ def _env_step_ms(seed: int, steps: int) -> float:
 def main(argv: list[str] | None = None) -> dict:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0, help="seed of the timing episodes")
-    p.add_argument("--states", type=int, default=30, help="env states the timings run over")
-    p.add_argument("--episodes", type=int, default=180, help="held-out episodes for the mAP")
+    p.add_argument("--states", type=at_least(1), default=30, help="env states the timings run over")
+    p.add_argument(
+        "--episodes", type=at_least(1), default=180, help="held-out episodes for the mAP"
+    )
     p.add_argument(
         "--threads",
-        type=int,
+        type=at_least(1),
         nargs="+",
         default=[1, 2],
         help="torch thread counts tried for YOLO; the fastest is reported",
     )
     p.add_argument(
         "--bootstrap",
-        type=int,
+        type=at_least(0),
         default=200,
         help="image resamples for the 95 %% interval of each map50_* (0: none)",
     )

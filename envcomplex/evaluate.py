@@ -29,7 +29,8 @@ import torch
 from tqdm import tqdm
 
 from envcomplex.baselines import FEATURE_NAMES, clip_features, make_baselines
-from envcomplex.data.samples import SampleStore
+from envcomplex.cli import ArgumentParser, at_least, make_out_dir, run
+from envcomplex.data.samples import SampleStore, SampleStoreError
 from envcomplex.folds import grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
@@ -274,11 +275,9 @@ def report_markdown(report: dict, per_fold: dict, pooled: dict) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``evaluate`` command's arguments."""
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True, help="sample store folder")
-    p.add_argument("--folds", type=int, default=5, help="number of folds")
+    p.add_argument("--folds", type=at_least(2), default=5, help="number of folds")
     p.add_argument("--out", type=Path, default=Path("runs/evaluate"), help="output folder")
     p.add_argument(
         "--ablations",
@@ -287,7 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--resume", action="store_true", help="reuse the folds' runs in --out")
     p.add_argument(
-        "--workers", type=int, default=1, help="training runs at a time, in spawned processes"
+        "--workers",
+        type=at_least(1),
+        default=1,
+        help="training runs at a time, in spawned processes",
     )
     add_backend_arguments(p)
     add_train_arguments(p)
@@ -307,7 +309,11 @@ def main(argv: list[str] | None = None) -> dict:
         configs_from_args(args, store)
     except (ValueError, FileNotFoundError) as e:
         p.error(str(e))
-    store.verify()
+    try:
+        store.verify()
+    except SampleStoreError as e:
+        p.error(str(e))
+    make_out_dir(args.out)
     report = evaluate(store, args, args.out)
     if report["box_counts_estimated_from_heat"]:
         print(
@@ -320,6 +326,6 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))
 
 __all__ = ["build_parser", "evaluate", "main", "report_markdown", "summarise", "summary_markdown"]

@@ -37,6 +37,7 @@ import numpy as np
 
 from envcomplex.annotate import plot_timeline, write_annotated_video
 from envcomplex.classifier import SIMULATOR_WARNING, Classifier, fallback_dynamics
+from envcomplex.cli import ArgumentParser, make_out_dir
 from envcomplex.data.bdd import (
     BDDFormatError,
     BDDInfo,
@@ -360,11 +361,10 @@ def _output_names(videos: Sequence[Path]) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.predict",
         description="Predict the driving-environment complexity (0..4) of every 4 s of "
         "dashcam videos.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("videos", nargs="*", type=Path, help="video files (.mp4, .mov, ...)")
     p.add_argument("--out", type=Path, required=True, help="output folder, one folder per video")
@@ -441,6 +441,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(detector, SceneDetector):
             raise ValueError(f"detector {args.detector!r} reads a simulator, not video pixels")
         classifier = Classifier.load(args.classifier)
+        make_out_dir(args.out)  # a UsageError, which is a ValueError
     except (ValueError, TypeError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -455,7 +456,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         "classifier": classifier.name,
         **asdict(config),
     }
-    args.out.mkdir(parents=True, exist_ok=True)
     index: dict[str, Any] = {
         "command": shlex.join(
             [sys.executable, "-m", "envcomplex.predict", *(argv or sys.argv[1:])]

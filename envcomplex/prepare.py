@@ -41,6 +41,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from envcomplex.cli import ArgumentParser
 from envcomplex.data.bdd import (
     BDDFormatError,
     BDDVideo,
@@ -343,10 +344,9 @@ def parse_detector_args(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.prepare",
         description="Turn BDD100K videos, info files and complexity labels into a sample store.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
     p.add_argument("--labels", type=Path, required=True, help="labels CSV (video,start_s,...)")

@@ -38,6 +38,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from envcomplex.cli import ArgumentParser, at_least, make_out_dir, run
 from envcomplex.data.samples import DYNAMICS_COLUMNS, SampleStore, SampleStoreError
 from envcomplex.folds import grouped_holdout
 from envcomplex.io import atomic_directory, atomic_write_json, atomic_write_text
@@ -662,7 +663,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "random weights",
     )
     parser.add_argument(
-        "--threads", type=int, default=None, help="torch CPU threads (default: all)"
+        "--threads", type=at_least(1), default=None, help="torch CPU threads (default: all)"
     )
 
 
@@ -723,9 +724,7 @@ def parse_with_store(
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``train`` command's arguments."""
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True, help="sample store folder")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
@@ -740,6 +739,7 @@ def main(argv: list[str] | None = None) -> FitResult:
         model_config, tc = configs_from_args(args, store)
     except (ValueError, FileNotFoundError) as e:
         parser.error(str(e))
+    make_out_dir(args.out)
     train_idx, val_idx = validation_split(store, np.arange(len(store)), tc, tc.seed)
     print(
         f"{len(train_idx)} training and {len(val_idx)} validation samples "
@@ -764,7 +764,7 @@ def main(argv: list[str] | None = None) -> FitResult:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))
 
 __all__ = [
     "FitResult",

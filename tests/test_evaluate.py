@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
 
-from envcomplex.data import SampleStoreError, StoreSpec
+from envcomplex.data import StoreSpec
 from envcomplex.data.toy import make_toy_store
 from envcomplex.evaluate import NETWORK, main
 
@@ -90,10 +91,12 @@ def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> N
         main([*args, "--out", str(tmp_path / "parallel"), "--workers", "2"])
 
 
-def test_damaged_store_names_the_shard(store, tmp_path) -> None:
+def test_damaged_store_names_the_shard(store, tmp_path, capsys) -> None:
     path = store.root / store.shard_names[3] / "heatmaps.npy"
     path.write_bytes(path.read_bytes()[:500])
-    with pytest.raises(
-        SampleStoreError, match=rf"shard '{store.shard_names[3]}'.*heatmaps.npy is damaged"
-    ):
+    with pytest.raises(SystemExit) as exit_info:  # one error line, before any fold trains
         main(["--data", str(store.root), "--out", str(tmp_path / "e"), "--folds", "3"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.startswith("error: ")
+    assert re.search(rf"shard '{store.shard_names[3]}'.*heatmaps.npy is damaged", err)
+    assert not (tmp_path / "e").exists()

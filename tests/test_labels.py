@@ -10,12 +10,12 @@ import pytest
 
 from envcomplex.data.labels import (
     LabelError,
-    main,
     read_labels,
     segment_windows,
     write_template,
 )
 from envcomplex.data.synthetic import write_video
+from envcomplex.labels.cli import main
 
 HEADER = "video,start_s,end_s,complexity,driving\n"
 
@@ -129,8 +129,11 @@ def test_cli_help_and_template(tmp_path: Path) -> None:
 
 def test_check_reports_the_bad_line(tmp_path: Path, capsys) -> None:
     path = _csv(tmp_path, "a,0,4,1,1\na,4,8,7,1\n")
-    assert main(["check", "--labels", str(path)]) == 1
-    assert "labels.csv:3: complexity 7 outside 0..4" in capsys.readouterr().out
+    assert main(["check", "--labels", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "labels.csv:3: complexity 7 outside 0..4" in err
+    assert main(["check", "--labels", str(tmp_path / "missing.csv")]) == 2
+    assert "missing.csv" in capsys.readouterr().err
     path = _csv(tmp_path, "a,0,4,1,1\na,4,8,,\nb,0,4,3,0\n")
     assert main(["check", "--labels", str(path)]) == 0
     assert "3 segments of 2 videos, 1 unlabelled; complexity 1: 1, 3: 1" in capsys.readouterr().out

@@ -26,6 +26,7 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from envcomplex.cli import UsageError, positive
 from envcomplex.data.bdd import find_videos
 from envcomplex.data.keyframes import VideoError, probe_video
 from envcomplex.io import atomic_write_text
@@ -185,7 +186,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("template", help="write every segment of every video, labels empty")
     t.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
     t.add_argument("--out", type=Path, required=True, help="the labels CSV to write")
-    t.add_argument("--segment-s", type=float, default=SEGMENT_S, help="segment length [s]")
+    t.add_argument("--segment-s", type=positive, default=SEGMENT_S, help="segment length [s]")
     t.add_argument("--split", action="append", help="only this split (repeatable)")
     c = sub.add_parser("check", help="validate a labels file and count its classes")
     c.add_argument("--labels", type=Path, required=True, help="the labels CSV to check")
@@ -193,23 +194,29 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    """Run the ``template`` or ``check`` subcommand that :func:`add_commands` parsed."""
+    """Run the ``template`` or ``check`` subcommand that :func:`add_commands` parsed.
+
+    Raises:
+        UsageError: a root that is no BDD100K tree, or a labels file that is unreadable or
+            fails a check (the message names the file and line).
+    """
+    try:
+        if args.command == "template":
+            n_videos, n_rows, unreadable = write_template(
+                args.bdd_root, args.out, args.segment_s, args.split
+            )
+        else:
+            videos = None
+            if args.bdd_root is not None:
+                videos = {v.name for v in find_videos(args.bdd_root)}
+            labels = read_labels(args.labels, videos)
+    except (ValueError, OSError) as e:  # LabelError and BDDFormatError are ValueErrors
+        raise UsageError(str(e)) from None
     if args.command == "template":
-        n_videos, n_rows, unreadable = write_template(
-            args.bdd_root, args.out, args.segment_s, args.split
-        )
         for line in unreadable:
             print(f"skipped {line}")
         print(f"{n_rows} segments of {n_videos} videos; wrote {args.out}")
         return 0 if n_videos else 1
-    videos = None
-    if args.bdd_root is not None:
-        videos = {v.name for v in find_videos(args.bdd_root)}
-    try:
-        labels = read_labels(args.labels, videos)
-    except LabelError as e:
-        print(f"error: {e}")
-        return 1
     counts = Counter(s.complexity for s in labels)
     shown = ", ".join(f"{k}: {counts[k]}" for k in sorted(k for k in counts if k is not None))
     print(
@@ -217,17 +224,6 @@ def run_command(args: argparse.Namespace) -> int:
         f"{counts[None]} unlabelled; complexity {shown or 'none'}"
     )
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m envcomplex.labels {template,check}``."""
-    p = argparse.ArgumentParser(
-        prog="python -m envcomplex.labels",
-        description="Complexity labels of BDD100K segments: write a template, check a file.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    add_commands(p.add_subparsers(dest="command", required=True))
-    return run_command(p.parse_args(argv))
 
 
 __all__ = [

@@ -16,12 +16,12 @@ Table II by default, so the store is as skewed as BDD.
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
 import numpy as np
 
+from envcomplex.cli import ArgumentParser, at_least, make_out_dir, run
 from envcomplex.data.samples import Sample, SampleStore, SampleWriter, StoreSpec
 from envcomplex.heatmap import heat_maps
 
@@ -81,16 +81,15 @@ def make_toy_store(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="store folder to write (or resume)")
-    p.add_argument("--videos", type=int, default=200, help="number of videos (shards)")
-    p.add_argument("--clips", type=int, default=10, help="4 s clips per video")
+    p.add_argument("--videos", type=at_least(1), default=200, help="number of videos (shards)")
+    p.add_argument("--clips", type=at_least(1), default=10, help="4 s clips per video")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     args = p.parse_args(argv)
     from tqdm import tqdm
 
+    make_out_dir(args.out)
     for v in tqdm(range(1, args.videos + 1), desc="toy videos", unit="video"):
         make_toy_store(args.out, v, args.clips, seed=args.seed)
     store = SampleStore(args.out)
@@ -99,6 +98,6 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))
 
 __all__ = ["PAPER_CLASS_SHARES", "make_toy_store", "toy_sample"]

@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from envcomplex.cli import ArgumentParser
 from envcomplex.io import atomic_write_bytes
 
 CACHE_ENV = "ENVCOMPLEX_CACHE"
@@ -211,10 +212,9 @@ def fetch(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.detection.fetch",
         description="Download a real detector's files (pinned, hash-checked) into the cache.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("model", choices=sorted(MODELS), help="the model to fetch")
     p.add_argument(

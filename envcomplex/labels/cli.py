@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 import secrets
-import sys
 from pathlib import Path
 
+from envcomplex.cli import ArgumentParser, UsageError, run
 from envcomplex.data.labels import add_commands, run_command
 from envcomplex.io import atomic_write_json, atomic_write_text
 
@@ -16,15 +16,14 @@ LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 def build_parser() -> argparse.ArgumentParser:
     """Every subcommand's arguments."""
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.labels",
         description="Complexity labels of 4 s segments: write a template, check a file, "
         "label in the browser, measure agreement, merge.",
     )
     sub = p.add_subparsers(dest="command", required=True)
     add_commands(sub)
-    fmt = argparse.ArgumentDefaultsHelpFormatter
-    s = sub.add_parser("serve", help="the labelling web app", formatter_class=fmt)
+    s = sub.add_parser("serve", help="the labelling web app")
     where = s.add_mutually_exclusive_group(required=True)
     where.add_argument("--bdd-root", type=Path, help="BDD100K root (videos/, info/)")
     where.add_argument("--videos", type=Path, help="a plain folder of .mp4/.mov videos")
@@ -46,15 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="predict's --out folder (<video>/segments.csv): most uncertain segments first",
     )
-    e = sub.add_parser("export", help="each volunteer's Table III CSV", formatter_class=fmt)
+    e = sub.add_parser("export", help="each volunteer's Table III CSV")
     e.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     e.add_argument("--volunteer", action="append", help="only this volunteer (repeatable)")
     e.add_argument("--out", type=Path, help="folder for <volunteer>.csv (LABELS_DIR/export)")
-    a = sub.add_parser("agree", help="agreement between volunteers", formatter_class=fmt)
+    a = sub.add_parser("agree", help="agreement between volunteers")
     a.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     a.add_argument("--bootstrap", type=int, default=1000, help="bootstrap draws for alpha")
     a.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    m = sub.add_parser("merge", help="one label per segment", formatter_class=fmt)
+    m = sub.add_parser("merge", help="one label per segment")
     m.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     m.add_argument("--out", type=Path, help="the merged CSV (LABELS_DIR/merged.csv)")
     return p
@@ -147,8 +146,7 @@ def _merge(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m envcomplex.labels COMMAND ...``; returns the exit status."""
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command in ("template", "check"):
         return run_command(args)
@@ -156,8 +154,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return command[args.command](args)
     except (ValueError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envcomplex.labels COMMAND ...``; returns the exit status (bad input: one
+    ``error:`` line and 2)."""
+    return run(_main, argv)
 
 
 __all__ = ["build_parser", "main"]

@@ -46,6 +46,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from envcomplex.cli import ArgumentParser, UsageError, make_out_dir
 from envcomplex.config import reject_unknown_keys
 from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
@@ -441,11 +442,10 @@ def _mix(text: str) -> tuple[float, float, float]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.sim.make_dataset",
         description="Drive simulated episodes and write them as a BDD100K-format dataset "
         "(videos, info, boxes) with rubric labels.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     d = DatasetConfig()
     p.add_argument("--videos", type=int, required=True, help="videos 0..N-1 to have in DIR")
@@ -523,8 +523,12 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return 2
-    for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
-        sub.mkdir(parents=True, exist_ok=True)
+    try:
+        for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
+            make_out_dir(sub)
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     atomic_write_json(settings_path, {"config": asdict(config), "videos": args.videos})
 
     done = {r["index"] for r in read_records(out, config, args.videos)}

@@ -11,7 +11,6 @@ traces of the last 10 s. ``--png`` writes one frame (the last) instead of a vide
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from envcomplex.cli import ArgumentParser, UsageError, at_least, make_out_dir, positive, run
 from envcomplex.detection import Detection, make_detector
 from envcomplex.heatmap import heat_map, render_overlay
 from envcomplex.io import atomic_write_bytes
@@ -141,11 +141,9 @@ def main(argv: list[str] | None = None) -> Path:
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
-    p.add_argument("--seconds", type=float, default=20.0, help="simulated time to record [s]")
+    p.add_argument("--seconds", type=positive, default=20.0, help="simulated time to record [s]")
     p.add_argument("--out", type=Path, required=True, help="output .mp4 (or .png with --png)")
     p.add_argument("--png", action="store_true", help="write only the last frame, as a PNG")
     p.add_argument("--condition", default="day", choices=list(CONDITIONS), help="dashcam condition")
@@ -153,7 +151,7 @@ def main(argv: list[str] | None = None) -> Path:
     p.add_argument("--seed", type=int, default=0, help="env reset and action seed")
     p.add_argument(
         "--sim-hz",
-        type=float,
+        type=positive,
         default=15.0,
         help="simulation frequency [Hz]: one video frame per simulation step",
     )
@@ -163,18 +161,24 @@ def main(argv: list[str] | None = None) -> Path:
         choices=["idle", "random"],
         help="ego actions: IDLE (the env's own speed and lane keeping) or random",
     )
-    p.add_argument("--width", type=int, default=640, help="dashcam width [px]")
-    p.add_argument("--height", type=int, default=360, help="dashcam height [px]")
+    p.add_argument("--width", type=at_least(16), default=640, help="dashcam width [px]")
+    p.add_argument("--height", type=at_least(16), default=360, help="dashcam height [px]")
     p.add_argument("--scale", type=float, default=1.0, help="scale of the written mosaic")
     args = p.parse_args(argv)
-    if args.seconds <= 0:
-        p.error(f"--seconds must be > 0, got {args.seconds}")
     if not 0.1 <= args.scale <= 4:
         p.error(f"--scale must be in [0.1, 4], got {args.scale}")
 
-    env = gym.make(args.env, render_mode="rgb_array", config={"simulation_frequency": args.sim_hz})
+    try:
+        detector = make_detector(args.detector)
+    except (ValueError, TypeError, FileNotFoundError) as e:
+        raise UsageError(f"--detector {args.detector}: {e}") from None
+    try:
+        env = gym.make(
+            args.env, render_mode="rgb_array", config={"simulation_frequency": args.sim_hz}
+        )
+    except gym.error.Error as e:
+        raise UsageError(f"--env {args.env}: {e}") from None
     renderer = DashcamRenderer(args.width, args.height, condition=args.condition, seed=args.seed)
-    detector = make_detector(args.detector)
     rec = Recorder(env, renderer, detector, args.sim_hz, args.scale)
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
@@ -190,7 +194,7 @@ def main(argv: list[str] | None = None) -> Path:
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             break
-    args.out.parent.mkdir(parents=True, exist_ok=True)
+    make_out_dir(args.out.parent)
     if args.png:
         out = args.out.with_suffix(".png")
         ok, buf = cv2.imencode(".png", rec.frame(), [cv2.IMWRITE_PNG_COMPRESSION, 9])
@@ -217,4 +221,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))

@@ -25,7 +25,6 @@
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
@@ -41,6 +40,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from envcomplex.cli import ArgumentParser, at_least, make_out_dir, positive, run
 from envcomplex.detection.base import Detection
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.seeding import seed_everything
@@ -476,20 +476,20 @@ def evaluate_detectors(
 
 def main(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--train-episodes", type=int, default=240, help="training episodes (seeds 0..)")
     p.add_argument(
-        "--val-episodes", type=int, default=60, help="held-out episodes (seeds 100000..)"
+        "--train-episodes", type=at_least(1), default=240, help="training episodes (seeds 0..)"
     )
-    p.add_argument("--frames-per-episode", type=int, default=14, help="frames per episode")
-    p.add_argument("--epochs", type=int, default=20, help="training epochs")
-    p.add_argument("--batch", type=int, default=16, help="batch size")
-    p.add_argument("--lr", type=float, default=2e-3, help="peak AdamW learning rate")
+    p.add_argument(
+        "--val-episodes", type=at_least(1), default=60, help="held-out episodes (seeds 100000..)"
+    )
+    p.add_argument("--frames-per-episode", type=at_least(1), default=14, help="frames per episode")
+    p.add_argument("--epochs", type=at_least(1), default=20, help="training epochs")
+    p.add_argument("--batch", type=at_least(1), default=16, help="batch size")
+    p.add_argument("--lr", type=positive, default=2e-3, help="peak AdamW learning rate")
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--threads", type=at_least(1), default=1, help="torch threads")
     p.add_argument(
         "--input-height",
         type=int,
@@ -542,7 +542,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     p.add_argument(
         "--eval-min-height",
-        type=float,
+        type=at_least(0.0, float),
         default=10.0,
         help="ground-truth boxes and detections lower than this [px at 640x360] are "
         "don't-care in map50_*",
@@ -551,12 +551,13 @@ def main(argv: list[str] | None = None) -> dict:
     obstacles = (args.obstacle_share, *args.obstacles)
     try:  # before any frame is drawn
         check_obstacles(obstacles)
+        config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
     except ValueError as e:
         p.error(str(e))
+    if args.init is not None and not args.init.is_file():
+        p.error(f"--init {args.init}: no such file")
     torch.set_num_threads(args.threads)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
+    out = make_out_dir(args.out)
     sizes = [tuple(size) for size in args.frame_sizes]
     train = make_frames(
         range(args.train_episodes),
@@ -708,4 +709,4 @@ def _to_bytes(obj: object) -> bytes:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))

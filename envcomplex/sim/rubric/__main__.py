@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
+from envcomplex.cli import run
 from envcomplex.sim.rubric.calibrate import main
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run(main))

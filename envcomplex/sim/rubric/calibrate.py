@@ -12,6 +12,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from envcomplex.cli import ArgumentParser, UsageError, at_least
 from envcomplex.sim.rubric import calibrate_thresholds, score_to_level
 
 
@@ -58,19 +59,21 @@ def simulate_window_scores(
 
 
 def main(argv: list[str] | None = None) -> None:
-    import argparse
 
     from tqdm import tqdm
 
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m envcomplex.sim.rubric",
         description="Calibrate the rubric's thresholds to Table II on simulated windows.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--windows", type=int, default=1500, help="4 s windows to simulate")
+    p.add_argument("--windows", type=at_least(20), default=1500, help="4 s windows to simulate")
     p.add_argument("--seed", type=int, default=0, help="first scenario seed")
     p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
     args = p.parse_args(argv)
+    import highway_env  # noqa: F401  (registers the ids)
+
+    if args.env not in gym.registry:
+        raise UsageError(f"--env {args.env!r} is not a registered gymnasium id")
     with tqdm(total=1, desc="simulating", bar_format="{desc}: {elapsed}") as bar:
         scores = simulate_window_scores(args.windows, args.seed, args.env)
         bar.update()
