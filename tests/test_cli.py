@@ -123,6 +123,15 @@ def test_every_command_answers_bad_input_with_one_error_line(tmp_path: Path, cap
         assert not any("Traceback" in line for line in err), where
 
 
+def test_every_command_has_help(tmp_path: Path, capsys) -> None:
+    for module, entry, *_ in _cases(tmp_path):
+        main = getattr(importlib.import_module(module), entry)
+        argv = ["check", "--help"] if module == "envcomplex.labels.cli" else ["--help"]
+        assert _status(main, argv) == 0, module
+        shown = capsys.readouterr().out
+        assert shown.startswith("usage: ") and "--" in shown and "(default: " in shown, module
+
+
 def test_the_cases_cover_every_command_in_the_readme(tmp_path: Path) -> None:
     readme = (ROOT / "README.md").read_text()
     table = readme[readme.index("## Commands") : readme.index("## Headline figures")]
