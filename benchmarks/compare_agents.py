@@ -62,13 +62,19 @@ class Args:
         metadata={"help": "variants to train (baseline, complexity, oracle, noise)", "nargs": "+"},
     )
     seeds: int | None = field(
-        default=None, metadata={"help": "training seeds per variant", "type": int}
+        default=None,
+        metadata={"help": "training seeds per variant (unset: the preset's)", "type": int},
     )
     timesteps: int | None = field(
-        default=None, metadata={"help": "environment steps per run", "type": int}
+        default=None,
+        metadata={"help": "environment steps per run (unset: the preset's)", "type": int},
     )
     eval_episodes: int | None = field(
-        default=None, metadata={"help": "held-out evaluation episodes per run", "type": int}
+        default=None,
+        metadata={
+            "help": "held-out evaluation episodes per run (unset: the preset's)",
+            "type": int,
+        },
     )
     algo: str = field(default="dqn", metadata={"help": "dqn or ppo"})
     detector: str = field(

@@ -24,15 +24,25 @@ class UsageError(ValueError):
     """Bad input to a command: a value on its command line, a file or folder it was given."""
 
 
+class _DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults in ``--help``, leaving out the empty ones (None, False, ())."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, (), []):
+            return action.help
+        return super()._get_help_string(action)
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are one ``error: ...`` line and exit 2.
 
-    ``--help`` shows each option's default unless another ``formatter_class`` is given.
+    ``--help`` shows each option's default that is not empty, unless another
+    ``formatter_class`` is given.
     Subcommands made with ``add_subparsers`` are of this class too.
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", _DefaultsHelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:

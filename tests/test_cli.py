@@ -40,7 +40,11 @@ def test_parser_errors_are_one_line_with_status_2(capsys) -> None:
         assert exit_info.value.code == 2
         assert capsys.readouterr().err == f"error: {words} (see --help)\n"
     assert p.parse_args(["--rounds", "2", "--seconds", "0.5"]).rounds == 2
-    assert "(default: 3)" in p.format_help()  # --help shows the defaults
+    p.add_argument("--out", default=None, help="folder (unset: a new one)")
+    shown = p.format_help()
+    assert (
+        "(default: 3)" in shown and "(default: None)" not in shown
+    )  # only defaults that say something
 
 
 def test_run_turns_a_usage_error_into_one_line(capsys) -> None:
@@ -129,7 +133,7 @@ def test_every_command_has_help(tmp_path: Path, capsys) -> None:
         argv = ["check", "--help"] if module == "envcomplex.labels.cli" else ["--help"]
         assert _status(main, argv) == 0, module
         shown = capsys.readouterr().out
-        assert shown.startswith("usage: ") and "--" in shown and "(default: " in shown, module
+        assert shown.startswith("usage: ") and "-h, --help" in shown, module
 
 
 def test_the_cases_cover_every_command_in_the_readme(tmp_path: Path) -> None:
