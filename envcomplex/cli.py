@@ -49,16 +49,20 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see --help)\n")
 
 
+def _number(text: str, kind: type) -> Any:
+    try:
+        return kind(text)
+    except ValueError:
+        wanted = "an integer" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"not {wanted}: {text!r}") from None
+
+
 def at_least(minimum: float, kind: type = int) -> Callable[[str], Any]:
     """An argparse ``type`` for a number of ``kind`` no less than ``minimum``: ``--rounds 0``
     with ``type=at_least(1)`` is ``error: argument --rounds: must be >= 1, got 0``."""
 
     def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError:
-            wanted = "an integer" if kind is int else "a number"
-            raise argparse.ArgumentTypeError(f"not {wanted}: {text!r}") from None
+        value = _number(text, kind)
         if not value >= minimum:  # also NaN
             raise argparse.ArgumentTypeError(f"must be >= {minimum:g}, got {text}")
         return value
@@ -69,10 +73,7 @@ def at_least(minimum: float, kind: type = int) -> Callable[[str], Any]:
 
 def positive(text: str) -> float:
     """An argparse ``type`` for a float above zero (a duration, a size, a rate)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    value = _number(text, float)
     if not value > 0:  # also NaN
         raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
     return value

@@ -35,7 +35,6 @@ import json
 import logging
 import math
 import os
-import sys
 import tempfile
 import time
 from collections.abc import Mapping
@@ -46,7 +45,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from envcomplex.cli import ArgumentParser, UsageError, make_out_dir
+from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
 from envcomplex.config import reject_unknown_keys
 from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
@@ -476,12 +475,11 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     if args.videos < 1 or args.workers < 1:
-        print("error: --videos and --workers must be >= 1", file=sys.stderr)
-        return 2
+        raise UsageError("--videos and --workers must be >= 1")
     try:
         backend = Backend(args.backend, args.workers, 1, args.ray_address)
         config = DatasetConfig(
@@ -496,39 +494,29 @@ def main(argv: list[str] | None = None) -> int:
             split=args.split,
         )
     except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
     unknown = [e for e in config.envs if e not in gym.registry]
     if unknown:
-        print(f"error: unknown highway-env id(s) in --envs: {', '.join(unknown)}", file=sys.stderr)
-        return 2
+        raise UsageError(f"unknown highway-env id(s) in --envs: {', '.join(unknown)}")
     out: Path = args.out
     settings_path = out / "dataset.json"
     if settings_path.is_file():
         try:
             old = DatasetConfig.from_dict(json.loads(settings_path.read_text())["config"])
         except (ValueError, TypeError, KeyError) as e:
-            print(f"error: {settings_path} is unreadable: {e}", file=sys.stderr)
-            return 2
+            raise UsageError(f"{settings_path} is unreadable: {e}") from None
         if old != config:
             changed = [
                 f.name for f in fields(config) if getattr(old, f.name) != getattr(config, f.name)
             ]
-            print(
-                f"error: {out} was made with other settings ({', '.join(changed)}); "
-                "use another --out",
-                file=sys.stderr,
+            raise UsageError(
+                f"{out} was made with other settings ({', '.join(changed)}); use another --out"
             )
-            return 2
-    try:
-        for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
-            make_out_dir(sub)
-    except UsageError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
+        make_out_dir(sub)
     atomic_write_json(settings_path, {"config": asdict(config), "videos": args.videos})
 
     done = {r["index"] for r in read_records(out, config, args.videos)}
@@ -574,6 +562,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"wrote {out}")
     return 0 if records else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envcomplex.sim.make_dataset``; returns the exit status (bad input: one
+    ``error:`` line and 2)."""
+    return run(_main, argv)
 
 
 __all__ = [
