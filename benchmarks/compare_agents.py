@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
+from envcomplex.cli import ArgumentParser, UsageError, check_env_id, make_out_dir, run
 from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.parallel import Backend, run_tasks
 
@@ -199,17 +199,9 @@ def _text(value: Any) -> str:
 
 
 def _check_env_id(env_id: str) -> None:
-    import gymnasium as gym
-    import highway_env  # noqa: F401  (registers highway-env's ids)
+    import envs  # noqa: F401  (registers ours, for the error to list them)
 
-    import envs  # noqa: F401  (registers ours)
-
-    if env_id not in gym.registry:
-        ours = sorted(k for k in gym.registry if k.startswith("Complexity"))
-        raise ValueError(
-            f"--env {env_id!r} is not a registered gymnasium id; ours: {ours or 'none yet'}, "
-            "highway-env's: highway-fast-v0, merge-v0, roundabout-v0, ..."
-        )
+    check_env_id(env_id)
 
 
 def _check_env_options(

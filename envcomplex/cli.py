@@ -6,8 +6,9 @@ and exits with status 2; it never prints a traceback. These make it so:
 - :class:`ArgumentParser`, argparse's parser whose mistakes (an unknown option, a value of
   the wrong type, a missing argument) are that one line, and whose ``--help`` shows defaults;
 - :func:`at_least` and :func:`positive`, argparse types that refuse a number out of range;
-- :class:`UsageError`, raised by a command's own checks on its input, and
-  :func:`make_out_dir`, which raises one for an output folder that cannot be made;
+- :class:`UsageError`, raised by a command's own checks on its input;
+  :func:`make_out_dir` and :func:`check_env_id` raise one for an output folder that cannot
+  be made and for an env id gymnasium does not know;
 - :func:`run`, which runs a command's ``main`` and turns a :class:`UsageError` into the line.
 """
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -79,7 +80,7 @@ def positive(text: str) -> float:
     return value
 
 
-def run(main: Callable[[list[str] | None], Any], argv: list[str] | None = None) -> int:
+def run(main: Callable[[Any], Any], argv: Sequence[str] | None = None) -> int:
     """Run a command's ``main(argv)``: the status it returns where that is an int (anything
     else is success, 0), or 2 after one ``error:`` line for a :class:`UsageError`."""
     try:
@@ -100,4 +101,28 @@ def make_out_dir(path: Path, option: str = "--out") -> Path:
     return path
 
 
-__all__ = ["ArgumentParser", "UsageError", "at_least", "make_out_dir", "positive", "run"]
+def check_env_id(env_id: str, option: str = "--env") -> None:
+    """A :class:`UsageError` naming ``option`` where ``env_id`` is not a registered gymnasium
+    id. highway-env's ids are registered here; ours (``ComplexityHighway-v0``, ...) are
+    listed where the caller imported ``envs``."""
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers highway-env's ids)
+
+    if env_id not in gym.registry:
+        ours = sorted(k for k in gym.registry if k.startswith("Complexity"))
+        raise UsageError(
+            f"{option} {env_id!r} is not a registered gymnasium id; "
+            + (f"ours: {', '.join(ours)}; " if ours else "")
+            + "highway-env's: highway-fast-v0, merge-v0, roundabout-v0, ..."
+        )
+
+
+__all__ = [
+    "ArgumentParser",
+    "UsageError",
+    "at_least",
+    "check_env_id",
+    "make_out_dir",
+    "positive",
+    "run",
+]

@@ -37,7 +37,7 @@ import numpy as np
 
 from envcomplex.annotate import plot_timeline, write_annotated_video
 from envcomplex.classifier import SIMULATOR_WARNING, Classifier, fallback_dynamics
-from envcomplex.cli import ArgumentParser, make_out_dir
+from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
 from envcomplex.data.bdd import (
     BDDFormatError,
     BDDInfo,
@@ -424,7 +424,7 @@ def _jobs(args: argparse.Namespace) -> list[tuple[Path, Path | None]]:
     return [(v, None) for v in args.videos]
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None) -> int:
     from tqdm import tqdm
 
     from envcomplex.prepare import parse_detector_args
@@ -441,10 +441,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(detector, SceneDetector):
             raise ValueError(f"detector {args.detector!r} reads a simulator, not video pixels")
         classifier = Classifier.load(args.classifier)
-        make_out_dir(args.out)  # a UsageError, which is a ValueError
+        make_out_dir(args.out)
     except (ValueError, TypeError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
     detector_words = getattr(detector, "description", args.detector)
     print(f"detector: {detector_words}")
     print(f"classifier: {classifier.describe()}")
@@ -515,6 +514,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if failed == len(jobs):
         return 2
     return 1 if failed else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m envcomplex.predict``: 0 when every video is done, 1 when some failed
+    (each listed in predict.json with its reason), 2 when all failed or after one
+    ``error:`` line for bad input."""
+    return run(_main, argv)
 
 
 __all__ = [

@@ -41,7 +41,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from envcomplex.cli import ArgumentParser
+from envcomplex.cli import ArgumentParser, UsageError, at_least, run
 from envcomplex.data.bdd import (
     BDDFormatError,
     BDDVideo,
@@ -363,7 +363,7 @@ def _parser() -> argparse.ArgumentParser:
         "darknet: cfg=, weights=, names=; labels: "
         "boxes_dir=, default BDD_ROOT/boxes)",
     )
-    p.add_argument("--workers", type=int, default=1, help="processes working on videos")
+    p.add_argument("--workers", type=at_least(1), default=1, help="processes working on videos")
     p.add_argument("--split", action="append", help="only this split (repeatable); default all")
     p.add_argument("--rate-hz", type=float, default=10.0, help="dynamics rate [Hz]")
     p.add_argument(
@@ -383,12 +383,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    if args.workers < 1:
-        print("error: --workers must be >= 1", file=sys.stderr)
-        return 2
     try:
         detector_args = parse_detector_args(args.detector_arg)
         if args.detector == "labels" and "boxes_dir" not in dict(detector_args):
@@ -401,11 +398,9 @@ def main(argv: list[str] | None = None) -> int:
         labels = read_labels(args.labels, {v.name for v in everything})
         videos = [v for v in everything if args.split is None or v.split in args.split]
     except (ValueError, TypeError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
     if not videos:
-        print(f"error: no videos under {args.bdd_root / 'videos'}", file=sys.stderr)
-        return 1
+        raise UsageError(f"--bdd-root {args.bdd_root}: no videos under videos/")
     attrs = {
         "detector": settings.detector,
         "detector_args": dict(settings.detector_args),
@@ -418,16 +413,13 @@ def main(argv: list[str] | None = None) -> int:
         old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else {}
         writer = SampleWriter(args.out, settings.spec)
     except SampleStoreError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
     for key in ("detector", "detector_args"):
         if key in old and old[key] != attrs[key]:
-            print(
-                f"error: {args.out} was made with {key} {old[key]!r}, not {attrs[key]!r}; "
-                "use another --out",
-                file=sys.stderr,
+            raise UsageError(
+                f"{args.out} was made with {key} {old[key]!r}, not {attrs[key]!r}; "
+                "use another --out"
             )
-            return 2
     writer.set_attrs(
         **attrs,
         command=shlex.join([sys.executable, "-m", "envcomplex.prepare", *(argv or sys.argv[1:])]),
@@ -505,6 +497,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"wrote {args.out} (skipped.csv lists what did not become a sample)")
     return 0 if total else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envcomplex.prepare``: 0 when the store holds samples, 1 when it holds
+    none, 2 after one ``error:`` line for bad input."""
+    return run(_main, argv)
 
 
 __all__ = [

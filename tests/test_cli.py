@@ -11,7 +11,15 @@ from pathlib import Path
 
 import pytest
 
-from envcomplex.cli import ArgumentParser, UsageError, at_least, make_out_dir, positive, run
+from envcomplex.cli import (
+    ArgumentParser,
+    UsageError,
+    at_least,
+    check_env_id,
+    make_out_dir,
+    positive,
+    run,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -68,6 +76,16 @@ def test_make_out_dir(tmp_path: Path) -> None:
         make_out_dir(tmp_path / "file" / "sub", "--store")
 
 
+def test_check_env_id() -> None:
+    check_env_id("highway-fast-v0")  # highway-env's ids need no import by the caller
+    with pytest.raises(
+        UsageError,
+        match=r"^--envs 'Nowhere-v0' is not a registered gym.*"
+        r"highway-fast-v0",
+    ):
+        check_env_id("Nowhere-v0", "--envs")
+
+
 def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
     """(module, its entry point, bad argv, words the error must hold), one or more per
     command of README's table. ``M``: a path that does not exist; ``B``: one under a file."""
@@ -81,6 +99,7 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("envcomplex.labels.cli", "template --bdd-root M --out B", "no 'videos' folder"),
         ("envcomplex.labels.cli", "serve --videos M --out B", "not a folder"),
         ("envcomplex.prepare", "--bdd-root M --labels M --detector oracle --out B", "videos"),
+        ("envcomplex.prepare", "--bdd-root M --labels M --out M --workers 0", "--workers"),
         ("envcomplex.train", "--data M --out B", "manifest.json"),
         ("envcomplex.train", "--data M --out B --threads 0", "--threads"),
         ("envcomplex.evaluate", "--data M --folds 1", "--folds"),
@@ -90,7 +109,9 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("envcomplex.sim.record", "--seconds 0 --out M.mp4", "--seconds"),
         ("envcomplex.sim.make_dataset", "--videos 0 --out M", "--videos"),
         ("envcomplex.sim.make_dataset", "--videos 1 --out B", "--out"),
+        ("envcomplex.sim.make_dataset", "--envs nope-v0 --videos 1 --out M", "--envs 'nope-v0'"),
         ("envcomplex.sim.rubric.calibrate", "--windows 5", "--windows"),
+        ("envcomplex.sim.rubric.calibrate", "--env nope-v0", "--env 'nope-v0'"),
         ("envcomplex.sim.train_detector", "--out B --epochs 0", "--epochs"),
         ("benchmarks.heatmap_speed", "--boxes -1", "--boxes"),
         ("benchmarks.env_overhead", "--rounds 0", "--rounds"),

@@ -45,7 +45,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
+from envcomplex.cli import ArgumentParser, UsageError, check_env_id, make_out_dir, run
 from envcomplex.config import reject_unknown_keys
 from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
@@ -495,12 +495,8 @@ def _main(argv: list[str] | None) -> int:
         )
     except ValueError as e:
         raise UsageError(str(e)) from None
-    import gymnasium as gym
-    import highway_env  # noqa: F401  (registers the ids)
-
-    unknown = [e for e in config.envs if e not in gym.registry]
-    if unknown:
-        raise UsageError(f"unknown highway-env id(s) in --envs: {', '.join(unknown)}")
+    for env_id in config.envs:
+        check_env_id(env_id, "--envs")
     out: Path = args.out
     settings_path = out / "dataset.json"
     if settings_path.is_file():

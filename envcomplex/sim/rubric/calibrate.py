@@ -12,7 +12,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from envcomplex.cli import ArgumentParser, UsageError, at_least
+from envcomplex.cli import ArgumentParser, at_least, check_env_id
 from envcomplex.sim.rubric import calibrate_thresholds, score_to_level
 
 
@@ -70,10 +70,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0, help="first scenario seed")
     p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
     args = p.parse_args(argv)
-    import highway_env  # noqa: F401  (registers the ids)
-
-    if args.env not in gym.registry:
-        raise UsageError(f"--env {args.env!r} is not a registered gymnasium id")
+    check_env_id(args.env)
     with tqdm(total=1, desc="simulating", bar_format="{desc}: {elapsed}") as bar:
         scores = simulate_window_scores(args.windows, args.seed, args.env)
         bar.update()
