@@ -286,7 +286,7 @@ def test_the_committed_study_runs_resume_with_the_study_commands() -> None:
             checked[folder] += 1
     # the whole study (15 runs at the default setting, 20 with 2) and, under the
     # speed-from-zero reward, its 15 at the default setting and those finished of its 20 with 2
-    want = {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 15, "speed-from-zero-2": 18}
+    want = {"vehicles-5": 15, "vehicles-2": 20, "speed-from-zero": 15, "speed-from-zero-2": 20}
     assert checked == want
 
 
