@@ -147,7 +147,7 @@ def plot_study(study: dict[str, Any], path: Path) -> Path:
                         color=colour,
                         label=None if last_named else "hollow: last policy",
                     )
-            ax.set_xticks(x, [s["setting"] for s in settings])
+            ax.set_xticks(x, [s["setting"].replace(", ", ",\n") for s in settings])
             ax.set_xlim(-0.5, len(settings) - 0.5)
             if row == 1:
                 ax.axhline(0.0, color="0.4", lw=0.8)
