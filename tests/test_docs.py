@@ -258,7 +258,7 @@ def selection_sentence(study: dict) -> str:
 
 
 STUDY = DOCS / "study" / "study.json"  # the study's settings, gathered by agent_study
-STUDY_SPEED = DOCS / "study" / "speed-from-zero" / "study.json"  # under speed-from-zero
+STUDY_SPEED = DOCS / "study" / "speed-from-zero" / "study.json"  # both settings, speed-from-zero
 
 HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
@@ -286,6 +286,11 @@ PAGE_TABLES = {
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
     "agent study under speed-from-zero": (DOCS / "agents.md", STUDY_SPEED, agent_study.table_rows),
+    "agent study under speed-from-zero against noise": (
+        DOCS / "agents.md",
+        STUDY_SPEED,
+        agent_study.control_rows,
+    ),
     "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
     "full comparison differences": (
         DOCS / "agents.md",
