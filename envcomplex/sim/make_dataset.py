@@ -45,7 +45,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-from envcomplex.cli import ArgumentParser, UsageError, check_env_id, make_out_dir, run
+from envcomplex.cli import (
+    ArgumentParser,
+    UsageError,
+    at_least,
+    check_env_id,
+    make_out_dir,
+    run,
+)
 from envcomplex.config import reject_unknown_keys
 from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
@@ -447,7 +454,7 @@ def _parser() -> argparse.ArgumentParser:
         "(videos, info, boxes) with rubric labels.",
     )
     d = DatasetConfig()
-    p.add_argument("--videos", type=int, required=True, help="videos 0..N-1 to have in DIR")
+    p.add_argument("--videos", type=at_least(1), required=True, help="videos 0..N-1 to have in DIR")
     p.add_argument("--out", type=Path, required=True, help="the dataset folder (made or resumed)")
     p.add_argument("--seconds", type=float, default=d.seconds, help="clip length [s]")
     p.add_argument("--fps", type=int, default=d.fps, help="video frame rate [Hz]")
@@ -469,7 +476,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=d.seed, help="video k uses seed SEED + k")
     p.add_argument("--split", default=d.split, help="the BDD split folder to write")
-    p.add_argument("--workers", type=int, default=1, help="processes making videos")
+    p.add_argument("--workers", type=at_least(1), default=1, help="processes making videos")
     add_backend_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -478,8 +485,6 @@ def _parser() -> argparse.ArgumentParser:
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    if args.videos < 1 or args.workers < 1:
-        raise UsageError("--videos and --workers must be >= 1")
     try:
         backend = Backend(args.backend, args.workers, 1, args.ray_address)
         config = DatasetConfig(
