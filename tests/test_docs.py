@@ -363,6 +363,41 @@ def test_readme_and_agents_state_what_keeping_the_best_policy_does():
         assert sentence in _flat(page.read_text(encoding="utf-8")), page.name
 
 
+def _meets_target(s: dict, fastest: float) -> bool:
+    """Issue 22's target for the baseline: a crash rate of at most 0.20 at a mean speed
+    within 10 % of the full preset's."""
+    return s["crash_rate"]["mean"] <= 0.20 + 1e-9 and s["speed"]["mean"] >= 0.9 * fastest
+
+
+def test_readme_names_the_only_baseline_policies_that_meet_the_target():
+    """README says which of the studies' baseline policies, kept or last, meet the target;
+    a rerun that changes which do fails here."""
+    full = _json(DOCS / "compare-full" / "summary.json")["variants"]["baseline"]["speed"]["mean"]
+    meeting = []
+    for path in (STUDY, STUDY_SPEED):
+        for s in _json(path)["settings"]:
+            policies = {
+                "kept": s["variants"]["baseline"],
+                "last": s["selection"]["baseline"]["last"],
+            }
+            meeting += [
+                (path, s["setting"], k, p) for k, p in policies.items() if _meets_target(p, full)
+            ]
+    assert [m[:3] for m in meeting] == [
+        (STUDY_SPEED, "vehicles observed 5, reward speed-from-zero", "last")
+    ]
+    last = meeting[0][3]
+    kept = _json(STUDY_SPEED)["settings"][0]["variants"]["baseline"]
+    sentence = (
+        f"within 10 % of the full preset's speed ({full:.1f} m/s, crashing in half the "
+        "episodes), is met only under `--reward speed-from-zero` (speed paid from 0 m/s, not "
+        f"from 20), by the default setting's last policies, just: "
+        f"{_interval(last['crash_rate'], '.2f')} at {last['speed']['mean']:.1f} m/s (kept: "
+        f"{kept['crash_rate']['mean']:.2f} at {kept['speed']['mean']:.1f};"
+    )
+    assert _flat(sentence) in _flat(README.read_text(encoding="utf-8"))
+
+
 def test_readme_is_a_first_day_guide():
     text = README.read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 250
