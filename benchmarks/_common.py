@@ -24,9 +24,10 @@ def time_ms(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
     return statistics.median(rounds)
 
 
-def parser(description: str) -> ArgumentParser:
-    """An argument parser with the ``--json PATH`` option every benchmark takes."""
-    p = ArgumentParser(description=description)
+def parser(prog: str, description: str) -> ArgumentParser:
+    """An argument parser with the ``--json PATH`` option every benchmark takes; ``prog`` is
+    the command as a user types it (``python -m benchmarks.NAME``)."""
+    p = ArgumentParser(prog=prog, description=description)
     p.add_argument("--json", type=Path, default=None, help="write the figures to this file")
     return p
 

@@ -65,7 +65,7 @@ def samples_per_s(step, batch: int, number: int, repeat: int, warmup: int = 2) -
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.classifier_speed", __doc__.splitlines()[0])
     p.add_argument("--batch", type=at_least(1), default=64, help="training batch size")
     p.add_argument(
         "--repeat", type=at_least(1), default=7, help="timing rounds (the median is kept)"

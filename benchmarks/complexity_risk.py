@@ -592,7 +592,7 @@ def _print_table(name: str, table: Mapping[str, Any]) -> None:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from agents.evaluation import EVAL_SEED_OFFSET, eval_seeds
 
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.complexity_risk", __doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=200, help="held-out episodes per policy")
     p.add_argument("--seed", type=int, default=EVAL_SEED_OFFSET, help="first scenario seed")
     p.add_argument("--horizons", type=float, nargs="+", default=[2.0, 4.0], help="horizons [s]")

@@ -93,7 +93,7 @@ def plot(stats: dict[str, dict], path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.domain_gap", __doc__.splitlines()[0])
     p.add_argument("--sim", type=Path, required=True, help="a make_dataset folder (held out)")
     p.add_argument("--sim-videos", type=at_least(1), default=10, help="how many of its videos")
     p.add_argument(

@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> dict:
     import envs  # noqa: F401
     from envcomplex.sim.scenario import ScenarioRandomization
 
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.env_overhead", __doc__.splitlines()[0])
     p.add_argument("--steps", type=at_least(1), default=150, help="policy steps timed per variant")
     p.add_argument(
         "--rounds", type=at_least(1), default=3, help="interleaved rounds (median is kept)"

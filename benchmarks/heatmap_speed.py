@@ -43,7 +43,7 @@ def make_frames(n_frames: int, n_boxes: int, seed: int) -> list[tuple[np.ndarray
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.heatmap_speed", __doc__.splitlines()[0])
     p.add_argument("--boxes", type=at_least(1), default=20, help="boxes per frame")
     p.add_argument("--seed", type=int, default=0, help="seed of the random frames")
     args = p.parse_args(argv)

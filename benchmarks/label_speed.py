@@ -121,7 +121,7 @@ def _commit() -> str | None:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.label_speed", __doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=DATA, help="folder of the real dashcam clips")
     p.add_argument(
         "--copies", type=at_least(2), default=10, help="copies of the clip (2 segments each)"

@@ -36,7 +36,10 @@ def run(videos: int, workers: int, out: Path, seconds: float, size: str) -> tupl
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser("Seconds per simulated BDD-format video, with one and two workers.")
+    p = parser(
+        "python -m benchmarks.make_dataset_speed",
+        "Seconds per simulated BDD-format video, with one and two workers.",
+    )
     p.add_argument("--videos", type=at_least(1), default=4, help="videos per run")
     p.add_argument("--seconds", type=positive, default=40.0, help="clip length [s]")
     p.add_argument("--size", default="640x360", help="frame size WxH [px]")

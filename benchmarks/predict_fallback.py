@@ -49,7 +49,7 @@ def rubric_labels(data: Path, store: SampleStore, thresholds: list[float]) -> np
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.predict_fallback", __doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True, help="the held-out make_dataset folder")
     p.add_argument("--store", type=Path, required=True, help="its sample store (labels detector)")
     p.add_argument("--classifier", default="complexity-sim", help="classifier name or path")

@@ -46,7 +46,7 @@ def _model_dir(given: Path | None) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.predict_speed", __doc__.splitlines()[0])
     p.add_argument("--video", type=Path, default=DEFAULT_VIDEO, help="the dashcam clip")
     p.add_argument("--model-dir", type=Path, default=None, help="YOLOv3-tiny's files")
     p.add_argument("--classifier", default="complexity-sim", help="classifier name or path")

@@ -88,7 +88,7 @@ def _timed(video, rows, settings, detector, repeat: int) -> dict[str, float]:
 
 
 def main_benchmark(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.prepare_speed", __doc__.splitlines()[0])
     p.add_argument("--repeat", type=at_least(1), default=3, help="timed runs per figure (median)")
     p.add_argument("--duration-s", type=positive, default=40.0, help="video length [s]")
     p.add_argument("--videos", type=at_least(1), default=4, help="videos for the 2-worker figure")

@@ -63,7 +63,7 @@ def _env_step_ms(seed: int, steps: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    p = parser(__doc__.splitlines()[0])
+    p = parser("python -m benchmarks.sim_perception", __doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0, help="seed of the timing episodes")
     p.add_argument("--states", type=at_least(1), default=30, help="env states the timings run over")
     p.add_argument(

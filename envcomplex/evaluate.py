@@ -275,7 +275,7 @@ def report_markdown(report: dict, per_fold: dict, pooled: dict) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``evaluate`` command's arguments."""
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m envcomplex.evaluate", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True, help="sample store folder")
     p.add_argument("--folds", type=at_least(2), default=5, help="number of folds")
     p.add_argument("--out", type=Path, default=Path("runs/evaluate"), help="output folder")

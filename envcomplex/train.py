@@ -724,7 +724,7 @@ def parse_with_store(
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``train`` command's arguments."""
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m envcomplex.train", description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True, help="sample store folder")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")

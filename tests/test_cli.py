@@ -154,7 +154,8 @@ def test_every_command_has_help(tmp_path: Path, capsys) -> None:
         argv = ["check", "--help"] if module == "envcomplex.labels.cli" else ["--help"]
         assert _status(main, argv) == 0, module
         shown = capsys.readouterr().out
-        assert shown.startswith("usage: ") and "-h, --help" in shown, module
+        command = f"usage: python -m {module.removesuffix('.cli').removesuffix('.calibrate')}"
+        assert shown.startswith(command) and "-h, --help" in shown, (module, shown[:80])
 
 
 def test_the_cases_cover_every_command_in_the_readme(tmp_path: Path) -> None:

@@ -81,7 +81,7 @@ def make_toy_store(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m envcomplex.data.toy", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="store folder to write (or resume)")
     p.add_argument("--videos", type=at_least(1), default=200, help="number of videos (shards)")
     p.add_argument("--clips", type=at_least(1), default=10, help="4 s clips per video")

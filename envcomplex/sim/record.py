@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> Path:
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the ids)
 
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m envcomplex.sim.record", description=__doc__.splitlines()[0])
     p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
     p.add_argument("--seconds", type=positive, default=20.0, help="simulated time to record [s]")
     p.add_argument("--out", type=Path, required=True, help="output .mp4 (or .png with --png)")

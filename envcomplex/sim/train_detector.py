@@ -476,7 +476,9 @@ def evaluate_detectors(
 
 def main(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(
+        prog="python -m envcomplex.sim.train_detector", description=__doc__.splitlines()[0]
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
         "--train-episodes", type=at_least(1), default=240, help="training episodes (seeds 0..)"
