@@ -373,21 +373,15 @@ def test_readme_names_the_only_baseline_policies_that_meet_the_target():
     """README says which of the studies' baseline policies, kept or last, meet the target;
     a rerun that changes which do fails here."""
     full = _json(DOCS / "compare-full" / "summary.json")["variants"]["baseline"]["speed"]["mean"]
-    meeting = []
+    policies = {}  # (setting, "kept" or "last") -> the baseline's figures, both studies
     for path in (STUDY, STUDY_SPEED):
         for s in _json(path)["settings"]:
-            policies = {
-                "kept": s["variants"]["baseline"],
-                "last": s["selection"]["baseline"]["last"],
-            }
-            meeting += [
-                (path, s["setting"], k, p) for k, p in policies.items() if _meets_target(p, full)
-            ]
-    assert [m[:3] for m in meeting] == [
-        (STUDY_SPEED, "vehicles observed 5, reward speed-from-zero", "last")
-    ]
-    last = meeting[0][3]
-    kept = _json(STUDY_SPEED)["settings"][0]["variants"]["baseline"]
+            policies[s["setting"], "kept"] = s["variants"]["baseline"]
+            policies[s["setting"], "last"] = s["selection"]["baseline"]["last"]
+    assert len(policies) == 8  # two rewards x two settings x kept and last
+    meeting = [key for key, p in policies.items() if _meets_target(p, full)]
+    assert meeting == [("vehicles observed 5, reward speed-from-zero", "last")]
+    last, kept = policies[meeting[0]], policies[meeting[0][0], "kept"]
     sentence = (
         f"within 10 % of the full preset's speed ({full:.1f} m/s, crashing in half the "
         "episodes), is met only under `--reward speed-from-zero` (speed paid from 0 m/s, not "
