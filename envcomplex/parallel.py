@@ -114,6 +114,34 @@ def _call(job: tuple[int, Callable, Any, Any]) -> tuple[int, Any, str | None]:
     return index, result, None
 
 
+class _RayChannel:
+    """The progress channel of a Ray task: each ``put`` is sent to the caller's queue without
+    waiting for it. A task blocked in ``ray.get`` (as ``Queue.put`` is) lends its CPUs back to
+    Ray, which starts another task on them: more tasks at once than the CPUs they declare."""
+
+    def __init__(self, queue: Any) -> None:
+        self._queue = queue
+        self._sent: Any = None  # the last put's reference
+
+    def put(self, n: int) -> None:
+        self._sent = self._queue.actor.put_nowait.remote(n)
+
+    def flush(self) -> None:
+        """Wait for the puts to reach the queue (an actor takes one caller's in order)."""
+        if self._sent is not None:
+            import ray
+
+            ray.get(self._sent)
+
+
+def _call_ray(job: tuple[int, Callable, Any, _RayChannel | None]) -> tuple[int, Any, str | None]:
+    """:func:`_call` as a Ray task: its progress is in the queue before its result returns."""
+    done = _call(job)
+    if job[3] is not None:
+        job[3].flush()
+    return done
+
+
 def _drain(channel: Any, progress: Callable[[int], None] | None) -> None:
     if progress is None:
         return
@@ -196,8 +224,9 @@ def _run_ray(fn, tasks, backend, progress) -> Iterator[tuple[Any, Any, str | Non
             from ray.util.queue import Queue
 
             channel = Queue(actor_options={"num_cpus": 0})
-        remote = ray.remote(num_cpus=backend.cpus_per_task, max_retries=0)(_call)
-        pending = {remote.remote((i, fn, t, channel)): i for i, t in enumerate(tasks)}
+        remote = ray.remote(num_cpus=backend.cpus_per_task, max_retries=0)(_call_ray)
+        to_task = None if channel is None else _RayChannel(channel)
+        pending = {remote.remote((i, fn, t, to_task)): i for i, t in enumerate(tasks)}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
             _drain(channel, progress)

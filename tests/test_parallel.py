@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 
 import pytest
 from test_evaluate import SMALL  # the evaluate tests' small network
@@ -61,6 +62,25 @@ def test_progress_of_tasks_reaches_the_caller(name, local_ray) -> None:
     done = run_tasks(_count_to, [3, 4], Backend(name, workers=2), progress=seen.append)
     assert sorted(result for _, result, _ in done) == [3, 4]
     assert sum(seen) == 7
+
+
+def _busy_reporting(seconds: float, channel) -> tuple[float, float]:
+    start = time.time()
+    while time.time() - start < seconds:
+        sum(range(20_000))
+        channel.put(1)
+    return start, time.time()
+
+
+def test_ray_runs_no_more_tasks_at_once_than_their_cpus(local_ray) -> None:
+    """Tasks that report progress all the time keep their CPUs: on 2 CPUs no third starts
+    while two run (a task blocked in ray.get would lend its CPU to another)."""
+    backend = Backend("ray", workers=2)
+    done = run_tasks(_busy_reporting, [1.5] * 4, backend, progress=lambda n: None)
+    spans = [result for _, result, _ in done]
+    for start, _ in spans:  # the tasks running when this one started, itself included
+        running = sum(1 for s, e in spans if s <= start < e - 0.2)
+        assert running <= 2, spans
 
 
 @pytest.mark.parametrize(
