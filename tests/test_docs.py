@@ -392,6 +392,16 @@ def test_readme_names_the_only_baseline_policies_that_meet_the_target():
     assert _flat(sentence) in _flat(README.read_text(encoding="utf-8"))
 
 
+def test_cluster_page_shows_both_backend_overhead_pairs():
+    page = (DOCS / "cluster.md").read_text(encoding="utf-8")
+    for name, pair in (("backend_overhead.json", "first"), ("backend_overhead_2.json", "second")):
+        d = _json(RESULTS / name)
+        local, ray = f"{d['local']['wall_s']:.1f} s", f"{d['ray']['wall_s']:.1f} s"
+        assert _row(f"wall time of the quick preset, {pair} pair", local, ray) in page, name
+        assert _row("Ray over local", "", f"{d['ray_over_local']:.3f} (target <= 1.10)") in page
+        assert d["identical_rows"] and f"`{d['git_commit'][:7]}`" in page, name
+
+
 def test_readme_is_a_first_day_guide():
     text = README.read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 250
