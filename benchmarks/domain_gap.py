@@ -118,8 +118,8 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(2) from None
 
     runs = {
-        "sim (oracle)": [predict_video(v.video_path, oracle, classifier, info=v.info_path) for v in sim],
-        "sim (yolov3-tiny)": [predict_video(v.video_path, yolo, classifier, info=v.info_path) for v in sim],
+        "sim (oracle)": [predict_video(v.video_path, oracle, classifier, dynamics=v.info_path) for v in sim],
+        "sim (yolov3-tiny)": [predict_video(v.video_path, yolo, classifier, dynamics=v.info_path) for v in sim],
         "real (yolov3-tiny)": [predict_video(v, yolo, classifier) for v in args.real],
     }  # fmt: skip
     stats = {name: pooled(preds) for name, preds in runs.items()}

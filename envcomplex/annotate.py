@@ -1,10 +1,12 @@
 """Pictures of a prediction: ``timeline.png`` and ``annotated.mp4`` (:mod:`envcomplex.predict`).
 
 :func:`plot_timeline` draws the level of every segment, its probabilities and the boxes
-per keyframe by Table I group over the video's time. :func:`write_annotated_video` plays
+per keyframe by Table I group over the video's time; a segment out of the classifier's reach
+is hatched grey, with the reason. :func:`write_annotated_video` plays
 the video back (at most 960 px wide) with the latest keyframe's boxes and heat map drawn
-in, the segment's level written at the top, and a timeline bar of all levels at the bottom
-with a cursor at the current frame. The video is MPEG-4 Part 2 (``mp4v``), the one encoder
+in, the segment's level written at the top (with ``OUT OF REACH`` and the first reason
+where it is), and a timeline bar of all levels at the bottom (out-of-reach segments
+crossed) with a cursor at the current frame. The video is MPEG-4 Part 2 (``mp4v``), the one encoder
 OpenCV's wheels carry; VLC, mpv and most players show it, some browsers do not.
 """
 
@@ -46,10 +48,20 @@ def plot_timeline(
                 color=_rgb(LEVEL_BGR[s.level]), edgecolor="black", linewidth=0.5)  # fmt: skip
     mids = [(s.start_s + s.end_s) / 2 for s in segs]
     ax.plot(mids, [s.expected_level for s in segs], "k.-", label="expected level")
+    outside = [s for s in segs if s.out_of_reach]
+    for n, s in enumerate(outside):
+        ax.axvspan(s.start_s, s.end_s, facecolor=(0.5, 0.5, 0.5, 0.15), hatch="//",
+                   edgecolor=(0.4, 0.4, 0.4), linewidth=0,
+                   label="out of the classifier's reach" if n == 0 else None)  # fmt: skip
     ax.set_ylim(-0.6, 4.6)
     ax.set_yticks(range(5))
     ax.set_ylabel("level")
     ax.legend(loc="upper right", fontsize=8)
+    if outside:
+        reasons = sorted({r.split(":")[0].split(" >")[0] for s in outside for r in s.out_of_reach})
+        ax.text(0.01, 0.97, f"{len(outside)} of {len(segs)} segments out of reach: "
+                + "; ".join(reasons), transform=ax.transAxes, fontsize=7, va="top",
+                color=(0.3, 0.3, 0.3))  # fmt: skip
     title = f"{Path(prediction.video).name}: predicted complexity per segment"
     if simulator:
         title += "\n(classifier trained in the simulator: not a real-world judgement)"
@@ -93,6 +105,9 @@ def _timeline_bar(prediction: VideoPrediction, width: int) -> np.ndarray:
         cv2.rectangle(bar, (x1, 4), (max(x2 - 1, x1), _BAR_H - 5), LEVEL_BGR[s.level], -1)
         cv2.putText(bar, str(s.level), (x1 + 3, _BAR_H - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
                     (0, 0, 0), 1, cv2.LINE_AA)  # fmt: skip
+        if s.out_of_reach:  # crossed: the level is not to be read
+            cv2.line(bar, (x1, 4), (max(x2 - 1, x1), _BAR_H - 5), (90, 90, 90), 2)
+            cv2.line(bar, (x1, _BAR_H - 5), (max(x2 - 1, x1), 4), (90, 90, 90), 2)
     return bar
 
 
@@ -145,6 +160,10 @@ def write_annotated_video(
                 text = f"{t:5.1f} s  level {s.level}  (expected {s.expected_level:.2f})"
                 cv2.rectangle(small, (0, 0), (w, 26), (0, 0, 0), -1)
                 cv2.putText(small, text, (8, 18), font, 0.55, LEVEL_BGR[s.level], 1, cv2.LINE_AA)
+                if s.out_of_reach:
+                    cv2.rectangle(small, (0, 26), (w, 46), (60, 60, 60), -1)
+                    note = f"OUT OF REACH: {s.out_of_reach[0]}"[: max(w // 8, 20)]
+                    cv2.putText(small, note, (8, 41), font, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
             if simulator:
                 cv2.putText(small, "simulator-trained classifier: not a real-world judgement",
                             (8, h - 8), font, 0.45, (255, 255, 255), 1, cv2.LINE_AA)  # fmt: skip

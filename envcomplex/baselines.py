@@ -5,7 +5,8 @@ Features of a clip (:data:`FEATURE_NAMES`): mean detections per keyframe, total 
 over keyframes and pixels), mean and std of the speed, max |a_y| and max |yaw rate|. The
 detections per keyframe come from ``meta["n_boxes"]``, which the data pipelines write; a
 sample without it gets an estimate, the number of connected regions of non-zero heat per
-keyframe (an undercount where boxes overlap), and :func:`clip_features` says how many.
+keyframe (an undercount where boxes overlap), and :func:`clip_features` says how many. A
+sample without dynamics gets the mean dynamics features of the samples that have them.
 """
 
 from __future__ import annotations
@@ -62,6 +63,10 @@ def clip_features(
         out[start : start + len(part), 3] = speed.std(1)
         out[start : start + len(part), 4] = np.abs(dyn[:, :, 2]).max(1)
         out[start : start + len(part), 5] = np.abs(dyn[:, :, 3]).max(1)
+    missing = ~store.has_dynamics[indices]
+    if missing.any():  # as the network's fallback: a typical drive of those that have them
+        real = out[~missing, 2:]
+        out[missing, 2:] = real.mean(0) if len(real) else 0.0
     return ClipFeatures(out, estimated)
 
 

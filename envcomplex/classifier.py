@@ -3,8 +3,10 @@
 ``Classifier.load("complexity-sim")`` (or a ``.safetensors`` path) loads the network, its
 numpy copy for batch-1 inference (:class:`~envcomplex.inference.NumpyComplexityNet`) and
 its saved JSON, which says what it was trained on (``"trained_on": "simulator"`` for the
-shipped weights: :data:`SIMULATOR_WARNING` is then shown with its levels).
-:func:`fallback_dynamics` stands in for a video without GPS/IMU.
+shipped weights: :data:`SIMULATOR_WARNING` is then shown with its levels; ``train`` writes
+the store, segments, videos, labels file and base weights of one's own) and, where it was
+measured, its :class:`~envcomplex.reach.Reach`. :func:`fallback_dynamics` stands in for a
+video without GPS/IMU, in ``predict`` and in training alike.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ import numpy as np
 
 from envcomplex.data.labels import SEGMENT_S
 from envcomplex.inference import NumpyComplexityNet
-from envcomplex.model import ComplexityNet, pretrained_path
+from envcomplex.model import ComplexityNet, fallback_dynamics, pretrained_path
+from envcomplex.reach import REACH_KEY, Reach
 
 SIMULATOR_WARNING = (
     "this classifier was trained in the simulator (highway-env drives labelled by a rubric), "
@@ -49,16 +52,37 @@ class Classifier:
         return self.trained_on == "simulator"
 
     @property
+    def reach(self) -> Reach | None:
+        """The training segments' :class:`~envcomplex.reach.Reach`, or None where the
+        weights carry none (then nothing is flagged as out of reach)."""
+        data = self.meta.get(REACH_KEY)
+        return None if data is None else Reach.from_json(data, f"{self.name} ({REACH_KEY})")
+
+    @property
     def rate_hz(self) -> float:
         return self.model.config.dynamics_steps / SEGMENT_S
 
     @classmethod
     def load(cls, name_or_path: str | os.PathLike[str]) -> Classifier:
-        """A shipped name (``complexity-sim``) or a ``.safetensors`` path (JSON beside it)."""
+        """A shipped name (``complexity-sim``) or a ``.safetensors`` path (JSON beside it).
+
+        Raises:
+            FileNotFoundError: no such weights; ValueError: unreadable ones, or a malformed
+                reach entry in their JSON.
+        """
         text = str(name_or_path)
         model = ComplexityNet.from_pretrained(text)
         meta = json.loads(pretrained_path(text).with_suffix(".json").read_text())
-        return cls(model, text, meta)
+        classifier = cls(model, text, meta)
+        _ = classifier.reach  # a malformed entry fails here, not in the middle of a video
+        return classifier
+
+    @property
+    def weights_sha256(self) -> str:
+        """The SHA-256 of the weights file: what ``predict`` records of the classifier."""
+        from envcomplex.jobs import file_sha256
+
+        return file_sha256(pretrained_path(self.name))
 
     def describe(self) -> str:
         return f"{self.name} (trained on: {self.trained_on})"
@@ -66,24 +90,15 @@ class Classifier:
     def probabilities(self, heatmaps: np.ndarray, dynamics: np.ndarray) -> np.ndarray:
         """``(5,)`` level probabilities of one segment: raw heat maps ``(12, H, W)`` and
         dynamics ``(T, 4)`` (what ``ComplexityNet.predict`` gives, in numpy)."""
+        return self.assess(heatmaps, dynamics)[0]
+
+    def assess(self, heatmaps: np.ndarray, dynamics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`probabilities` ``(5,)`` and the head's hidden features ``(D,)`` of one
+        segment (what :meth:`Reach.check <envcomplex.reach.Reach.check>` measures)."""
         net = self.network
         tokens = None if self.model.camera is None else net.frame_tokens(heatmaps)[None]
-        return net.classify(tokens, dynamics[None])[0].astype(np.float64)
-
-
-def fallback_dynamics(model: ComplexityNet, speed_mps: float | None = None) -> np.ndarray:
-    """``(T, 4)`` dynamics for a video without an info file: every channel at the training
-    mean the classifier stores (a typical drive of its data), the speed set to ``speed_mps``
-    when given."""
-    c = model.config
-    if model.dynamics is not None:
-        mean = model.dynamics.normalize.mean.detach().numpy().astype(np.float32)
-    else:
-        mean = np.zeros(c.dynamics_channels, np.float32)
-    row = mean.copy()
-    if speed_mps is not None:
-        row[1] = speed_mps  # [a_x, v, a_y, yaw_rate]
-    return np.repeat(row[None], c.dynamics_steps, axis=0)
+        features = net.features(tokens, np.asarray(dynamics, np.float32)[None])
+        return net.probabilities(features)[0].astype(np.float64), features[0]
 
 
 __all__ = ["SIMULATOR_WARNING", "Classifier", "fallback_dynamics"]

@@ -221,6 +221,7 @@ def evaluate(
         "samples": len(store),
         "videos": len(set(store.groups.tolist())),
         "class_counts": np.bincount(store.labels, minlength=n_classes).tolist(),
+        "dynamics_sources": store.dynamics_counts(),
         "folds": args.folds,
         "model_config": model_config.to_dict(),
         "train_config": asdict(tc),
@@ -252,6 +253,8 @@ def report_markdown(report: dict, per_fold: dict, pooled: dict) -> str:
         "",
         f"Store `{report['store']}`: {report['samples']} samples from {report['videos']} "
         f"videos, classes {report['class_counts']}; {report['folds']} folds grouped by video.",
+        f"Dynamics sources: {report['dynamics_sources']} (`none`: the video had none; those "
+        "samples get the training mean, as `predict` gives them).",
         f"Box counts estimated from heat maps for {report['box_counts_estimated_from_heat']} "
         "samples (the rest from `meta['n_boxes']`).",
         "",
@@ -314,6 +317,7 @@ def main(argv: list[str] | None = None) -> dict:
     except SampleStoreError as e:
         p.error(str(e))
     make_out_dir(args.out)
+    print(f"dynamics: {store.describe_dynamics()}")
     report = evaluate(store, args, args.out)
     if report["box_counts_estimated_from_heat"]:
         print(

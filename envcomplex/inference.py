@@ -224,19 +224,31 @@ class NumpyComplexityNet:
             x = conv(x) if j == len(convs) - 1 else _gelu(conv(x))
         return temporal(x)
 
-    def classify(self, tokens: np.ndarray | None, dynamics: np.ndarray) -> np.ndarray:
-        """Class probabilities ``(..., 5)`` of the cached frame tokens ``(..., 12, C)`` (None
-        without a camera branch) and the raw dynamics window ``(..., T, 4)``."""
+    def features(self, tokens: np.ndarray | None, dynamics: np.ndarray) -> np.ndarray:
+        """The head's hidden layer ``(..., branch_dim)``, what the last linear layer turns
+        into logits, of the frame tokens ``(..., 12, C)`` (None without a camera branch) and
+        the raw dynamics window ``(..., T, 4)``: the space :mod:`envcomplex.reach` measures
+        distances in."""
         dynamics = np.asarray(dynamics, np.float32)
         parts = []
         if self.camera is not None:
             parts.append(self.encode_camera(np.asarray(tokens, np.float32)))
         if self.dynamics is not None:
             parts.append(self.encode_dynamics(dynamics))
-        first, second = self.head
-        logits = _apply(_gelu(_apply(np.concatenate(parts, -1), first)), second)
+        first, _ = self.head
+        return _gelu(_apply(np.concatenate(parts, -1), first))
+
+    def probabilities(self, features: np.ndarray) -> np.ndarray:
+        """Class probabilities ``(..., 5)`` of :meth:`features`."""
+        _, second = self.head
+        logits = _apply(features, second)
         e = np.exp(logits - logits.max(-1, keepdims=True))
         return e / e.sum(-1, keepdims=True)
+
+    def classify(self, tokens: np.ndarray | None, dynamics: np.ndarray) -> np.ndarray:
+        """Class probabilities ``(..., 5)`` of the cached frame tokens ``(..., 12, C)`` (None
+        without a camera branch) and the raw dynamics window ``(..., T, 4)``."""
+        return self.probabilities(self.features(tokens, dynamics))
 
 
 # ---------------------------------------------------------------------------------------

@@ -520,4 +520,26 @@ class ComplexityNet(nn.Module):
         return model.eval()
 
 
-__all__ = ["BRANCHES", "ComplexityConfig", "ComplexityNet", "as_tensor", "pretrained_path"]
+def fallback_dynamics(model: ComplexityNet, speed_mps: float | None = None) -> np.ndarray:
+    """``(T, 4)`` dynamics for a video without an info file: every channel at the training
+    mean the classifier stores (a typical drive of its data), the speed set to ``speed_mps``
+    when given."""
+    c = model.config
+    if model.dynamics is not None:
+        mean = model.dynamics.normalize.mean.detach().numpy().astype(np.float32)
+    else:
+        mean = np.zeros(c.dynamics_channels, np.float32)
+    row = mean.copy()
+    if speed_mps is not None:
+        row[1] = speed_mps  # [a_x, v, a_y, yaw_rate]
+    return np.repeat(row[None], c.dynamics_steps, axis=0)
+
+
+__all__ = [
+    "BRANCHES",
+    "ComplexityConfig",
+    "ComplexityNet",
+    "as_tensor",
+    "fallback_dynamics",
+    "pretrained_path",
+]

@@ -1,20 +1,26 @@
 """``python -m envcomplex.predict``: dashcam videos in, a complexity level per 4 s out.
 
-    python -m envcomplex.predict VIDEO [VIDEO ...] --out DIR [--info JSON | --bdd-root R]
+    python -m envcomplex.predict VIDEO [VIDEO ...] --out DIR [--info FILE | --bdd-root R]
         [--detector yolov3-tiny] [--classifier complexity-sim] [--stride-s 4]
 
 Each video is cut into 4 s segments every ``--stride-s`` seconds. A segment's 12 keyframes
 go through the detector, become heat maps (Algorithm 1), and are classified with 4 s of the
-car's dynamics: from the BDD100K info file when one is given (``--info``, or the video's
-own under ``--bdd-root``), else the fallback, every dynamics channel at the classifier's
-training mean (``--speed-kmh`` sets the speed instead). A clip shorter than 4 s is one
-partial segment. Per video, ``DIR/<stem>/`` gets ``segments.csv``, ``timeline.png``,
-``annotated.mp4`` and ``summary.json`` (written last: a rerun skips videos whose summary
-has the same settings). A video that cannot be read is listed with its reason in
-``DIR/predict.json`` and the others go on. :func:`predict_video` is the Python API.
+car's dynamics: from the video's BDD100K info file or generic dynamics CSV
+(:mod:`envcomplex.data.tracks`: ``--info`` for one video, the video's own under
+``--bdd-root``, else ``<stem>.json`` or ``<stem>.dynamics.csv`` beside it), else the
+fallback, every dynamics channel at the classifier's training mean (``--speed-kmh`` sets
+the speed instead). A clip shorter than 4 s is one partial segment. A segment whose input
+lies outside what the classifier was trained on (its :class:`~envcomplex.reach.Reach`) is
+flagged, with the reasons, in every output.
 
-Detection of one segment overlaps the decoding of the next (two threads; OpenCV's decoder
-and DNN both release the GIL).
+Per video, ``DIR/<stem>/`` gets ``segments.csv``, ``timeline.png``, ``annotated.mp4`` and
+``summary.json`` (written last: a rerun skips the videos done). ``DIR/predict.json``
+records the settings once (detector and its settings, classifier and its weights' SHA-256,
+segment length, stride, the fallback): a rerun with any of them changed is refused with one
+``error:`` line naming each, unless ``--fresh`` starts over. A video that cannot be read is
+listed with its reason in ``predict.json`` and the others go on. :func:`predict_video` is
+the Python API. Detection of one segment overlaps the decoding of the next
+(:mod:`envcomplex.pipeline`).
 """
 
 from __future__ import annotations
@@ -22,13 +28,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import queue
 import shlex
 import sys
-import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -38,22 +42,17 @@ import numpy as np
 from envcomplex.annotate import plot_timeline, write_annotated_video
 from envcomplex.classifier import SIMULATOR_WARNING, Classifier, fallback_dynamics
 from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run
-from envcomplex.data.bdd import (
-    BDDFormatError,
-    BDDInfo,
-    VehicleFrame,
-    dynamics,
-    estimate_frame,
-    find_videos,
-    read_info,
-)
+from envcomplex.data.bdd import find_videos
 from envcomplex.data.keyframes import KeyframeReader, VideoError, probe_video
 from envcomplex.data.labels import SEGMENT_S
+from envcomplex.data.tracks import DynamicsError, DynamicsTrack, dynamics_beside, read_track
 from envcomplex.detection import Detector, SceneDetector, make_detector
-from envcomplex.detection.labels import IndexedDetector
-from envcomplex.heatmap import heat_maps
+from envcomplex.detection.classes import canonical_class
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.jobs import check_resume, settings_record
+from envcomplex.pipeline import detect_segments
 from envcomplex.prediction import SegmentPrediction, VideoPrediction, segments_csv
+from envcomplex.reach import heat_stats
 
 # ---------------------------------------------------------------------------------------
 # Settings
@@ -104,63 +103,25 @@ def segment_windows(
     return [(k * stride_s, k * stride_s + segment_s) for k in range(n)]
 
 
-def _prefetch(items: Iterator[Any], timer: dict[str, float], depth: int = 2) -> Iterator[Any]:
-    """Run ``items`` in a thread ``depth`` ahead of the consumer; its time goes to
-    ``timer["decode"]`` and its exceptions come out here."""
-    done = object()
-    slots: queue.Queue = queue.Queue(maxsize=depth)
-    stop = threading.Event()
-
-    def produce() -> None:
-        try:
-            while not stop.is_set():
-                tick = time.perf_counter()
-                item = next(items, done)
-                timer["decode"] += time.perf_counter() - tick
-                slots.put(item)
-                if item is done:
-                    return
-        except BaseException as e:  # handed to the consumer
-            slots.put(e)
-
-    worker = threading.Thread(target=produce, daemon=True)
-    worker.start()
-    try:
-        while True:
-            item = slots.get()
-            if item is done:
-                return
-            if isinstance(item, BaseException):
-                raise item
-            yield item
-    finally:
-        stop.set()
-        while worker.is_alive():  # unblock a producer waiting on a full queue
-            try:
-                slots.get_nowait()
-            except queue.Empty:
-                worker.join(0.05)
-
-
 def _segment_dynamics(
-    info: tuple[BDDInfo, VehicleFrame] | None,
+    track: DynamicsTrack | None,
     start_s: float,
     end_s: float,
     classifier: Classifier,
     fallback: np.ndarray,
 ) -> tuple[np.ndarray, str]:
-    if info is None:
+    if track is None:
         return fallback, "fallback"
     steps = classifier.model.config.dynamics_steps
     try:
-        dyn = dynamics(info[0], start_s, end_s, classifier.rate_hz, info[1])
-    except (BDDFormatError, ValueError):
+        dyn = track.window(start_s, end_s, classifier.rate_hz)
+    except ValueError:  # DynamicsError: the file does not cover this segment
         return fallback, "fallback"
     if len(dyn) != steps:  # a partial segment: stretched over the classifier's window
         old = np.linspace(0, 1, len(dyn))
         new = np.linspace(0, 1, steps)
         dyn = np.column_stack([np.interp(new, old, dyn[:, j]) for j in range(dyn.shape[1])])
-    return dyn.astype(np.float32), "info"
+    return dyn.astype(np.float32), track.source
 
 
 def _count_frames(path: Path) -> int:
@@ -181,7 +142,7 @@ def predict_video(
     detector: Detector,
     classifier: Classifier,
     *,
-    info: str | os.PathLike[str] | None = None,
+    dynamics: str | os.PathLike[str] | None = None,
     config: PredictConfig = PredictConfig(),
     progress: Callable[[int, int], None] | None = None,
     prefetch: bool = True,
@@ -193,137 +154,113 @@ def predict_video(
         detector: a :class:`~envcomplex.detection.Detector` that looks at pixels, or one
             that reads each keyframe's boxes from files (``labels``, for the simulator's
             datasets).
-        classifier: :meth:`Classifier.load`.
-        info: the video's BDD100K GPS/IMU info file, or None for the fallback dynamics.
+        classifier: :meth:`Classifier.load`; where its weights carry a
+            :class:`~envcomplex.reach.Reach`, each segment outside it says why.
+        dynamics: the video's BDD100K info file or dynamics CSV
+            (:mod:`envcomplex.data.tracks`), or None for the fallback dynamics.
         progress: called with ``(segments done, segments expected)`` after each segment.
         prefetch: decode the next segment while the current one is detected.
 
     Raises:
         VideoError: the video cannot be opened or not a frame decoded.
-        BDDFormatError: the info file is unusable (named with the field).
+        DynamicsError: the dynamics file is unusable (named with the field or line).
+        RuntimeError: the detector failed on a segment.
     """
     path = Path(video)
     probe = probe_video(path)
-    fps = probe.fps
-    info_frame = None
-    if info is not None:
-        parsed = read_info(info)
-        if parsed.timelapse:
-            raise BDDFormatError(parsed.path, "timelapse", "a timelapse clip: no real time")
-        info_frame = (parsed, estimate_frame(parsed, accel_sign=config.accel_sign))
+    track = None if dynamics is None else read_track(dynamics, config.accel_sign)
     fallback = fallback_dynamics(classifier.model, config.speed_mps)
-    result = VideoPrediction(str(path), fps, probe.n_frames, 0, (probe.width, probe.height))
-    result.dynamics = f"info {info}" if info is not None else _fallback_words(config)
-    heat_size = tuple(reversed(classifier.model.config.heatmap_size))  # (W, H)
+    result = VideoPrediction(str(path), probe.fps, probe.n_frames, 0, (probe.width, probe.height))
+    result.dynamics = f"{track.source} {dynamics}" if track else _fallback_words(config)
     reader = KeyframeReader(path, classifier.model.config.n_keyframes)
-
+    run = _Pass(reader, detector, classifier, track, fallback, config, result, progress, prefetch)
     windows = segment_windows(probe.duration_s, config.segment_s, config.stride_s)
-    found = _run_pass(reader, windows, detector, classifier, info_frame, fallback, heat_size,
-                      config, result, progress, prefetch)  # fmt: skip
-    if not found:  # the header promised more than decodes: retry with what does
+    if not run(windows):  # the header promised more than decodes: retry with what does
         n = _count_frames(path)
         if n == 0:
             raise VideoError(f"{path}: not a single frame can be decoded")
         result.skipped.clear()
-        windows = segment_windows(n / fps, config.segment_s, config.stride_s)
-        _run_pass(reader, windows, detector, classifier, info_frame, fallback, heat_size,
-                  config, result, progress, prefetch)  # fmt: skip
+        run(segment_windows(n / probe.fps, config.segment_s, config.stride_s))
     result.segments.sort(key=lambda s: s.start_s)
     return result
 
 
 def _fallback_words(config: PredictConfig) -> str:
     if config.speed_mps is None:
-        return "fallback: no info file; every channel at the classifier's training mean"
-    return f"fallback: no info file; constant speed {config.speed_mps:g} m/s, no accelerations"
+        return "fallback: no dynamics file; every channel at the classifier's training mean"
+    return f"fallback: no dynamics file; constant speed {config.speed_mps:g} m/s, no accelerations"
 
 
-def _run_pass(
-    reader: KeyframeReader,
-    windows: list[tuple[float, float]],
-    detector: Detector,
-    classifier: Classifier,
-    info: tuple[BDDInfo, VehicleFrame] | None,
-    fallback: np.ndarray,
-    heat_size: tuple[int, int],
-    config: PredictConfig,
-    result: VideoPrediction,
-    progress: Callable[[int, int], None] | None,
-    prefetch: bool,
-) -> int:
-    """One decoding pass over ``windows``; returns how many segments it classified."""
-    seconds = result.seconds
-    by_index = isinstance(detector, IndexedDetector)  # boxes from files (``labels``)
-    segments: Iterable[Any] = reader.segments(windows, pixels=not by_index)
-    if prefetch:
-        segments = _prefetch(iter(segments), seconds)
-    else:
-        segments = _timed(iter(segments), seconds)
-    done = set()
-    for seg in segments:
-        done.add(seg.index)
-        result.image_size = seg.image_size
-        tick = time.perf_counter()
-        todo = sorted({int(i) for i in seg.frame_indices} - set(result.keyframes))
-        if todo and by_index:
-            new = detector.detect_at(Path(result.video).stem, todo)
-        elif todo:
-            frame_of = {int(i): f for i, f in zip(seg.frame_indices, seg.frames)}
-            new = detector.detect([frame_of[i] for i in todo])
-        result.keyframes.update(zip(todo, new if todo else []))
-        found = [result.keyframes[int(i)] for i in seg.frame_indices]
-        seconds["detect"] += time.perf_counter() - tick
+@dataclass
+class _Pass:
+    """One decoding pass of :func:`predict_video` over some windows."""
 
-        tick = time.perf_counter()
-        heat = heat_maps(
-            [d.boxes for d in found], [d.categories for d in found], seg.image_size, heat_size
-        )
-        seconds["heatmaps"] += time.perf_counter() - tick
-        tick = time.perf_counter()
-        dyn, source = _segment_dynamics(info, seg.start_s, seg.end_s, classifier, fallback)
-        seconds["dynamics"] += time.perf_counter() - tick
-        tick = time.perf_counter()
-        probs = classifier.probabilities(heat, dyn)
-        seconds["classify"] += time.perf_counter() - tick
+    reader: KeyframeReader
+    detector: Detector
+    classifier: Classifier
+    track: DynamicsTrack | None
+    fallback: np.ndarray
+    config: PredictConfig
+    result: VideoPrediction
+    progress: Callable[[int, int], None] | None
+    prefetch: bool
 
-        result.segments.append(
-            SegmentPrediction(
-                start_s=seg.start_s,
-                end_s=seg.end_s,
-                partial=seg.end_s - seg.start_s < config.segment_s - 1e-6,
-                probs=probs,
-                level=int(np.argmax(probs)),
-                expected_level=float(probs @ np.arange(len(probs))),
-                frame_indices=tuple(int(i) for i in seg.frame_indices),
-                boxes=dict(Counter(c for d in found for c in d.categories)),
-                heat_mass=float(heat.sum(axis=(1, 2)).mean()),
-                heat_peak=float(heat.max()),
-                dynamics_source=source,
+    def __call__(self, windows: list[tuple[float, float]]) -> int:
+        """Classify ``windows``; returns how many segments the video held."""
+        result, classifier, seconds = self.result, self.classifier, self.result.seconds
+        reach = classifier.reach
+        heat_size = tuple(reversed(classifier.model.config.heatmap_size))  # (W, H)
+        parts = detect_segments(self.reader, windows, self.detector, heat_size,
+                                video=Path(result.video).stem, seconds=seconds,
+                                keyframes=result.keyframes, prefetch_ahead=self.prefetch)  # fmt: skip
+        done = set()
+        for part in parts:
+            seg = part.frames
+            if part.error is not None:
+                raise RuntimeError(f"{result.video}: the detector failed at {seg.start_s:g} s: "
+                                   f"{part.error}")  # fmt: skip
+            done.add(seg.index)
+            result.image_size = seg.image_size
+            tick = time.perf_counter()
+            dyn, source = _segment_dynamics(
+                self.track, seg.start_s, seg.end_s, classifier, self.fallback
             )
-        )
-        if progress is not None:
-            progress(len(done), len(windows))
-    result.frames_decoded = max(result.frames_decoded, reader.frames_read)
-    for k, (start_s, end_s) in enumerate(windows):
-        if k not in done:
-            result.skipped.append(
-                {
-                    "start_s": f"{start_s:g}",
-                    "end_s": f"{end_s:g}",
-                    "reason": f"the video ends at {reader.seconds_read:.2f} s",
-                }
+            seconds["dynamics"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            probs, features = classifier.assess(part.heat, dyn)
+            boxes = Counter(canonical_class(c) for d in part.found for c in d.categories)
+            mass, peak = (float(v) for v in heat_stats(part.heat))
+            outside = () if reach is None else tuple(reach.check(boxes, mass, peak, features))
+            seconds["classify"] += time.perf_counter() - tick
+            result.segments.append(
+                SegmentPrediction(
+                    start_s=seg.start_s,
+                    end_s=seg.end_s,
+                    partial=seg.end_s - seg.start_s < self.config.segment_s - 1e-6,
+                    probs=probs,
+                    level=int(np.argmax(probs)),
+                    expected_level=float(probs @ np.arange(len(probs))),
+                    frame_indices=tuple(int(i) for i in seg.frame_indices),
+                    boxes=dict(boxes),
+                    heat_mass=mass,
+                    heat_peak=peak,
+                    dynamics_source=source,
+                    out_of_reach=outside,
+                )
             )
-    return len(done)
-
-
-def _timed(items: Iterator[Any], timer: dict[str, float]) -> Iterator[Any]:
-    while True:
-        tick = time.perf_counter()
-        item = next(items, None)
-        timer["decode"] += time.perf_counter() - tick
-        if item is None:
-            return
-        yield item
+            if self.progress is not None:
+                self.progress(len(done), len(windows))
+        result.frames_decoded = max(result.frames_decoded, self.reader.frames_read)
+        for k, (start_s, end_s) in enumerate(windows):
+            if k not in done:
+                result.skipped.append(
+                    {
+                        "start_s": f"{start_s:g}",
+                        "end_s": f"{end_s:g}",
+                        "reason": f"the video ends at {self.reader.seconds_read:.2f} s",
+                    }
+                )
+        return len(done)
 
 
 # ---------------------------------------------------------------------------------------
@@ -348,6 +285,8 @@ def summary(
         "duration_s": prediction.duration_s,
         "image_size": list(prediction.image_size),
         "segments": len(prediction.segments),
+        "out_of_reach": sum(bool(s.out_of_reach) for s in prediction.segments),
+        "reach_checked": classifier.reach is not None,
         "skipped": prediction.skipped,
         "stats": prediction.stats(),
         "seconds": prediction.seconds,
@@ -369,7 +308,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("videos", nargs="*", type=Path, help="video files (.mp4, .mov, ...)")
     p.add_argument("--out", type=Path, required=True, help="output folder, one folder per video")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--info", type=Path, help="the BDD100K info JSON of the one video given")
+    source.add_argument(
+        "--info",
+        type=Path,
+        help="the dynamics of the one video given: a BDD100K info JSON or a dynamics CSV "
+        "(default: <stem>.json or <stem>.dynamics.csv beside each video, if there is one)",
+    )
     source.add_argument(
         "--bdd-root",
         type=Path,
@@ -393,8 +337,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--speed-kmh",
         type=float,
         default=None,
-        help="without an info file: a constant speed [km/h] for the dynamics (default: every "
+        help="without dynamics: a constant speed [km/h] for the dynamics (default: every "
         "channel at the classifier's training mean)",
+    )
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="start over: predict every video again, even in a --out made with other settings",
     )
     p.add_argument("--no-video", action="store_true", help="do not write annotated.mp4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -402,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _jobs(args: argparse.Namespace) -> list[tuple[Path, Path | None]]:
-    """(video, info or None) for every video the arguments name."""
+    """(video, dynamics file or None) for every video the arguments name."""
     if args.info is not None:
         if len(args.videos) != 1:
             raise ValueError(f"--info is for one video; {len(args.videos)} given")
@@ -418,18 +367,27 @@ def _jobs(args: argparse.Namespace) -> list[tuple[Path, Path | None]]:
                 raise ValueError(f"--bdd-root {args.bdd_root}: no videos under videos/")
             return [(v.video_path, v.info_path) for v in known]
         info_of = {v.name: v.info_path for v in known}
-        return [(v, info_of.get(v.stem)) for v in args.videos]
+        return [(v, info_of.get(v.stem) or dynamics_beside(v)) for v in args.videos]
     if not args.videos:
         raise ValueError("give at least one VIDEO, or --bdd-root")
-    return [(v, None) for v in args.videos]
+    return [(v, dynamics_beside(v)) for v in args.videos]
 
 
-def _main(argv: Sequence[str] | None) -> int:
-    from tqdm import tqdm
+@dataclass(frozen=True)
+class _Run:
+    """What the command runs with, checked before any video."""
 
+    jobs: list[tuple[Path, Path | None]]
+    detector: Detector
+    detector_words: str
+    classifier: Classifier
+    config: PredictConfig
+    settings: dict[str, Any]
+
+
+def _setup(args: argparse.Namespace) -> _Run:
     from envcomplex.prepare import parse_detector_args
 
-    args = build_parser().parse_args(argv)
     try:
         config = PredictConfig(
             stride_s=args.stride_s,
@@ -444,74 +402,120 @@ def _main(argv: Sequence[str] | None) -> int:
         make_out_dir(args.out)
     except (ValueError, TypeError, FileNotFoundError) as e:
         raise UsageError(str(e)) from None
-    detector_words = getattr(detector, "description", args.detector)
-    print(f"detector: {detector_words}")
+    words = getattr(detector, "description", args.detector)
+    settings = settings_record(
+        {
+            "detector": args.detector,
+            "detector_args": dict(detector_args),
+            "detector_settings": words,
+            "classifier": classifier.name,
+            "classifier_sha256": classifier.weights_sha256,
+            **asdict(config),
+        }
+    )
+    return _Run(jobs, detector, words, classifier, config, settings)
+
+
+def _recorded_settings(out: Path) -> dict[str, Any] | None:
+    """The settings ``out`` was made with: its predict.json's, else a summary's (a folder
+    of an older version), else None (a new folder)."""
+    index = out / "predict.json"
+    if index.is_file():
+        recorded = json.loads(index.read_text()).get("settings")
+        if recorded is not None:
+            return recorded
+    for summary_path in sorted(out.glob("*/summary.json")):
+        return json.loads(summary_path.read_text()).get("settings", {})
+    return None
+
+
+def _announce(run_: _Run) -> None:
+    classifier = run_.classifier
+    print(f"detector: {run_.detector_words}")
     print(f"classifier: {classifier.describe()}")
     if classifier.simulator:
         print(f"note: {SIMULATOR_WARNING}")
-    settings = {
-        "detector": args.detector,
-        "detector_args": dict(detector_args),
-        "classifier": classifier.name,
-        **asdict(config),
-    }
+    reach = classifier.reach
+    if reach is None:
+        print("reach: not measured for these weights; no segment is flagged as out of reach")
+    else:
+        print(f"reach: {reach.describe()}")
+
+
+def _predict_one(run_: _Run, video: Path, dynamics: Path | None, folder: Path, args) -> dict:
+    """Predict one video into ``folder``; returns its predict.json entry."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit="segment", desc=folder.name, disable=args.no_progress, leave=False)
+
+    def tick(n: int, total: int) -> None:
+        bar.total = max(total, n)
+        bar.n = n
+        bar.refresh()
+
+    classifier = run_.classifier
+    try:
+        prediction = predict_video(
+            video, run_.detector, classifier, dynamics=dynamics, config=run_.config, progress=tick
+        )
+        if not prediction.segments:
+            raise VideoError(f"{video}: no segment could be classified")
+        atomic_write_text(folder / "segments.csv", segments_csv(prediction))
+        plot_timeline(prediction, folder / "timeline.png", classifier.simulator)
+        if not args.no_video:
+            write_annotated_video(prediction, folder / "annotated.mp4", classifier.simulator)
+        atomic_write_json(
+            folder / "summary.json",
+            summary(prediction, run_.detector_words, classifier, run_.settings),
+        )
+    except Exception as e:  # any failure of one video: listed, and the others go on
+        known = isinstance(e, (VideoError, DynamicsError, RuntimeError))
+        reason = str(e) if known else f"{video}: {type(e).__name__}: {e}"
+        print(f"error: {reason}", file=sys.stderr)
+        return {"video": str(video), "status": "failed", "reason": reason}
+    finally:
+        bar.close()
+    levels = prediction.stats()["levels"]
+    outside = sum(bool(s.out_of_reach) for s in prediction.segments)
+    print(
+        f"{folder.name}: {len(prediction.segments)} segments, levels 0-4 {levels}, "
+        f"{outside} out of reach, {prediction.duration_s:.1f} s of video -> {folder}"
+    )
+    return {"video": str(video), "status": "done", "levels": levels, "out_of_reach": outside}
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    run_ = _setup(args)
+    if not args.fresh:
+        check_resume(
+            _recorded_settings(args.out), run_.settings, args.out,
+            "use another --out, or --fresh to predict every video again",
+        )  # fmt: skip
+    _announce(run_)
     index: dict[str, Any] = {
         "command": shlex.join(
             [sys.executable, "-m", "envcomplex.predict", *(argv or sys.argv[1:])]
         ),
-        "detector": detector_words,
-        "classifier": classifier.describe(),
-        "warning": SIMULATOR_WARNING if classifier.simulator else None,
+        "settings": run_.settings,
+        "detector": run_.detector_words,
+        "classifier": run_.classifier.describe(),
+        "warning": SIMULATOR_WARNING if run_.classifier.simulator else None,
         "videos": {},
     }
-    failed = 0
-    names = _output_names([v for v, _ in jobs])
-    for (video, info), name in zip(jobs, names):
+    names = _output_names([v for v, _ in run_.jobs])
+    for (video, dynamics), name in zip(run_.jobs, names):
         folder = args.out / name
-        done = folder / "summary.json"
-        if done.is_file() and json.loads(done.read_text()).get("settings") == settings:
+        if (folder / "summary.json").is_file() and not args.fresh:
             index["videos"][name] = {"video": str(video), "status": "done earlier"}
             continue
-        bar = tqdm(total=0, unit="segment", desc=name, disable=args.no_progress, leave=False)
-
-        def tick(n: int, total: int, bar: tqdm = bar) -> None:
-            bar.total = max(total, n)
-            bar.n = n
-            bar.refresh()
-
-        try:
-            prediction = predict_video(
-                video, detector, classifier, info=info, config=config, progress=tick
-            )
-            if not prediction.segments:
-                raise VideoError(f"{video}: no segment could be classified")
-            atomic_write_text(folder / "segments.csv", segments_csv(prediction))
-            plot_timeline(prediction, folder / "timeline.png", classifier.simulator)
-            if not args.no_video:
-                write_annotated_video(prediction, folder / "annotated.mp4", classifier.simulator)
-            atomic_write_json(done, summary(prediction, detector_words, classifier, settings))
-        except Exception as e:  # any failure of one video: listed, and the others go on
-            failed += 1
-            reason = (
-                str(e)
-                if isinstance(e, (VideoError, BDDFormatError))
-                else (f"{video}: {type(e).__name__}: {e}")
-            )
-            print(f"error: {reason}", file=sys.stderr)
-            index["videos"][name] = {"video": str(video), "status": "failed", "reason": reason}
-            continue
-        finally:
-            bar.close()
-        levels = prediction.stats()["levels"]
-        index["videos"][name] = {"video": str(video), "status": "done", "levels": levels}
-        print(
-            f"{name}: {len(prediction.segments)} segments, levels 0-4 {levels}, "
-            f"{prediction.duration_s:.1f} s of video -> {folder}"
-        )
+        index["videos"][name] = _predict_one(run_, video, dynamics, folder, args)
         atomic_write_json(args.out / "predict.json", index)
     atomic_write_json(args.out / "predict.json", index)
-    print(f"wrote {args.out} ({len(jobs) - failed} of {len(jobs)} videos; predict.json lists them)")
-    if failed == len(jobs):
+    failed = sum(v["status"] == "failed" for v in index["videos"].values())
+    total = len(run_.jobs)
+    print(f"wrote {args.out} ({total - failed} of {total} videos; predict.json lists them)")
+    if failed == total:
         return 2
     return 1 if failed else 0
 

@@ -30,7 +30,10 @@ class SegmentPrediction:
         partial: the segment is shorter than the classifier's 4 s (a short clip).
         boxes: boxes per class over the segment's keyframes.
         heat_mass, heat_peak: the mean sum and the maximum of its keyframes' heat maps.
-        dynamics_source: ``"info"`` or ``"fallback"``.
+        dynamics_source: ``"info"``, ``"csv"`` or ``"fallback"``.
+        out_of_reach: why its input lies outside what the classifier was trained on
+            (:meth:`Reach.check <envcomplex.reach.Reach.check>`); empty where it lies within,
+            or where the weights carry no reach.
     """
 
     start_s: float
@@ -44,6 +47,7 @@ class SegmentPrediction:
     heat_mass: float
     heat_peak: float
     dynamics_source: str
+    out_of_reach: tuple[str, ...] = ()
 
 
 @dataclass
@@ -84,6 +88,7 @@ class VideoPrediction:
             "heat_mass": float(np.mean([s.heat_mass for s in self.segments] or [0.0])),
             "heat_peak": float(np.max([s.heat_peak for s in self.segments] or [0.0])),
             "levels": [levels.get(k, 0) for k in range(N_LEVELS)],
+            "out_of_reach": sum(bool(s.out_of_reach) for s in self.segments),
             "mean_expected_level": float(
                 np.mean([s.expected_level for s in self.segments] or [np.nan])
             ),
@@ -103,6 +108,8 @@ def segments_csv(prediction: VideoPrediction) -> str:
         "dynamics",
         "heat_mass",
         "heat_peak",
+        "out_of_reach",
+        "reach",
         "boxes",
         *(f"boxes_{c.replace(' ', '_')}" for c in classes),
     ]
@@ -121,6 +128,8 @@ def segments_csv(prediction: VideoPrediction) -> str:
                 s.dynamics_source,
                 f"{s.heat_mass:.4f}",
                 f"{s.heat_peak:.4f}",
+                int(bool(s.out_of_reach)),
+                "; ".join(s.out_of_reach),
                 sum(s.boxes.values()),
                 *(s.boxes.get(c, 0) for c in classes),
             ]

@@ -1,25 +1,35 @@
-"""``python -m envcomplex.prepare``: BDD100K videos and labels -> a sample store.
+"""``python -m envcomplex.prepare``: videos and complexity labels -> a sample store.
 
-For every video: the labelled 4 s segments (:mod:`envcomplex.data.labels`), their 12
-keyframes in one decoding pass (:mod:`envcomplex.data.keyframes`), a detector's boxes
-(:func:`envcomplex.detection.make_detector`), the heat maps of Algorithm 1
-(:func:`envcomplex.heatmap.heat_maps`) and the dynamics from the GPS/IMU info file
-(:mod:`envcomplex.data.bdd`), written as one shard per video
-(:class:`envcomplex.data.samples.SampleWriter`).
-
-    python -m envcomplex.prepare --bdd-root R --labels L --detector NAME \\
+    python -m envcomplex.prepare (--bdd-root R | --videos DIR) --labels L --detector NAME \\
         [--detector-arg K=V ...] --out STORE [--workers N]
 
-A rerun skips the videos already in the store (resuming an interrupted run; labels edited
-since then need a new ``--out``), and refuses a store made with another detector. Every
-video or segment that did not become a sample is listed in ``STORE/skipped.csv``
-(``video,start_s,end_s,reason,detail``), rewritten atomically every few seconds, at the end
-and on Ctrl-C; the reasons are ``no info``, ``empty info``, ``bad info``,
-``unreadable video``, ``too short``, ``unlabelled``, ``bad segment``, ``detector failure``
-and ``internal error``. ``STORE/prepare.json`` holds the counts and the time per stage, and
-``STORE/previews/<video>.png`` shows keyframes of the first few videos with their boxes and
-heat maps, to check the detector (or the box files) at a glance.
-The exit code is non-zero only when the store ends up empty.
+The videos are a BDD100K root (``videos/<split>/``, ``info/<split>/``) or any folder of
+``.mp4``/``.mov`` files, searched recursively and named by their stem, as ``labels serve
+--videos`` names them (:mod:`envcomplex.data.sources`). For every video: the labelled 4 s
+segments (:mod:`envcomplex.data.labels`), their 12 keyframes in one decoding pass, a
+detector's boxes and the heat maps of Algorithm 1 (:mod:`envcomplex.pipeline`), and the
+dynamics, written as one shard per video (:class:`envcomplex.data.samples.SampleWriter`).
+
+Dynamics come from the video's BDD100K info file, else from a generic ``<stem>.dynamics.csv``
+beside it (:mod:`envcomplex.data.tracks`), else from nowhere: the sample is then kept with
+its dynamics source ``"none"``, and training gives it the training mean in their place, the
+stand-in ``predict`` gives a video without dynamics (``--require-dynamics`` skips it
+instead). A segment its file does not cover is treated the same way; a file that cannot be
+read skips its video. Every sample records where its dynamics came from.
+
+A rerun resumes: videos already in the store are skipped. Every setting that shapes a
+sample (detector and its arguments and settings, accel sign, rate, segment length,
+keyframes, heat-map size, the labels file's SHA-256, ``--require-dynamics``) is recorded in
+the manifest, and a rerun with any of them changed is refused with one ``error:`` line
+naming each. Every video or segment that did not become a sample is listed in
+``STORE/skipped.csv`` (``video,start_s,end_s,reason,detail``), rewritten atomically every few
+seconds, at the end and on Ctrl-C; the reasons are ``no dynamics`` (with
+``--require-dynamics``), ``bad info``, ``bad dynamics``, ``unreadable video``, ``too
+short``, ``unlabelled``, ``bad segment``, ``detector failure`` and ``internal error``.
+``STORE/prepare.json`` holds the counts (dynamics sources included) and the time per stage,
+and ``STORE/previews/<video>.png`` shows keyframes of the first few videos with their boxes
+and heat maps, to check the detector at a glance. The exit code is non-zero only when the
+store ends up empty.
 """
 
 from __future__ import annotations
@@ -27,6 +37,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import logging
 import multiprocessing
 import shlex
@@ -35,36 +46,38 @@ import time
 import traceback
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
 from envcomplex.cli import ArgumentParser, UsageError, at_least, run
-from envcomplex.data.bdd import (
-    BDDFormatError,
-    BDDVideo,
-    EmptyInfoError,
-    VehicleFrame,
-    dynamics,
-    estimate_frame,
-    find_videos,
-    read_info,
-)
-from envcomplex.data.keyframes import N_KEYFRAMES, KeyframeReader, SegmentFrames, VideoError
+from envcomplex.data.keyframes import N_KEYFRAMES, KeyframeReader, VideoError
 from envcomplex.data.labels import SEGMENT_S, SegmentLabel, read_labels
-from envcomplex.data.samples import Sample, SampleStore, SampleStoreError, SampleWriter, StoreSpec
+from envcomplex.data.samples import (
+    NO_DYNAMICS,
+    Sample,
+    SampleStore,
+    SampleStoreError,
+    SampleWriter,
+    StoreSpec,
+)
+from envcomplex.data.sources import VideoSource, find_sources
+from envcomplex.data.tracks import DynamicsError, DynamicsTrack, EmptyDynamicsError, read_track
 from envcomplex.detection import Detection, Detector, make_detector
-from envcomplex.detection.labels import IndexedDetector
-from envcomplex.heatmap import heat_maps, render_overlay
+from envcomplex.detection.classes import canonical_class
+from envcomplex.heatmap import render_overlay
 from envcomplex.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from envcomplex.jobs import check_resume, file_sha256, settings_record
+from envcomplex.pipeline import DetectedSegment, detect_segments
 
 log = logging.getLogger(__name__)
 
 SKIPPED_COLUMNS = ("video", "start_s", "end_s", "reason", "detail")
 _SAVE_EVERY_S = 2.0  # skipped.csv is rewritten at most this often, and at the end [s]
-STAGES = ("dynamics", "keyframes", "detect", "heatmaps")  # seconds spent in each
+STAGES = ("dynamics", "decode", "detect", "heatmaps")  # seconds spent in each
 
 
 @dataclass(frozen=True)
@@ -77,7 +90,9 @@ class PrepareSettings:
         rate_hz: dynamics samples per second.
         segment_s: the sample length; labelled rows of another length are skipped.
         n_keyframes: keyframes per segment.
-        accel_sign: the accelerometer convention (-1 for BDD100K's phones).
+        accel_sign: the info files' accelerometer convention (-1 for BDD100K's phones).
+        require_dynamics: skip segments without dynamics instead of keeping them with
+            dynamics source ``"none"``.
     """
 
     detector: str = "none"
@@ -87,6 +102,7 @@ class PrepareSettings:
     segment_s: float = SEGMENT_S
     n_keyframes: int = N_KEYFRAMES
     accel_sign: float = -1.0
+    require_dynamics: bool = False
 
     @property
     def spec(self) -> StoreSpec:
@@ -96,6 +112,19 @@ class PrepareSettings:
 
     def make_detector(self) -> Detector:
         return make_detector(self.detector, **dict(self.detector_args))
+
+    def record(self, detector: Detector, labels_sha256: str) -> dict[str, Any]:
+        """Everything that shapes a sample, as the store's manifest records it."""
+        config = getattr(detector, "config", None)
+        return settings_record(
+            {
+                **asdict(self),
+                "detector_args": dict(self.detector_args),
+                "detector_settings": getattr(detector, "description", self.detector),
+                "classes": getattr(config, "classes", None),
+                "labels_sha256": labels_sha256,
+            }
+        )
 
 
 @dataclass
@@ -144,44 +173,75 @@ def preview_strip(
     return np.concatenate(tiles, axis=1)
 
 
-def _blank_frames(seg: SegmentFrames) -> list[np.ndarray]:
-    """Read-only black frames of the right size, for detectors that ignore pixels."""
-    w, h = seg.image_size
-    return [np.broadcast_to(np.zeros(1, np.uint8), (h, w, 3))] * len(seg.frame_indices)
+def _reason(path: Path | None) -> str:
+    """The skip reason for an unusable dynamics file."""
+    return "bad dynamics" if path is not None and path.suffix.lower() == ".csv" else "bad info"
 
 
 def _sample(
-    video: BDDVideo,
+    video: VideoSource,
     row: SegmentLabel,
     settings: PrepareSettings,
-    seg: SegmentFrames,
-    found: list[Detection],
-    heat: np.ndarray,
+    part: DetectedSegment,
     dyn: np.ndarray,
-    frame: VehicleFrame,
+    source: str,
+    note: str | None,
 ) -> Sample:
-    return Sample(
-        heatmaps=heat,
-        dynamics=dyn,
-        label=int(row.complexity),
-        group=video.name,
-        meta={
-            "video": video.name,
-            "split": video.split,
-            "start_s": row.start_s,
-            "end_s": row.end_s,
-            "detector": settings.detector,
-            "driving": int(row.driving),
-            "n_boxes": [len(d) for d in found],
-            "frame_indices": seg.frame_indices.tolist(),
-            "image_size": list(seg.image_size),
-            "vehicle_frame": frame.to_json(),
-        },
-    )
+    found = part.found or []
+    classes = Counter(canonical_class(c) for d in found for c in d.categories)
+    meta: dict[str, Any] = {
+        "video": video.name,
+        "split": video.split,
+        "start_s": row.start_s,
+        "end_s": row.end_s,
+        "detector": settings.detector,
+        "driving": int(row.driving),
+        "n_boxes": [len(d) for d in found],
+        "boxes": dict(sorted(classes.items())),
+        "frame_indices": part.frames.frame_indices.tolist(),
+        "image_size": list(part.frames.image_size),
+        "dynamics_source": source,
+    }
+    if note:
+        meta["dynamics_note"] = note
+    return Sample(heatmaps=part.heat, dynamics=dyn, label=int(row.complexity), group=video.name,
+                  meta=meta)  # fmt: skip
+
+
+def _labelled(rows: Sequence[SegmentLabel], settings: PrepareSettings, result: VideoResult):
+    """The rows that can become samples; the others are listed in ``result``."""
+    if not rows:
+        result.skip(None, "unlabelled", "no rows in the labels file")
+        return []
+    todo = []
+    for row in rows:
+        if row.complexity is None:
+            result.skip(row, "unlabelled", "complexity is empty")
+        elif abs(row.end_s - row.start_s - settings.segment_s) > 1e-6:
+            length = f"{row.end_s - row.start_s:g} s long, samples are {settings.segment_s:g} s"
+            result.skip(row, "bad segment", length)
+        else:
+            todo.append(row)
+    return todo
+
+
+def _open_track(
+    video: VideoSource, settings: PrepareSettings
+) -> tuple[DynamicsTrack | None, str | None, bool]:
+    """``(track or None, why there is none, usable)``: not usable skips the video."""
+    path = video.dynamics_path
+    if path is None:
+        return None, "no info file or dynamics CSV", True
+    try:
+        return read_track(path, settings.accel_sign), None, True
+    except EmptyDynamicsError as e:
+        return None, str(e), True
+    except DynamicsError as e:
+        return None, str(e), False
 
 
 def process_video(
-    video: BDDVideo,
+    video: VideoSource,
     rows: Sequence[SegmentLabel],
     settings: PrepareSettings,
     detector: Detector,
@@ -192,91 +252,55 @@ def process_video(
     With ``preview``, ``result.preview_png`` shows the first sample (:func:`preview_strip`).
     """
     result = VideoResult(video.name)
-    if not rows:
-        result.skip(None, "unlabelled", "no rows in the labels file")
-        return result
-    todo = []
-    for row in rows:
-        if row.complexity is None:
-            result.skip(row, "unlabelled", "complexity is empty")
-        elif abs(row.end_s - row.start_s - settings.segment_s) > 1e-6:
-            result.skip(
-                row,
-                "bad segment",
-                f"{row.end_s - row.start_s:g} s long, samples are {settings.segment_s:g} s",
-            )
-        else:
-            todo.append(row)
+    todo = _labelled(rows, settings, result)
     if not todo:
         return result
-
     tick = time.perf_counter()
-    if video.info_path is None:
-        for row in todo:
-            result.skip(row, "no info", "no info file for this video")
-        return result
-    try:
-        info = read_info(video.info_path)
-        if info.timelapse:
-            raise BDDFormatError(
-                info.path, "timelapse", "a timelapse clip: video time is not real time"
-            )
-        frame = estimate_frame(info, accel_sign=settings.accel_sign)
-    except BDDFormatError as e:
-        reason = "empty info" if isinstance(e, EmptyInfoError) else "bad info"
-        for row in todo:
-            result.skip(row, reason, str(e))
-        return result
+    track, why_none, usable = _open_track(video, settings)
     result.seconds["dynamics"] += time.perf_counter() - tick
+    if not usable or (track is None and settings.require_dynamics):
+        reason = "no dynamics" if usable else _reason(video.dynamics_path)
+        for row in todo:
+            result.skip(row, reason, why_none or "")
+        return result
 
+    n_dyn = settings.spec.dynamics_shape[0]
     done: set[int] = set()
     try:
         reader = KeyframeReader(video.video_path, settings.n_keyframes)
-        segments = iter(
-            reader.segments(
-                [(row.start_s, row.end_s) for row in todo], detector.needs_pixels or preview
-            )
+        parts = detect_segments(
+            reader,
+            [(row.start_s, row.end_s) for row in todo],
+            detector,
+            settings.heatmap_size,
+            video=video.name,
+            seconds=result.seconds,
+            pixels=preview,
         )
-        while True:
-            tick = time.perf_counter()
-            seg = next(segments, None)
-            result.seconds["keyframes"] += time.perf_counter() - tick
-            if seg is None:
-                break
-            done.add(seg.index)
-            row = todo[seg.index]
-            tick = time.perf_counter()
-            try:
-                dyn = dynamics(info, row.start_s, row.end_s, settings.rate_hz, frame)
-            except BDDFormatError as e:
-                result.skip(row, "bad info", str(e))
+        for part in parts:
+            done.add(part.frames.index)
+            row = todo[part.frames.index]
+            if part.error is not None:
+                result.skip(row, "detector failure", part.error)
                 continue
-            finally:
-                result.seconds["dynamics"] += time.perf_counter() - tick
             tick = time.perf_counter()
-            try:
-                if isinstance(detector, IndexedDetector):
-                    found = detector.detect_at(video.name, seg.frame_indices.tolist())
-                else:
-                    found = detector.detect(seg.frames or _blank_frames(seg))
-                if len(found) != len(seg.frame_indices):
-                    raise ValueError(f"{len(found)} detections for {len(seg.frame_indices)} frames")
-            except Exception as e:  # any backend, any failure: listed, and the run goes on
-                result.skip(row, "detector failure", f"{type(e).__name__}: {e}")
+            dyn, source, note = np.zeros((n_dyn, 4), np.float32), NO_DYNAMICS, why_none
+            if track is not None:
+                try:
+                    dyn, source = (
+                        track.window(row.start_s, row.end_s, settings.rate_hz),
+                        track.source,
+                    )
+                except DynamicsError as e:
+                    note = str(e)
+            result.seconds["dynamics"] += time.perf_counter() - tick
+            if source == NO_DYNAMICS and settings.require_dynamics:
+                result.skip(row, "no dynamics", note or "")
                 continue
-            finally:
-                result.seconds["detect"] += time.perf_counter() - tick
-            tick = time.perf_counter()
-            heat = heat_maps(
-                [d.boxes for d in found],
-                [d.categories for d in found],
-                seg.image_size,
-                settings.heatmap_size,
-            )
-            result.seconds["heatmaps"] += time.perf_counter() - tick
-            result.samples.append(_sample(video, row, settings, seg, found, heat, dyn, frame))
+            result.samples.append(_sample(video, row, settings, part, dyn, source, note))
             if preview and result.preview_png is None:
-                ok, png = cv2.imencode(".png", preview_strip(seg.frames, found, heat))
+                strip = preview_strip(part.frames.frames, part.found, part.heat)
+                ok, png = cv2.imencode(".png", strip)
                 result.preview_png = png.tobytes() if ok else None
     except VideoError as e:
         for k, row in enumerate(todo):
@@ -302,7 +326,7 @@ def _init_worker(settings: PrepareSettings) -> None:
     _WORKER = (settings, settings.make_detector())
 
 
-def _run(task: tuple[BDDVideo, list[SegmentLabel], bool]) -> VideoResult:
+def _run(task: tuple[VideoSource, list[SegmentLabel], bool]) -> VideoResult:
     video, rows, preview = task
     if _WORKER is None:
         raise RuntimeError("prepare worker used before _init_worker")
@@ -346,9 +370,17 @@ def parse_detector_args(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
 def _parser() -> argparse.ArgumentParser:
     p = ArgumentParser(
         prog="python -m envcomplex.prepare",
-        description="Turn BDD100K videos, info files and complexity labels into a sample store.",
+        description="Turn videos (a BDD100K root or any folder), their dynamics and complexity "
+        "labels into a sample store.",
     )
-    p.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--bdd-root", type=Path, help="BDD100K root (videos/, info/)")
+    where.add_argument(
+        "--videos",
+        type=Path,
+        help="any folder of .mp4/.mov videos, searched recursively (dynamics from <stem>.json "
+        "or <stem>.dynamics.csv beside each, where there is one)",
+    )
     p.add_argument("--labels", type=Path, required=True, help="labels CSV (video,start_s,...)")
     p.add_argument("--out", type=Path, required=True, help="the sample store to write or resume")
     p.add_argument(
@@ -360,8 +392,7 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         metavar="K=V",
         help="detector argument, repeatable (yolov3-tiny: model_dir=, conf_threshold=, classes=; "
-        "darknet: cfg=, weights=, names=; labels: "
-        "boxes_dir=, default BDD_ROOT/boxes)",
+        "darknet: cfg=, weights=, names=; labels: boxes_dir=, default ROOT/boxes)",
     )
     p.add_argument("--workers", type=at_least(1), default=1, help="processes working on videos")
     p.add_argument("--split", action="append", help="only this split (repeatable); default all")
@@ -374,6 +405,12 @@ def _parser() -> argparse.ArgumentParser:
         help="-1: the phone reports gravity pointing down (BDD100K); +1: the other convention",
     )
     p.add_argument(
+        "--require-dynamics",
+        action="store_true",
+        help="skip segments without dynamics (default: keep them, dynamics source 'none', "
+        "and train them with the fallback)",
+    )
+    p.add_argument(
         "--previews",
         type=int,
         default=5,
@@ -383,47 +420,73 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _main(argv: list[str] | None) -> int:
-    args = _parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+def _dataset_source(root: Path) -> str:
+    """``"simulator"`` for a dataset of ``envcomplex.sim.make_dataset``, else ``"video"``."""
+    try:
+        config = json.loads((root / "dataset.json").read_text())["config"]
+        return "simulator" if "envs" in config else "video"
+    except (OSError, ValueError, KeyError, TypeError):
+        return "video"
+
+
+def _setup(args: argparse.Namespace) -> tuple[PrepareSettings, Detector, list, list, str]:
+    """Settings, detector, videos, labels and the labels' hash; bad input: a UsageError."""
+    root = args.bdd_root or args.videos
+    option = "--bdd-root" if args.bdd_root else "--videos"
     try:
         detector_args = parse_detector_args(args.detector_arg)
         if args.detector == "labels" and "boxes_dir" not in dict(detector_args):
-            detector_args += (("boxes_dir", str(args.bdd_root / "boxes")),)
+            detector_args += (("boxes_dir", str(root / "boxes")),)
         settings = PrepareSettings(
-            args.detector, detector_args, rate_hz=args.rate_hz, accel_sign=args.accel_sign
+            args.detector,
+            detector_args,
+            rate_hz=args.rate_hz,
+            accel_sign=args.accel_sign,
+            require_dynamics=args.require_dynamics,
         )
         detector = settings.make_detector()  # bad arguments fail here, before any work
-        everything = find_videos(args.bdd_root)  # labels may name videos of other splits
-        labels = read_labels(args.labels, {v.name for v in everything})
-        videos = [v for v in everything if args.split is None or v.split in args.split]
+        everything = find_sources(bdd_root=args.bdd_root, videos=args.videos)
+        labels = read_labels(args.labels, {v.name for v in everything})  # any split's names
+        labels_sha = file_sha256(args.labels)
     except (ValueError, TypeError) as e:
         raise UsageError(str(e)) from None
+    videos = [v for v in everything if args.split is None or v.split in args.split]
     if not videos:
-        raise UsageError(f"--bdd-root {args.bdd_root}: no videos under videos/")
-    attrs = {
-        "detector": settings.detector,
-        "detector_args": dict(settings.detector_args),
-        "bdd_root": str(args.bdd_root.resolve()),
-        "labels": str(args.labels.resolve()),
-        "segment_s": settings.segment_s,
-        "accel_sign": settings.accel_sign,
-    }
+        raise UsageError(f"{option} {root}: no videos" + (" of that --split" if args.split else ""))
+    return settings, detector, videos, labels, labels_sha
+
+
+def _open_store(
+    args, argv: list[str] | None, settings: PrepareSettings, record: dict[str, Any]
+) -> SampleWriter:
+    """The store to write, its settings checked against a store it resumes."""
+    root = args.bdd_root or args.videos
     try:
-        old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else {}
+        old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else None
+        if old is not None:
+            check_resume(old.get("settings", {}), record, args.out, "use another --out")
         writer = SampleWriter(args.out, settings.spec)
     except SampleStoreError as e:
         raise UsageError(str(e)) from None
-    for key in ("detector", "detector_args"):
-        if key in old and old[key] != attrs[key]:
-            raise UsageError(
-                f"{args.out} was made with {key} {old[key]!r}, not {attrs[key]!r}; "
-                "use another --out"
-            )
     writer.set_attrs(
-        **attrs,
+        settings=record,
+        detector=settings.detector,
+        detector_args=dict(settings.detector_args),
+        layout="bdd" if args.bdd_root else "folder",
+        root=str(root.resolve()),
+        source=_dataset_source(root),
+        labels=str(args.labels.resolve()),
+        labels_sha256=record["labels_sha256"],
         command=shlex.join([sys.executable, "-m", "envcomplex.prepare", *(argv or sys.argv[1:])]),
     )
+    return writer
+
+
+def _main(argv: list[str] | None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    settings, detector, videos, labels, labels_sha = _setup(args)
+    writer = _open_store(args, argv, settings, settings.record(detector, labels_sha))
 
     rows_of: dict[str, list[SegmentLabel]] = {}
     for row in labels:
@@ -432,12 +495,11 @@ def _main(argv: list[str] | None) -> int:
     pending_names = {v.name for v in pending}
     skipped_path = args.out / "skipped.csv"
     skipped = [r for r in _read_skipped(skipped_path) if r["video"] not in pending_names]
-    hopeful = [  # videos likely to give samples get the previews
-        v.name
-        for v in pending
-        if v.info_path is not None
-        and any(r.complexity is not None for r in rows_of.get(v.name, []))
-    ][: max(args.previews, 0)]
+    labelled = [
+        v for v in pending if any(r.complexity is not None for r in rows_of.get(v.name, []))
+    ]
+    labelled.sort(key=lambda v: v.dynamics_path is None)  # stable: those with dynamics first
+    hopeful = {v.name for v in labelled[: max(args.previews, 0)]}  # likeliest to give samples
     tasks = [(v, rows_of.get(v.name, []), v.name in hopeful) for v in pending]
 
     from tqdm import tqdm
@@ -477,14 +539,15 @@ def _main(argv: list[str] | None) -> int:
             pool.terminate()
             pool.join()
         _write_skipped(skipped_path, skipped)  # also when interrupted: nothing is lost
-    total = len(SampleStore(args.out))
+    store = SampleStore(args.out)
     reasons = Counter(r["reason"] for r in skipped)
     summary = {
         "videos": len(videos),
         "videos_processed": len(tasks),
         "videos_resumed": len(videos) - len(tasks),
         "samples_written": written,
-        "samples_in_store": total,
+        "samples_in_store": len(store),
+        "dynamics_sources": store.dynamics_counts(),
         "skipped": dict(sorted(reasons.items())),
         "seconds": {**seconds, "wall": time.perf_counter() - start},
         "workers": args.workers,
@@ -493,10 +556,12 @@ def _main(argv: list[str] | None) -> int:
     shown = ", ".join(f"{k}: {n}" for k, n in sorted(reasons.items())) or "none"
     print(
         f"{written} samples from {len(tasks)} videos ({len(videos) - len(tasks)} already done); "
-        f"{total} in the store; skipped {shown}"
+        f"{len(store)} in the store; skipped {shown}"
     )
+    if len(store):
+        print(store.describe_dynamics())
     print(f"wrote {args.out} (skipped.csv lists what did not become a sample)")
-    return 0 if total else 1
+    return 0 if len(store) else 1
 
 
 def main(argv: list[str] | None = None) -> int:

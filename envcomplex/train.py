@@ -43,7 +43,7 @@ from envcomplex.data.samples import DYNAMICS_COLUMNS, SampleStore, SampleStoreEr
 from envcomplex.folds import grouped_holdout
 from envcomplex.io import atomic_directory, atomic_write_json, atomic_write_text
 from envcomplex.metrics import classification_report, plot_confusion
-from envcomplex.model import ComplexityConfig, ComplexityNet
+from envcomplex.model import ComplexityConfig, ComplexityNet, fallback_dynamics
 from envcomplex.seeding import seed_everything
 
 log = logging.getLogger(__name__)
@@ -228,7 +228,8 @@ def input_statistics(
     store: SampleStore, indices: np.ndarray, max_samples: int = 2048, chunk: int = 128
 ) -> tuple[float, float, np.ndarray, np.ndarray]:
     """Heat-map mean and std (all pixels) and per-column dynamics mean and std over
-    ``indices`` (at most ``max_samples`` of them, evenly spaced)."""
+    ``indices`` (at most ``max_samples`` of them, evenly spaced); the dynamics' over the
+    samples that have real dynamics only (mean 0 and std 1 where none has)."""
     indices = np.asarray(indices, np.int64)
     if len(indices) == 0:
         raise ValueError("input statistics need at least one sample")
@@ -240,33 +241,38 @@ def input_statistics(
     dyn_sq = np.zeros_like(dyn_sum)
     dyn_n = 0
     for start in range(0, len(indices), chunk):
-        heat, dyn, _ = store.batch(indices[start : start + chunk])
+        part = indices[start : start + chunk]
+        heat, dyn, _ = store.batch(part)
         h = heat.astype(np.float64)
         heat_sum, heat_sq, heat_n = heat_sum + h.sum(), heat_sq + (h * h).sum(), heat_n + h.size
-        d = dyn.reshape(-1, dyn.shape[-1]).astype(np.float64)
+        real = dyn[store.has_dynamics[part]]
+        d = real.reshape(-1, dyn.shape[-1]).astype(np.float64)
         dyn_sum, dyn_sq, dyn_n = dyn_sum + d.sum(0), dyn_sq + (d * d).sum(0), dyn_n + len(d)
     heat_mean = heat_sum / heat_n
-    dyn_mean = dyn_sum / dyn_n
     heat_std = float(np.sqrt(max(heat_sq / heat_n - heat_mean**2, 0.0)))
+    if dyn_n == 0:
+        return float(heat_mean), heat_std, np.zeros_like(dyn_sum), np.ones_like(dyn_sum)
+    dyn_mean = dyn_sum / dyn_n
     dyn_std = np.sqrt(np.maximum(dyn_sq / dyn_n - dyn_mean**2, 0.0))
     return float(heat_mean), heat_std, dyn_mean, dyn_std
 
 
 def iterate_batches(
-    store: SampleStore, indices: np.ndarray, batch_size: int
+    store: SampleStore, indices: np.ndarray, batch_size: int, fallback: np.ndarray | None = None
 ) -> Iterator[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
     """``(heat, dyn, labels)`` tensors of consecutive slices of ``indices``; the next batch
-    is read in a background thread while the current one is used."""
+    is read in a background thread while the current one is used. Samples without dynamics
+    get ``fallback`` (:meth:`SampleStore.batch`)."""
     starts = range(0, len(indices), batch_size)
     if not starts:
         return
     with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = pool.submit(store.batch, indices[0:batch_size])
+        pending = pool.submit(store.batch, indices[0:batch_size], fallback)
         for start in starts:
             heat, dyn, labels = pending.result()
             nxt = start + batch_size
             if nxt < len(indices):
-                pending = pool.submit(store.batch, indices[nxt : nxt + batch_size])
+                pending = pool.submit(store.batch, indices[nxt : nxt + batch_size], fallback)
             yield torch.from_numpy(heat), torch.from_numpy(dyn), torch.from_numpy(labels)
 
 
@@ -274,12 +280,12 @@ def iterate_batches(
 def predict_indices(
     model: ComplexityNet, store: SampleStore, indices: np.ndarray, batch_size: int = 256
 ) -> np.ndarray:
-    """Class probabilities ``(len(indices), n_classes)`` of the samples ``indices``."""
+    """Class probabilities ``(len(indices), n_classes)`` of the samples ``indices``; those
+    without dynamics get the model's fallback, as ``predict`` gives them."""
     model.eval()
-    out = [
-        model(heat, dyn)[0].softmax(-1).numpy()
-        for heat, dyn, _ in iterate_batches(store, np.asarray(indices, np.int64), batch_size)
-    ]
+    fallback = fallback_dynamics(model)
+    batches = iterate_batches(store, np.asarray(indices, np.int64), batch_size, fallback)
+    out = [model(heat, dyn)[0].softmax(-1).numpy() for heat, dyn, _ in batches]
     return np.concatenate(out) if out else np.zeros((0, model.config.n_classes), np.float32)
 
 
@@ -529,6 +535,7 @@ def fit(
     average = None
     if tc.ema > 0:
         average = WeightAverage(model, tc.ema, average_state, state.get("average_updates", 0))
+    fallback = fallback_dynamics(model)  # for samples without dynamics, as predict's
     writer = SummaryWriter(str(out_dir / "tb"), purge_step=state["epoch"] + 1)
     try:
         for epoch in range(state["epoch"] + 1, tc.epochs):
@@ -544,7 +551,7 @@ def fit(
             loss_sum = correct = seen = 0.0
             started = time.perf_counter()
             bar = tqdm(
-                iterate_batches(store, order, tc.batch_size),
+                iterate_batches(store, order, tc.batch_size, fallback),
                 total=-(-len(order) // tc.batch_size),
                 desc=f"epoch {epoch}",
                 disable=not progress,
@@ -732,6 +739,55 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def training_record(
+    store: SampleStore, train_idx: np.ndarray, val_idx: np.ndarray, init: str | None
+) -> dict[str, Any]:
+    """What weights trained on ``train_idx`` of ``store`` were trained on, for their JSON:
+    ``trained_on`` (``"simulator"`` for a store of the simulator, else a sentence naming the
+    store, segments, videos, labels file and base weights) and ``training_data``."""
+    attrs = store.attrs
+    videos = sorted(set(store.groups[train_idx].tolist()))
+    labels = attrs.get("labels")
+    data = {
+        "store": str(store.root.resolve()),
+        "segments": len(train_idx),
+        "videos": len(videos),
+        "validation_segments": len(val_idx),
+        "labels_file": labels,
+        "labels_sha256": attrs.get("labels_sha256"),
+        "detector": (attrs.get("settings") or {}).get("detector_settings", attrs.get("detector")),
+        "base_weights": init,
+        "dynamics_sources": store.dynamics_counts(train_idx),
+    }
+    if attrs.get("source") == "simulator":
+        trained_on = "simulator"
+    else:
+        labelled = f"labels {Path(labels).name}" if labels else "labels not recorded"
+        if data["labels_sha256"]:
+            labelled += f" (sha256 {data['labels_sha256'][:12]})"
+        start = f"fine-tuned from {init}" if init else "from random weights"
+        trained_on = (
+            f"{len(train_idx)} segments of {len(videos)} videos in {data['store']}, "
+            f"{labelled}, {start}"
+        )
+    return {"trained_on": trained_on, "training_data": data}
+
+
+def write_weights_record(result: FitResult, store: SampleStore, train_idx, val_idx, init) -> Path:
+    """Add to the saved weights' JSON what they were trained on and their reach
+    (:mod:`envcomplex.reach`), measured on ``train_idx``."""
+    from envcomplex.inference import NumpyComplexityNet
+    from envcomplex.reach import REACH_KEY, measure
+
+    path = result.out_dir / "model.json"
+    meta = json.loads(path.read_text())
+    meta.update(training_record(store, train_idx, val_idx, init))
+    network = NumpyComplexityNet(result.model.eval())
+    reach = measure(network, store, train_idx, fallback_dynamics(result.model))
+    meta[REACH_KEY] = reach.to_json()
+    return atomic_write_json(path, meta)
+
+
 def main(argv: list[str] | None = None) -> FitResult:
     parser = build_parser()
     args, store = parse_with_store(parser, argv)
@@ -745,9 +801,11 @@ def main(argv: list[str] | None = None) -> FitResult:
         f"{len(train_idx)} training and {len(val_idx)} validation samples "
         f"({len(set(store.groups[val_idx]))} held-out videos), {torch.get_num_threads()} threads"
     )
+    print(f"dynamics: {store.describe_dynamics()}")
     result = fit(
         store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume, init=args.init
     )
+    write_weights_record(result, store, train_idx, val_idx, args.init)
     if len(val_idx) == 0:
         print(f"trained {tc.epochs} epochs on every video (no validation); wrote {args.out}")
         return result
@@ -783,6 +841,8 @@ __all__ = [
     "model_overrides",
     "predict_indices",
     "train_config_from_args",
+    "training_record",
     "validation_split",
     "write_report",
+    "write_weights_record",
 ]

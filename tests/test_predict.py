@@ -112,6 +112,7 @@ def test_command_names_detector_and_classifier_first(predicted) -> None:
     assert lines[0].startswith("detector: yolov3-tiny (Darknet, COCO")
     assert lines[1] == "classifier: complexity-sim (trained on: simulator)"
     assert lines[2] == f"note: {SIMULATOR_WARNING}"
+    assert lines[3].startswith("reach: ")
 
 
 @pytest.mark.parametrize(
@@ -222,7 +223,7 @@ def test_bad_file_is_named_and_others_go_on(video_variants, tmp_path, capsys) ->
 
 def test_info_file_gives_the_dynamics(real_dashcam_dir, bdd_info_dir, classifier) -> None:
     info = sorted(bdd_info_dir.glob("*.json"))[1]  # a 40 s drive
-    result = predict_video(real_dashcam_dir / WHITE, NoneDetector(), classifier, info=info)
+    result = predict_video(real_dashcam_dir / WHITE, NoneDetector(), classifier, dynamics=info)
     assert [s.dynamics_source for s in result.segments] == ["info", "info"]
     assert result.dynamics == f"info {info}"
     plain = predict_video(real_dashcam_dir / WHITE, NoneDetector(), classifier)
@@ -279,3 +280,49 @@ def test_no_prefetch_gives_the_same_result(real_dashcam_dir, classifier) -> None
     b = predict_video(real_dashcam_dir / PROJECT, NoneDetector(), classifier, prefetch=False)
     assert [s.probs.tolist() for s in a.segments] == [s.probs.tolist() for s in b.segments]
     assert a.frames_decoded == b.frames_decoded and a.seconds["decode"] > 0
+
+
+def test_a_dynamics_csv_beside_the_video_is_used(real_dashcam_dir, tmp_path, classifier) -> None:
+    import shutil
+
+    video = tmp_path / "drive.mp4"
+    shutil.copy(real_dashcam_dir / WHITE, video)
+    lines = ["t_s,speed_kmh,a_x_mps2,a_y_mps2,yaw_rate_radps"]
+    lines += [f"{t:.2f},54,0.2,0,0" for t in np.arange(0, 9, 0.1)]
+    (tmp_path / "drive.dynamics.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    argv = [str(video), "--out", str(out), "--detector", "none", "--no-video", "--no-progress"]
+    assert main(argv) == 0
+    rows = _rows(out / "drive" / "segments.csv")
+    assert [r["dynamics"] for r in rows] == ["csv", "csv"]
+    summary = json.loads((out / "drive" / "summary.json").read_text())
+    assert summary["dynamics"] == f"csv {tmp_path / 'drive.dynamics.csv'}"
+    result = predict_video(
+        video, NoneDetector(), classifier, dynamics=tmp_path / "drive.dynamics.csv"
+    )
+    dyn = fallback_dynamics(classifier.model, 15.0)
+    dyn[:, 0] = 0.2
+    dyn[:, [2, 3]] = 0.0
+    heat = np.zeros((12, 72, 128), np.float32)
+    np.testing.assert_allclose(
+        result.segments[0].probs, classifier.probabilities(heat, dyn), atol=1e-6
+    )
+
+
+def test_a_rerun_with_other_settings_is_refused_unless_fresh(video_variants, tmp_path, capsys):
+    base = [str(video_variants["short"]), "--out", str(tmp_path), "--detector", "none",
+            "--no-video", "--no-progress"]  # fmt: skip
+    assert main(base) == 0
+    capsys.readouterr()
+    assert main([*base, "--stride-s", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {tmp_path} was made with other settings")
+    assert "stride_s 4.0 (now 2.0)" in err[0] and "--fresh" in err[0]
+    assert main([*base, "--speed-kmh", "50"]) == 2
+    assert "speed_mps null (now 13.8" in capsys.readouterr().err
+    assert main([*base, "--stride-s", "2", "--fresh"]) == 0
+    index = json.loads((tmp_path / "predict.json").read_text())
+    assert index["settings"]["stride_s"] == 2.0 and index["videos"]["short"]["status"] == "done"
+    assert main([*base, "--stride-s", "2"]) == 0  # the same settings resume
+    index = json.loads((tmp_path / "predict.json").read_text())
+    assert index["videos"]["short"]["status"] == "done earlier"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import shutil
 import subprocess
@@ -86,35 +87,91 @@ def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path
     assert _run(bdd, out) == 0
     store = SampleStore(out)
     store.verify()
-    assert len(store) == 3 and store.labels.tolist() == [1, 3, 2]  # ok 0..4, 4..8, short 0..4
-    assert store.groups.tolist() == ["ok", "ok", "short"]
+    # empty and noinfo have no dynamics: kept, with source "none"; ok 0..4, 4..8; short 0..4
+    assert store.groups.tolist() == ["empty", "noinfo", "ok", "ok", "short"]
+    assert store.labels.tolist() == [0, 0, 1, 3, 2]
+    assert store.dynamics_sources.tolist() == ["none", "none", "info", "info", "info"]
+    assert store.has_dynamics.tolist() == [False, False, True, True, True]
+    assert not store[1].dynamics.any() and "no info file" in store.meta(1)["dynamics_note"]
+    assert "empty" in store.meta(0)["dynamics_note"]
     assert store.spec.heatmap_shape == (12, 72, 128) and store.spec.dynamics_shape == (40, 4)
-    meta = store.meta(1)
+    meta = store.meta(3)
     assert (meta["video"], meta["start_s"], meta["end_s"], meta["driving"]) == ("ok", 4.0, 8.0, 0)
-    assert meta["detector"] == "none" and meta["n_boxes"] == [0] * 12
-    assert meta["vehicle_frame"]["forward_method"] == "speed-fit"
-    np.testing.assert_allclose(meta["vehicle_frame"]["forward"], [0, 0, -1], atol=0.05)
+    assert meta["detector"] == "none" and meta["n_boxes"] == [0] * 12 and meta["boxes"] == {}
+    assert meta["dynamics_source"] == "info" and "dynamics_note" not in meta
     assert meta["frame_indices"] == keyframe_indices(4.0, 8.0, FPS).tolist()
     info = read_info(bdd / "info" / "100k" / "train" / "ok.json")
     np.testing.assert_allclose(
-        store[1].dynamics, dynamics(info, 4.0, 8.0, 10.0, estimate_frame(info)), rtol=1e-6
+        store[3].dynamics, dynamics(info, 4.0, 8.0, 10.0, estimate_frame(info)), rtol=1e-6
     )
-    assert not store[1].heatmaps.any()
+    assert not store[3].heatmaps.any()
     assert _skipped(out) == {
         ("cut", "0"): "unreadable video",
-        ("empty", "0"): "empty info",
         ("lapse", "0"): "bad info",
         ("nolabel", ""): "unlabelled",
-        ("noinfo", "0"): "no info",
         ("noloc", "0"): "bad info",
         ("ok", "8"): "unlabelled",
         ("short", "4"): "too short",
     }
     attrs = store.attrs
     assert attrs["detector"] == "none" and attrs["detector_args"] == {}
-    assert attrs["bdd_root"] == str(bdd.resolve()) and "envcomplex.prepare" in attrs["command"]
+    assert attrs["root"] == str(bdd.resolve()) and "envcomplex.prepare" in attrs["command"]
+    assert attrs["layout"] == "bdd" and attrs["source"] == "video"
+    settings = attrs["settings"]
+    assert settings["accel_sign"] == -1.0 and settings["rate_hz"] == 10.0
+    assert settings["n_keyframes"] == 12 and settings["segment_s"] == 4.0
+    assert settings["labels_sha256"] == hashlib.sha256((bdd / "labels.csv").read_bytes()).hexdigest()
     summary = json.loads((out / "prepare.json").read_text())
-    assert summary["samples_written"] == 3 and summary["skipped"]["unlabelled"] == 2
+    assert summary["samples_written"] == 5 and summary["skipped"]["unlabelled"] == 2
+    assert summary["dynamics_sources"] == {"info": 3, "none": 2}
+
+
+def test_require_dynamics_skips_videos_without(bdd: Path, tmp_path: Path) -> None:
+    out = tmp_path / "store"
+    assert _run(bdd, out, "--require-dynamics") == 0
+    assert SampleStore(out).groups.tolist() == ["ok", "ok", "short"]
+    skipped = _skipped(out)
+    assert skipped[("noinfo", "0")] == "no dynamics" and skipped[("empty", "0")] == "no dynamics"
+
+
+@pytest.mark.parametrize(
+    ("extra", "named"),
+    [
+        (["--accel-sign", "1"], "accel_sign -1.0 (now 1.0)"),
+        (["--rate-hz", "5"], "rate_hz 10.0 (now 5.0)"),
+        (["--require-dynamics"], "require_dynamics false (now true)"),
+        (["--detector", "darknet"], "detector \"none\" (now \"darknet\")"),
+    ],
+)
+def test_a_resume_with_other_settings_is_refused(
+    bdd: Path, tmp_path: Path, capsys, extra, named
+) -> None:
+    out = tmp_path / "store"
+    assert _run(bdd, out) == 0
+    before = (out / "manifest.json").read_text()
+    if extra[0] == "--detector":
+        net = write_tiny_darknet(tmp_path / "net")
+        extra = [*extra, *(f"--detector-arg={k}={v}" for k, v in net.items())]
+    capsys.readouterr()
+    assert _run(bdd, out, *extra) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {out} was made with other settings")
+    assert named in err[0] and "use another --out" in err[0]
+    assert (out / "manifest.json").read_text() == before  # nothing written
+
+
+def test_edited_labels_are_another_setting(bdd: Path, tmp_path: Path, capsys) -> None:
+    root = tmp_path / "bdd"
+    shutil.copytree(bdd, root)
+    out = tmp_path / "store"
+    assert _run(root, out) == 0
+    labels = root / "labels.csv"
+    old = hashlib.sha256(labels.read_bytes()).hexdigest()
+    labels.write_text(labels.read_text().replace("ok,0,4,1,1", "ok,0,4,2,1"))
+    capsys.readouterr()
+    assert _run(root, out) == 2
+    err = capsys.readouterr().err
+    assert f'labels_sha256 "{old[:60]}' in err and "(now " in err and "detector" not in err
 
 
 def test_interrupted_run_resumes_and_refuses_another_detector(
@@ -131,14 +188,14 @@ def test_interrupted_run_resumes_and_refuses_another_detector(
     monkeypatch.setattr(prepare, "process_video", interrupted)
     with pytest.raises(KeyboardInterrupt):
         _run(bdd, out)
-    assert len(SampleStore(out)) == 2  # ok's two samples survived the interruption
+    assert len(SampleStore(out)) == 4  # empty's, noinfo's and ok's survived the interruption
     assert _skipped(out)[("noloc", "0")] == "bad info"
     monkeypatch.setattr(prepare, "process_video", real)
     assert _run(bdd, out) == 0
     summary = json.loads((out / "prepare.json").read_text())
-    assert summary["videos_resumed"] == 1 and summary["samples_written"] == 1  # only short
-    assert len(SampleStore(out)) == 3 and _skipped(out)[("short", "4")] == "too short"
-    assert len(_skipped(out)) == 8  # no row lost or doubled across the two runs
+    assert summary["videos_resumed"] == 3 and summary["samples_written"] == 1  # only short
+    assert len(SampleStore(out)) == 5 and _skipped(out)[("short", "4")] == "too short"
+    assert len(_skipped(out)) == 6  # no row lost or doubled across the two runs
     (tmp_path / "boxes").mkdir()
     args = ["--detector", "labels", "--detector-arg", f"boxes_dir={tmp_path / 'boxes'}"]
     assert _run(bdd, out, *args) == 2
@@ -179,7 +236,7 @@ def test_darknet_through_the_command_line(bdd: Path, tmp_path: Path) -> None:
     args = [f"--detector-arg={k}={v}" for k, v in net.items()] + ["--detector-arg=input_size=32"]
     assert _run(bdd, out, "--detector", "darknet", *args) == 0
     store = SampleStore(out)
-    assert len(store) == 3 and store.meta(0)["n_boxes"] == [256] * 12
+    assert len(store) == 5 and store.meta(0)["n_boxes"] == [256] * 12
     assert store[0].heatmaps.min() > 0  # one box on every cell
     assert store.attrs["detector_args"]["input_size"] == "32"
     assert _run(bdd, tmp_path / "s2", "--detector", "darknet", "--detector-arg=conf=1") == 2
@@ -203,7 +260,7 @@ def test_split_selects_videos_while_labels_span_all(bdd: Path, tmp_path: Path) -
     shutil.move(root / "videos" / "train" / "short.mov", val / "short.mov")
     assert _run(root, tmp_path / "store", "--split", "train") == 0
     store = SampleStore(tmp_path / "store")
-    assert set(store.groups.tolist()) == {"ok"} and "short" not in {
+    assert set(store.groups.tolist()) == {"empty", "noinfo", "ok"} and "short" not in {
         v for v, _ in _skipped(tmp_path / "store")
     }
 
@@ -298,3 +355,68 @@ def test_real_clips_and_real_detector_give_a_valid_store(
     with open(out / "skipped.csv", newline="") as f:
         skipped = list(csv.DictReader(f))
     assert sorted(r["reason"] for r in skipped) == ["too short", "too short"]
+
+
+def _csv(path: Path, duration_s: float, header: str, row) -> Path:
+    """A dynamics CSV of ``duration_s`` at 25 Hz: ``row(t)`` gives each line's values."""
+    lines = [header] + [",".join(f"{v:g}" for v in row(t)) for t in np.arange(0, duration_s, 0.04)]
+    path.write_text("# logged by a phone app\n" + "\n".join(lines) + "\n")
+    return path
+
+
+def test_a_plain_folder_of_videos_with_info_csv_or_nothing(tmp_path: Path, capsys) -> None:
+    root = tmp_path / "mine"
+    write_video(root / "a" / "first.mp4", 8.2, FPS, SIZE, seed=1)
+    (root / "a" / "first.json").write_text(json.dumps(synthetic_info(8.2, seed=1)))
+    write_video(root / "b" / "deeper" / "second.mov", 8.2, FPS, SIZE, seed=2)
+    _csv(root / "b" / "deeper" / "second.dynamics.csv", 8.2,
+         "t_ms,speed_kmh,a_x_g,a_y_mps2,yaw_rate_degps,latitude",
+         lambda t: (1000 * t, 36.0, 0.1, -0.5, 9.0, 40.7))  # fmt: skip
+    write_video(root / "third.mp4", 8.2, FPS, SIZE, seed=3)
+    labels = tmp_path / "labels.csv"
+    rows = [f"{v},{a},{a + 4},{k % 5},1" for k, (v, a) in enumerate(
+        (v, a) for v in ("first", "second", "third") for a in (0, 4))]  # fmt: skip
+    labels.write_text("video,start_s,end_s,complexity,driving\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "store"
+    argv = ["--videos", str(root), "--labels", str(labels), "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    assert "4 of 6 samples have real dynamics (csv 2, info 2); 2 without" in capsys.readouterr().out
+    store = SampleStore(out)
+    assert store.groups.tolist() == ["first", "first", "second", "second", "third", "third"]
+    assert store.dynamics_sources.tolist() == ["info", "info", "csv", "csv", "none", "none"]
+    assert [store.meta(i)["split"] for i in (0, 2, 4)] == ["a", "b/deeper", ""]
+    csv_dyn = store[2].dynamics  # [a_x, v, a_y, yaw_rate] in SI, from the stated units
+    np.testing.assert_allclose(csv_dyn[:, 0], 0.1 * 9.80665, rtol=1e-5)
+    np.testing.assert_allclose(csv_dyn[:, 1], 10.0, rtol=1e-5)
+    np.testing.assert_allclose(csv_dyn[:, 2], -0.5, rtol=1e-5)
+    np.testing.assert_allclose(csv_dyn[:, 3], np.radians(9.0), rtol=1e-5)
+    info = read_info(root / "a" / "first.json")
+    np.testing.assert_allclose(store[1].dynamics, dynamics(info, 4, 8, 10.0, estimate_frame(info)))
+    assert store.attrs["layout"] == "folder" and store.attrs["root"] == str(root.resolve())
+
+
+def test_a_broken_dynamics_csv_skips_its_video_and_names_the_line(tmp_path: Path) -> None:
+    root = tmp_path / "mine"
+    write_video(root / "clip.mp4", 4.2, FPS, SIZE)
+    (root / "clip.dynamics.csv").write_text("t_s,speed_mps,a_x_mps2,a_y_mps2,yaw_rate_radps\n"
+                                            "0,1,0,0,0\n0.5,fast,0,0,0\n")  # fmt: skip
+    labels = tmp_path / "labels.csv"
+    labels.write_text("video,start_s,end_s,complexity,driving\nclip,0,4,1,1\n")
+    out = tmp_path / "store"
+    argv = ["--videos", str(root), "--labels", str(labels), "--out", str(out), "--no-progress"]
+    assert main(argv) == 1  # nothing in the store
+    with open(out / "skipped.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["reason"] == "bad dynamics" and "clip.dynamics.csv:3: speed_mps 'fast'" in row["detail"]
+
+
+def test_two_videos_of_one_name_in_a_folder_are_bad_input(tmp_path: Path, capsys) -> None:
+    root = tmp_path / "mine"
+    write_video(root / "day1" / "clip.mp4", 4.2, FPS, SIZE)
+    write_video(root / "day2" / "clip.mov", 4.2, FPS, SIZE)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("video,start_s,end_s,complexity,driving\nclip,0,4,1,1\n")
+    argv = ["--videos", str(root), "--labels", str(labels), "--out", str(tmp_path / "s")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "video name 'clip' also at" in err[0]

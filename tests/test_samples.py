@@ -180,3 +180,40 @@ def test_batch_matches_single_reads_in_any_order(tmp_path) -> None:
         store.batch([0, 9])
     with pytest.raises(TypeError, match="ints"):
         store.batch([0.5])
+
+
+def test_each_samples_dynamics_source_and_the_fallback(tmp_path) -> None:
+    samples = make_samples("v", 4, 0)
+    sources = ["info", "none", "csv", "none"]
+    samples = [
+        Sample(s.heatmaps, s.dynamics * (src != "none"), s.label, s.group,
+               {**s.meta, "dynamics_source": src})  # fmt: skip
+        for s, src in zip(samples, sources)
+    ]
+    SampleWriter(tmp_path, SPEC).write_shard("v", samples)
+    store = SampleStore(tmp_path)
+    assert store.dynamics_sources.tolist() == sources
+    assert store.has_dynamics.tolist() == [True, False, True, False]
+    assert store.dynamics_counts() == {"csv": 1, "info": 1, "none": 2}
+    assert store.dynamics_counts([0, 1]) == {"info": 1, "none": 1}
+    assert store.describe_dynamics() == (
+        "2 of 4 samples have real dynamics (csv 1, info 1); 2 without get the fallback "
+        "(the training mean)"
+    )
+    _, dyn, _ = store.batch([1, 0])
+    assert not dyn[0].any()  # the stored zeros
+    row = np.arange(4, dtype=np.float32)
+    _, dyn, _ = store.batch([1, 0, 3], fallback=row)
+    np.testing.assert_array_equal(dyn[0], np.broadcast_to(row, (40, 4)))
+    np.testing.assert_array_equal(dyn[2], np.broadcast_to(row, (40, 4)))
+    np.testing.assert_array_equal(dyn[1], samples[0].dynamics)  # real ones are kept
+
+
+def test_a_store_written_before_sources_were_recorded_reads_as_given(tmp_path) -> None:
+    SampleWriter(tmp_path, SPEC).write_shard("v", make_samples("v", 2, 0))
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    for entry in manifest["shards"]:
+        del entry["dynamics_sources"]
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    store = SampleStore(tmp_path)
+    assert store.dynamics_sources.tolist() == ["given", "given"] and store.has_dynamics.all()

@@ -12,8 +12,8 @@ import torch
 from safetensors.torch import load_file
 
 import envcomplex.train as train_module
-from envcomplex.data import StoreSpec
-from envcomplex.data.toy import make_toy_store
+from envcomplex.data import Sample, SampleStore, SampleWriter, StoreSpec
+from envcomplex.data.toy import make_toy_store, toy_sample
 from envcomplex.folds import grouped_holdout
 from envcomplex.heatmap import heat_map
 from envcomplex.model import ComplexityNet
@@ -398,3 +398,62 @@ def test_init_with_other_shapes_or_flags_is_a_usage_error(toy, tmp_path, capsys)
         main([*base, "--init", "complexity-sim", "--branches", "camera"])
     assert "drop --model-config and --branches" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def half_without_dynamics(tmp_path_factory):
+    """A toy store of 20 videos, the odd ones' samples without dynamics (zeros, "none")."""
+    path = tmp_path_factory.mktemp("nodyn") / "store"
+    writer = SampleWriter(path, SPEC)
+    rng = np.random.default_rng(0)
+    for v in range(20):
+        samples = []
+        for k in range(6):
+            s = toy_sample(int(rng.integers(0, 5)), f"v{v:02d}", SPEC, rng)
+            if v % 2:
+                s = Sample(s.heatmaps, np.zeros_like(s.dynamics), s.label, s.group,
+                           {**s.meta, "dynamics_source": "none", "start_s": 4.0 * k})  # fmt: skip
+            samples.append(s)
+        writer.write_shard(f"v{v:02d}", samples)
+    return SampleStore(path)
+
+
+def test_statistics_and_fallback_leave_samples_without_dynamics_out(half_without_dynamics):
+    store = half_without_dynamics
+    real = np.flatnonzero(store.has_dynamics)
+    everything = np.arange(len(store))
+    _, _, dyn_mean, dyn_std = input_statistics(store, everything)
+    _, dyn, _ = store.batch(real)
+    np.testing.assert_allclose(dyn_mean, dyn.reshape(-1, 4).mean(0), rtol=1e-5)
+    np.testing.assert_allclose(dyn_std, dyn.reshape(-1, 4).std(0), rtol=1e-4)
+    assert dyn_mean[1] > 1.0  # a speed, not the zeros of the samples without
+    model = ComplexityNet(model_config_for(store, **SMALL)).eval()
+    model.set_normalization(0.1, 1.0, dyn_mean, dyn_std)
+    missing = np.flatnonzero(~store.has_dynamics)[:3]
+    heat, _, _ = store.batch(missing)
+    stand_in = np.broadcast_to(dyn_mean.astype(np.float32), (3, 40, 4))
+    np.testing.assert_allclose(
+        predict_indices(model, store, missing), model.predict(heat, stand_in), atol=1e-6
+    )
+
+
+def test_the_weights_say_what_they_were_trained_on(half_without_dynamics, tmp_path, capsys):
+    store = half_without_dynamics
+    cfg = tmp_path / "small.json"
+    cfg.write_text(json.dumps(SMALL))
+    out = tmp_path / "out"
+    main(["--data", str(store.root), "--out", str(out), "--model-config", str(cfg),
+          "--epochs", "1", "--schedule", "cosine", "--val-fraction", "0"])  # fmt: skip
+    assert "dynamics: 60 of 120 samples have real dynamics (synthetic 60); 60 without" in (
+        capsys.readouterr().out
+    )
+    meta = json.loads((out / "model.json").read_text())
+    data = meta["training_data"]
+    assert data["store"] == str(store.root.resolve()) and data["segments"] == 120
+    assert data["videos"] == 20 and data["base_weights"] is None
+    assert data["dynamics_sources"] == {"none": 60, "synthetic": 60}
+    assert meta["trained_on"].startswith(f"120 segments of 20 videos in {store.root.resolve()}")
+    assert meta["trained_on"].endswith("from random weights")
+    reach = meta["reach"]
+    assert reach["segments"] == 120 and set(reach["classes"]) <= {"car", "person", "truck"}
+    assert len(reach["feature_mean"]) == SMALL["branch_dim"]

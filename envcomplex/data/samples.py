@@ -2,7 +2,8 @@
 
 A store is a folder::
 
-    STORE/manifest.json           shapes, rates, and each shard's name, labels and groups
+    STORE/manifest.json           shapes, rates, each shard's name, labels, groups and
+                                  where each sample's dynamics came from
     STORE/<shard>/heatmaps.npy    (n, K, H, W) float32, K keyframes (12)
     STORE/<shard>/dynamics.npy    (n, T, 4) float32 [a_x m/s², v m/s, a_y m/s², yaw_rate rad/s]
     STORE/<shard>/labels.npy      (n,) int64, complexity 0..n_classes-1
@@ -14,6 +15,14 @@ place, then the manifest is replaced atomically: a crash leaves either the old s
 new one, never a shard that loads half-written. Shards a crash left out of the manifest are
 ignored (and overwritten on the next write). Writers usually make one shard per source
 video, which makes long jobs resumable (:meth:`SampleWriter.has_shard`).
+
+Each sample records where its dynamics came from (``meta["dynamics_source"]``, listed in
+the manifest): ``"info"`` (a BDD100K info file), ``"csv"`` (a generic dynamics CSV),
+another word a writer chose (``"simulator"``, ``"synthetic"``), or :data:`NO_DYNAMICS`
+(``"none"``: the video had none, and the stored rows are zeros). Stores written before
+sources were recorded read as ``"given"``. Readers that train put a stand-in in place of the
+missing rows (:meth:`SampleStore.batch`'s ``fallback``): the training mean, the same
+stand-in ``predict`` gives a video without dynamics.
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ from envcomplex.io import atomic_directory, atomic_write_json
 FORMAT = "envcomplex-samples"
 VERSION = 1
 DYNAMICS_COLUMNS = ("a_x", "v", "a_y", "yaw_rate")  # m/s², m/s, m/s², rad/s
+NO_DYNAMICS = "none"  # the dynamics source of a sample whose video had none
+UNRECORDED_SOURCE = "given"  # a sample of a store written before sources were recorded
 _SHARD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -185,21 +196,27 @@ class SampleStore(Sequence[Sample]):
         self.spec = StoreSpec.from_json(manifest, where)
         self.attrs: dict[str, Any] = dict(manifest.get("attrs", {}))
         self._entries: list[dict[str, Any]] = []
-        labels, groups = [], []
+        labels, groups, sources = [], [], []
         for k, entry in enumerate(manifest["shards"]):
             try:
                 name, count = str(entry["name"]), int(entry["count"])
                 shard_labels = [int(v) for v in entry["labels"]]
                 shard_groups = [str(v) for v in entry["groups"]]
+                shard_sources = [
+                    str(v) for v in entry.get("dynamics_sources", [UNRECORDED_SOURCE] * count)
+                ]
             except (KeyError, TypeError, ValueError) as e:
                 raise SampleStoreError(f"{where}: shard entry {k} is malformed: {e}") from None
-            if len(shard_labels) != count or len(shard_groups) != count:
+            if {len(shard_labels), len(shard_groups), len(shard_sources)} != {count}:
                 raise SampleStoreError(f"{where}: shard {name!r} lists a wrong number of samples")
             self._entries.append({"name": name, "count": count})
             labels += shard_labels
             groups += shard_groups
+            sources += shard_sources
         self.labels = np.asarray(labels, dtype=np.int64)
         self.groups = np.asarray(groups, dtype=object)
+        self.dynamics_sources = np.asarray(sources, dtype=object)
+        self.has_dynamics = self.dynamics_sources != NO_DYNAMICS
         counts = [e["count"] for e in self._entries]
         self._starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self._open: dict[int, _Shard] = {}
@@ -236,11 +253,33 @@ class SampleStore(Sequence[Sample]):
             meta=dict(shard.meta[j]),
         )
 
-    def batch(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def dynamics_counts(self, indices: Iterable[int] | None = None) -> dict[str, int]:
+        """How many of the samples ``indices`` (all by default) have each dynamics source."""
+        idx = np.arange(len(self)) if indices is None else self._as_indices(indices)
+        names, counts = np.unique(self.dynamics_sources[idx].astype(str), return_counts=True)
+        return {str(n): int(c) for n, c in zip(names, counts)}
+
+    def describe_dynamics(self, indices: Iterable[int] | None = None) -> str:
+        """``"38 of 40 samples have real dynamics (info 30, csv 8); 2 get the fallback"``."""
+        counts = self.dynamics_counts(indices)
+        missing = counts.pop(NO_DYNAMICS, 0)
+        real = sum(counts.values())
+        kinds = ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))
+        return (
+            f"{real} of {real + missing} samples have real dynamics"
+            + (f" ({kinds})" if kinds else "")
+            + f"; {missing} without get the fallback (the training mean)"
+        )
+
+    def batch(
+        self, indices: Iterable[int], fallback: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Heat maps ``(B, K, H, W)``, dynamics ``(B, T, 4)`` and labels ``(B,)`` at once.
 
         Reads each shard touched with one fancy-indexed copy (in sorted order, which is
-        what memory-mapped files read fastest), however the indices are ordered.
+        what memory-mapped files read fastest), however the indices are ordered. With
+        ``fallback`` (``(4,)`` or ``(T, 4)``), samples without dynamics get it instead of
+        their zeros.
         """
         idx = self._as_indices(indices)
         heat = np.empty((len(idx), *self.spec.heatmap_shape), dtype=np.float32)
@@ -253,6 +292,8 @@ class SampleStore(Sequence[Sample]):
             shard = self._shard(int(k))
             heat[rows] = shard.heatmaps[local]
             dyn[rows] = shard.dynamics[local]
+        if fallback is not None:
+            dyn[~self.has_dynamics[idx]] = np.asarray(fallback, np.float32)
         return heat, dyn, self.labels[idx]
 
     def _as_indices(self, indices: Iterable[int]) -> np.ndarray:
@@ -384,6 +425,9 @@ class SampleWriter:
             "count": len(samples),
             "labels": [int(s.label) for s in samples],
             "groups": [s.group for s in samples],
+            "dynamics_sources": [
+                str(s.meta.get("dynamics_source", UNRECORDED_SOURCE)) for s in samples
+            ],
         }
         shards = [e for e in self._manifest["shards"] if e["name"] != name]
         shards.append(entry)
@@ -394,6 +438,8 @@ class SampleWriter:
 
 __all__ = [
     "DYNAMICS_COLUMNS",
+    "NO_DYNAMICS",
+    "UNRECORDED_SOURCE",
     "Sample",
     "SampleStore",
     "SampleStoreError",

@@ -52,7 +52,11 @@ def toy_sample(label: int, group: str, spec: StoreSpec, rng: np.random.Generator
     a_x = np.gradient(v) * spec.dynamics_rate_hz
     yaw_rate = 0.02 * rng.standard_normal(t)
     dyn = np.stack([a_x, v, v * yaw_rate, yaw_rate], 1).astype(np.float32)
-    meta = {"video": group, "detector": "toy", "n_boxes": n_boxes}
+    classes: dict[str, int] = {}
+    for name in (c for frame in cats for c in frame):
+        classes[str(name)] = classes.get(str(name), 0) + 1
+    meta = {"video": group, "detector": "toy", "n_boxes": n_boxes,
+            "boxes": dict(sorted(classes.items())), "dynamics_source": "synthetic"}  # fmt: skip
     return Sample(heatmaps=heat, dynamics=dyn, label=int(label), group=group, meta=meta)
 
 

@@ -25,8 +25,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from envcomplex.data.bdd import BDDFormatError, dynamics, estimate_frame, read_info
 from envcomplex.data.keyframes import KeyframeReader, VideoError
+from envcomplex.data.tracks import DynamicsTrack, read_track
 from envcomplex.labels.campaign import CampaignSettings, logs_dir
 from envcomplex.labels.levels import LEVEL_DEFINITIONS, N_LEVELS
 from envcomplex.labels.log import VolunteerLog, check_volunteer
@@ -88,20 +88,18 @@ class KeyframeCache:
 
 
 @lru_cache(maxsize=64)
-def _vehicle(info_path: Path):
-    info = read_info(info_path)
-    return info, estimate_frame(info)
+def _track(path: Path) -> DynamicsTrack:
+    return read_track(path)
 
 
 def trace(segment: Segment) -> dict[str, Any] | None:
     """Speed [m/s] and longitudinal/lateral acceleration [m/s²] over the segment at
-    :data:`TRACE_HZ`, or None without a usable info file."""
-    if segment.info_path is None:
+    :data:`TRACE_HZ`, or None without a usable info file or dynamics CSV."""
+    if segment.dynamics_path is None:
         return None
     try:
-        info, frame = _vehicle(segment.info_path)
-        values = dynamics(info, segment.start_s, segment.end_s, TRACE_HZ, frame)
-    except (BDDFormatError, ValueError):
+        values = _track(segment.dynamics_path).window(segment.start_s, segment.end_s, TRACE_HZ)
+    except ValueError:  # DynamicsError: unusable, or not covering the segment
         return None
     return {
         "rate_hz": TRACE_HZ,

@@ -2,7 +2,8 @@
 
 A :class:`Catalogue` lists every whole 4 s segment of every readable video under one root:
 a BDD100K root (``videos/<split>/...``, with info files where they exist) or a plain
-folder of ``.mp4``/``.mov`` files (searched recursively). A video whose real path leaves
+folder of ``.mp4``/``.mov`` files (searched recursively), each with its dynamics file where
+it has one (:mod:`envcomplex.data.sources`). A video whose real path leaves
 the root (a symlink out) is skipped, with the reason, and never served.
 
 :func:`volunteer_order` gives each volunteer a seeded random order of their own. The
@@ -24,20 +25,21 @@ from pathlib import Path
 
 import numpy as np
 
-from envcomplex.data.bdd import VIDEO_SUFFIXES, BDDFormatError, find_videos
 from envcomplex.data.keyframes import VideoError, probe_video
 from envcomplex.data.labels import SEGMENT_S, segment_windows
+from envcomplex.data.sources import find_sources
 
 
 @dataclass(frozen=True)
 class Segment:
-    """One 4 s segment; ``id`` is ``<video>@<start_s>`` (unique in a campaign)."""
+    """One 4 s segment; ``id`` is ``<video>@<start_s>`` (unique in a campaign).
+    ``dynamics_path`` is its video's info file or dynamics CSV, or None."""
 
     video: str
     start_s: float
     end_s: float
     video_path: Path
-    info_path: Path | None
+    dynamics_path: Path | None
 
     @property
     def id(self) -> str:
@@ -86,23 +88,10 @@ class Catalogue:
         root = Path(root).resolve()
         if not root.is_dir():
             raise ValueError(f"{root}: not a folder")
-        if (root / "videos").is_dir():
-            try:
-                found = [(v.name, v.video_path, v.info_path) for v in find_videos(root)]
-            except BDDFormatError as e:
-                raise ValueError(str(e)) from None
-        else:
-            found, names = [], {}
-            for path in sorted(root.rglob("*")):
-                if path.suffix.lower() in VIDEO_SUFFIXES and path.is_file():
-                    if path.stem in names:
-                        raise ValueError(
-                            f"{path}: video name {path.stem!r} also at {names[path.stem]}"
-                        )
-                    names[path.stem] = path
-                    found.append((path.stem, path, None))
+        layout = {"bdd_root" if (root / "videos").is_dir() else "videos": root}
+        found = [(s.name, s.video_path, s.dynamics_path) for s in find_sources(**layout)]
         segments, skipped = [], []
-        for name, path, info in sorted(found):
+        for name, path, info in found:
             if not _inside(path, root):
                 skipped.append(f"{name}: {path} leads out of the root {root}")
                 continue
