@@ -89,9 +89,35 @@ def test_merge_takes_the_lower_median_and_lists_wide_disagreement(tmp_path) -> N
         (0.0, 2, 1), (4.0, 0, 1), (8.0, 4, 0), (12.0, None, None),
     ]  # fmt: skip
     assert (tmp_path / "r.csv").read_text().splitlines() == [
-        "segment,spread,ann,bob,cid",
-        "v@0,2,1,2,3",
+        "segment,spread,reviewed,ann,bob,cid",
+        "v@0,2,,1,2,3",
     ]
+    # the lead's review wins, then gold, then the volunteers' median
+    merged, _ = merge_answers(answers, reviews={"v@0": (4, 0)}, gold={"v@4": (3, 1), "v@0": (1, 1)})
+    assert merged == {"v@0": (4, 0), "v@4": (3, 1), "v@8": (4, 0)}
+    write_merged(segments, answers, tmp_path / "m.csv", tmp_path / "r.csv", {"v@0": (4, 0)})
+    assert (tmp_path / "r.csv").read_text().splitlines()[1] == "v@0,2,4,1,2,3"
     export_volunteer(segments, answers["cid"], tmp_path / "cid.csv")
     rows = read_labels(tmp_path / "cid.csv", videos={"v"})
     assert [r.complexity for r in rows] == [3, None, 4, None]
+
+
+def test_volunteers_against_gold_are_flagged_below_the_threshold() -> None:
+    from envcomplex.labels.agree import agreement, agreement_markdown, gold_agreement
+
+    gold = {f"v@{4 * k}": k % 5 for k in range(10)}
+    ratings = {
+        "good": dict(gold),
+        "near": {s: min(4, g + (k % 2)) for k, (s, g) in enumerate(gold.items())},
+        "random": {s: (3 * k + 1) % 5 for k, s in enumerate(gold)},
+        "none": {"w@0": 2},
+    }
+    rows = {r["volunteer"]: r for r in gold_agreement(ratings, gold, 0.6)}
+    assert rows["good"]["kappa"] == pytest.approx(1.0) and rows["good"]["exact"] == 1.0
+    assert not rows["good"]["flagged"] and not rows["near"]["flagged"]
+    assert rows["near"]["kappa"] > 0.8 and rows["near"]["exact"] == 0.6
+    assert rows["random"]["kappa"] < 0.6 and rows["random"]["flagged"]
+    assert rows["none"]["segments"] == 0 and not rows["none"]["flagged"]
+    report = agreement(ratings, 20, 0, gold=gold)
+    text = agreement_markdown(report)
+    assert "| random | 10 |" in text and "**yes**" in text

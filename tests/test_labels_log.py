@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from envcomplex.labels.log import VolunteerLog, check_volunteer, volunteers
+from envcomplex.labels.log import VolunteerLog, normalise_log_names, volunteer_name, volunteers
 
 
 def test_undo_cancels_the_latest_answer_and_then_the_one_before(tmp_path) -> None:
@@ -60,10 +60,12 @@ def test_a_torn_last_line_is_skipped_and_the_next_answer_starts_a_new_line(tmp_p
     assert state.labels == {"v@0": (1, 1), "v@8": (0, 0)} and state.torn == 1
 
 
-@pytest.mark.parametrize("name", ["", "../x", "a/b", "-x", "a b", "x" * 41, None, 3])
+@pytest.mark.parametrize(
+    "name", ["", "../x", "a/b", "-x", "a b", "x" * 41, None, 3, "zed\nx", "ann\x00", " "]
+)
 def test_volunteer_names_are_checked(tmp_path, name) -> None:
     with pytest.raises(ValueError, match="volunteer name"):
-        check_volunteer(name)
+        volunteer_name(name)
     with pytest.raises(ValueError, match="volunteer name"):
         VolunteerLog(tmp_path, name)
 
@@ -84,3 +86,62 @@ def test_concurrent_appends_lose_nothing(tmp_path) -> None:
     state = VolunteerLog(tmp_path, "ann").state()
     assert len(state.labels) == n_threads * per_thread and state.torn == 0
     assert volunteers(tmp_path) == ["ann"]
+
+
+@pytest.mark.parametrize(
+    ("given", "name"),
+    [
+        ("Dave", "dave"),
+        ("  dave ", "dave"),
+        ("zed\n", "zed"),
+        ("ＡＮＮ", "ann"),
+        ("a.b-c_1", "a.b-c_1"),
+    ],
+)
+def test_names_are_normalised_in_one_place(tmp_path, given, name) -> None:
+    assert volunteer_name(given) == name
+    log = VolunteerLog(tmp_path, given)
+    assert log.volunteer == name and log.path.name == f"{name}.jsonl"
+
+
+def test_an_undo_with_a_tab_cancels_that_tabs_answer_only(tmp_path) -> None:
+    log = VolunteerLog(tmp_path, "ann")
+    log.append({"event": "label", "segment": "v@0", "level": 1, "driving": 1, "tab": "A"})
+    log.append({"event": "label", "segment": "v@4", "level": 2, "driving": 1, "tab": "B"})
+    log.append({"event": "undo", "tab": "A"})  # A's label, not B's later one
+    assert log.state().labels == {"v@4": (2, 1)}
+    log.append({"event": "undo", "tab": "A"})  # A has nothing left: nothing changes
+    assert log.state().labels == {"v@4": (2, 1)}
+    assert log.state().latest("A") is None and log.state().latest("B")["segment"] == "v@4"
+    log.append({"event": "label", "segment": "v@4", "level": 4, "driving": 1, "tab": "B",
+                "change": True})  # fmt: skip
+    assert log.state().labels == {"v@4": (4, 1)}
+    log.append({"event": "undo", "tab": "B"})  # undoing a change brings the old answer back
+    assert log.state().labels == {"v@4": (2, 1)}
+    with pytest.raises(ValueError, match="tab must be"):
+        log.append({"event": "undo", "tab": "../x"})
+
+
+def test_reading_picks_up_only_what_was_appended(tmp_path) -> None:
+    log = VolunteerLog(tmp_path, "ann")
+    for k in range(3):
+        log.append({"event": "label", "segment": f"v@{4 * k}", "level": k, "driving": 1})
+    assert len(log.events()[0]) == 3
+    other = VolunteerLog(tmp_path, "ann")  # another object, another process's appends
+    with log.path.open("ab") as f:
+        f.write(b'{"event":"skip","segment":"v@12","t":1}\n{"event":"label","seg')
+    assert [e["event"] for e in other.events()[0]] == ["label"] * 3 + ["skip"]
+    with log.path.open("ab") as f:  # the torn line ends: it is read, and is not an event
+        f.write(b"\n")
+    assert other.events() == (other.events()[0], 1) and len(other.events()[0]) == 4
+
+
+def test_mixed_case_logs_are_renamed_and_clashes_refused(tmp_path) -> None:
+    (tmp_path / "Dave.jsonl").write_text('{"event":"skip","segment":"v@0","t":1}\n')
+    assert normalise_log_names(tmp_path) == ["Dave.jsonl -> dave.jsonl"]
+    assert volunteers(tmp_path) == ["dave"] and VolunteerLog(tmp_path, "DAVE").state().skipped == {
+        "v@0"
+    }
+    (tmp_path / "DAVE.jsonl").write_text("")
+    with pytest.raises(ValueError, match="one volunteer's logs"):
+        normalise_log_names(tmp_path)

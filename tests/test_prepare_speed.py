@@ -1,4 +1,4 @@
-"""Tests of benchmarks.prepare_speed on a short video (slow: it writes 1280x720 frames)."""
+"""Tests of benchmarks.prepare_speed on short real videos (slow: real YOLOv3-tiny)."""
 
 from __future__ import annotations
 
@@ -11,13 +11,26 @@ from benchmarks.prepare_speed import main_benchmark
 
 
 @pytest.mark.slow
-def test_benchmark_figures_add_up(tmp_path: Path) -> None:
+def test_benchmark_figures_add_up(tmp_path: Path, yolov3_tiny_dir: Path) -> None:
     out = tmp_path / "speed.json"
     figures = main_benchmark(
-        ["--duration-s", "4.2", "--videos", "2", "--repeat", "1", "--json", str(out)]
+        [
+            "--duration-s",
+            "8",
+            "--videos",
+            "2",
+            "--repeat",
+            "1",
+            "--json",
+            str(out),
+            "--model-dir",
+            str(yolov3_tiny_dir),
+        ]  # fmt: skip
     )
-    parts = figures["keyframes_s"] + figures["heatmaps_s"] + figures["dynamics_s"]
-    assert figures["seconds_per_video_no_detector"] == pytest.approx(parts)
-    assert figures["process_video_wall_s"] >= parts > 0
-    assert figures["darknet_tiny_detect_s"] > 0 and "1 segments" in figures["video"]
-    assert json.loads(out.read_text())["keyframes_s"] == pytest.approx(figures["keyframes_s"])
+    assert figures["segments_per_video"] == 2 and figures["samples_per_video"] == 2
+    assert figures["prepare_over_predict"] == pytest.approx(
+        figures["prepare_seconds_per_video"] / figures["predict_seconds_per_video"]
+    )
+    parts = sum(figures[f"prepare_{k}_seconds_per_video"] for k in ("decode", "detect", "heatmaps"))
+    assert 0 < parts < 2 * figures["prepare_seconds_per_video"]
+    assert json.loads(out.read_text())["videos"] == 2

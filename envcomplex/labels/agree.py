@@ -5,6 +5,10 @@
 - Overall: Krippendorff's alpha with the ordinal metric, over every segment labelled by
   at least two volunteers, and a percentile bootstrap interval resampling those segments.
 - Per volunteer: the share of each level, beside the paper's Table II.
+- Per volunteer, where the campaign has gold segments (a lead's known levels): quadratic
+  kappa and the exact share against gold, on the gold segments they labelled; a volunteer
+  below ``min_kappa`` (or, where kappa is undefined because one level fills both sides,
+  below half exact) is flagged.
 - A confusion matrix between volunteers (every ordered pair of labels of one segment).
 
 Alpha (Krippendorff, *Content Analysis*, ch. 12): from the coincidence matrix ``o`` (each
@@ -86,18 +90,12 @@ def bootstrap_alpha(
 
 def pair_kappas(ratings: Ratings) -> list[dict]:
     """Quadratic-weighted Cohen's kappa of every pair of volunteers, on shared segments."""
-    from sklearn.metrics import cohen_kappa_score
-
     rows = []
     for a, b in itertools.combinations(sorted(ratings), 2):
         common = sorted(set(ratings[a]) & set(ratings[b]))
         x = [ratings[a][s] for s in common]
         y = [ratings[b][s] for s in common]
-        kappa = float("nan")
-        if len(common) >= 2 and len(set(x) | set(y)) > 1:
-            kappa = float(
-                cohen_kappa_score(x, y, labels=list(range(N_LEVELS)), weights="quadratic")
-            )
+        kappa = _kappa(x, y)
         exact = float(np.mean(np.equal(x, y))) if common else float("nan")
         rows.append({"a": a, "b": b, "segments": len(common), "kappa": kappa, "exact": exact})
     return rows
@@ -111,6 +109,30 @@ def pair_confusion(ratings: Ratings) -> np.ndarray:
         for i, j in itertools.permutations(range(len(unit)), 2):
             matrix[unit[i], unit[j]] += 1
     return matrix
+
+
+def _kappa(x: Sequence[int], y: Sequence[int]) -> float:
+    from sklearn.metrics import cohen_kappa_score
+
+    if len(x) < 2 or len(set(x) | set(y)) < 2:
+        return float("nan")
+    return float(cohen_kappa_score(x, y, labels=list(range(N_LEVELS)), weights="quadratic"))
+
+
+def gold_agreement(ratings: Ratings, gold: Mapping[str, int], min_kappa: float = 0.6) -> list[dict]:
+    """Each volunteer against the gold levels: segments, quadratic kappa, exact share, and
+    whether they are flagged (module docstring)."""
+    rows = []
+    for name in sorted(ratings):
+        common = sorted(set(ratings[name]) & set(gold))
+        x = [ratings[name][s] for s in common]
+        y = [gold[s] for s in common]
+        kappa = _kappa(x, y)
+        exact = float(np.mean(np.equal(x, y))) if common else float("nan")
+        flagged = bool(common) and (kappa < min_kappa if not math.isnan(kappa) else exact < 0.5)
+        rows.append({"volunteer": name, "segments": len(common), "kappa": kappa,
+                     "exact": exact, "flagged": flagged})  # fmt: skip
+    return rows
 
 
 def distributions(ratings: Ratings) -> dict[str, dict]:
@@ -127,11 +149,18 @@ def distributions(ratings: Ratings) -> dict[str, dict]:
     return out
 
 
-def agreement(ratings: Ratings, n_boot: int = 1000, seed: int = 0) -> dict:
-    """Every figure of the module docstring, as one JSON-ready dict."""
+def agreement(
+    ratings: Ratings,
+    n_boot: int = 1000,
+    seed: int = 0,
+    gold: Mapping[str, int] | None = None,
+    min_kappa: float = 0.6,
+) -> dict:
+    """Every figure of the module docstring, as one JSON-ready dict (``gold`` and
+    ``gold_min_kappa`` only where there are gold levels)."""
     values = list(units(ratings).values())
     low, high = bootstrap_alpha(values, n_boot, seed)
-    return {
+    report = {
         "volunteers": sorted(ratings),
         "segments_multiply_labelled": len(values),
         "alpha_ordinal": alpha_ordinal(values),
@@ -141,6 +170,10 @@ def agreement(ratings: Ratings, n_boot: int = 1000, seed: int = 0) -> dict:
         "distribution": distributions(ratings),
         "confusion": pair_confusion(ratings).tolist(),
     }
+    if gold:
+        report["gold"] = gold_agreement(ratings, gold, min_kappa)
+        report["gold_min_kappa"] = min_kappa
+    return report
 
 
 def _figure(value: float, digits: int = 3) -> str:
@@ -168,6 +201,20 @@ def agreement_markdown(report: dict) -> str:
     for name, d in report["distribution"].items():
         shares = " | ".join(_figure(p, 1) for p in d["percent"])
         lines.append(f"| {name} | {d['segments']} | {shares} |")
+    if report.get("gold"):
+        lines += [
+            "",
+            f"Against the gold levels (flagged: quadratic kappa below "
+            f"{report['gold_min_kappa']:g}):",
+            "",
+            "| volunteer | gold segments | quadratic kappa | exact agreement | flagged |",
+            "|---|---|---|---|---|",
+        ]
+        for g in report["gold"]:
+            lines.append(
+                f"| {g['volunteer']} | {g['segments']} | {_figure(g['kappa'])} | "
+                f"{_figure(100 * g['exact'], 1)} % | {'**yes**' if g['flagged'] else 'no'} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -199,6 +246,7 @@ __all__ = [
     "bootstrap_alpha",
     "coincidences",
     "distributions",
+    "gold_agreement",
     "pair_confusion",
     "pair_kappas",
     "plot_pair_confusion",

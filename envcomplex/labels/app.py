@@ -1,90 +1,67 @@
-"""The labelling web app (Flask): one page, a JSON API, the videos and keyframe strips.
+"""The labelling web app (Flask): the volunteers' page, the lead's pages, a JSON API, media.
 
-Routes: ``/`` the page; ``POST /api/session`` ``{volunteer}`` opens or resumes a volunteer;
-``POST /api/answer`` ``{volunteer, event, segment, level, driving}`` appends a label, skip
-or undo to that volunteer's log and returns the next segment; ``GET /api/keyframe``
-``?segment=&k=`` one keyframe of the strip (JPEG, rendered once per video in one decoding
-pass and cached under ``LABELS_DIR/cache``); ``GET /video/<path>`` a video, with HTTP
-Range support (browsers seek in mp4 with it). The predicted level is never sent.
+Volunteers (``/``): ``POST /api/session`` ``{volunteer, tab}`` opens or resumes a volunteer
+in one browser tab; ``POST /api/answer`` ``{volunteer, tab, event, segment, level, driving,
+change}`` appends a label, skip or undo to the volunteer's log and returns the next segment
+(:mod:`envcomplex.labels.assign` picks it and leases it to the tab); ``POST /api/practice``
+the practice set, whose answers go to a log apart; ``GET /api/answers`` the volunteer's
+answers (to review or change one); ``GET /api/strip`` a segment's keyframe strip, 202 while
+it is rendered (:mod:`envcomplex.labels.strips`), so the page asks again and nothing queues
+behind a decode; ``GET /api/trace`` its speed and accelerations; ``GET /video/<path>`` a
+video, with HTTP Range support. The predicted level is never sent, nor which segments are
+gold.
 
-Every request is checked: an unknown volunteer name, segment or event, a level outside
-0..4 or a body that is not a JSON object is a 4xx with ``{"error": ...}``, and the log is
-untouched. Only the catalogue's videos are served, by their path under the root: ``..``,
-absolute paths and symlinks leading out of the root are refused. With a token, every
-request must carry it (``?token=`` once, then a cookie, or the ``X-Labels-Token`` header).
+The lead (``/status``, ``/review``, behind the lead's token, which ``serve`` prints): the
+campaign's progress (:mod:`envcomplex.labels.status`), and the segments whose levels differ by
+2 or more, each to watch and give a final level (``POST /api/review``), which wins in
+``merge``.
+
+Every request is checked: an unknown volunteer name, segment, tab or event, a level outside
+0..4, a body that is not a JSON object (or nested too deep), an answer from a stale tab or
+before the minimum watching time is a 4xx with ``{"error": ...}``, and the log is untouched.
+Only the catalogue's videos are served, by their path under the root: ``..``, absolute paths,
+NUL bytes and symlinks leading out of the root are refused. With a token, every request must
+carry it (``?token=`` once, then a cookie, or the ``X-Labels-Token`` header).
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
 import hmac
-import threading
-from concurrent.futures import ThreadPoolExecutor
+import logging
+import re
+import time
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from envcomplex.data.keyframes import KeyframeReader, VideoError
 from envcomplex.data.tracks import DynamicsTrack, read_track
-from envcomplex.labels.campaign import CampaignSettings, logs_dir
-from envcomplex.labels.levels import LEVEL_DEFINITIONS, N_LEVELS
-from envcomplex.labels.log import VolunteerLog, check_volunteer
-from envcomplex.labels.segments import Catalogue, Segment, volunteer_order
+from envcomplex.labels.assign import AnswerRefused, Assigner
+from envcomplex.labels.campaign import (
+    CampaignSettings,
+    load_gold,
+    logs_dir,
+    practice_dir,
+    review_log,
+)
+from envcomplex.labels.levels import (
+    GUIDANCE,
+    KEYS,
+    LEVEL_DEFINITIONS,
+    N_LEVELS,
+    NOT_DRIVING,
+    QUESTION,
+)
+from envcomplex.labels.log import VolunteerLog, check_tab, volunteer_name, volunteers
+from envcomplex.labels.merge import disputed_segments
+from envcomplex.labels.segments import Catalogue, Segment
+from envcomplex.labels.strips import StripCache
 
+log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).with_name("static")
-STRIP_WIDTH_PX = 160  # width of one keyframe of the strip
 TRACE_HZ = 10.0  # samples per second of the speed/acceleration trace
-_PREFETCH = 2  # segments of each volunteer's queue whose strips are rendered ahead
-
-
-class KeyframeCache:
-    """Keyframe strips as small JPEGs under ``folder``, rendered a video at a time."""
-
-    def __init__(self, folder: Path, catalogue: Catalogue) -> None:
-        self.folder = folder
-        self.catalogue = catalogue
-        self._locks: dict[str, threading.Lock] = {}
-        self._guard = threading.Lock()
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="keyframes")
-
-    def path(self, segment: Segment, k: int) -> Path:
-        key = hashlib.sha1(segment.id.encode()).hexdigest()[:16]
-        return self.folder / key / f"{k:02d}.jpg"
-
-    def _render_video(self, video: str) -> None:
-        import cv2
-
-        from envcomplex.io import atomic_write_bytes
-
-        segments = [s for s in self.catalogue.segments if s.video == video]
-        todo = [s for s in segments if not self.path(s, 11).exists()]
-        if not todo:
-            return
-        reader = KeyframeReader(todo[0].video_path)
-        for frames in reader.segments([(s.start_s, s.end_s) for s in todo]):
-            segment = todo[frames.index]
-            for k, image in enumerate(frames.frames or []):
-                height = round(image.shape[0] * STRIP_WIDTH_PX / image.shape[1])
-                small = cv2.resize(image, (STRIP_WIDTH_PX, height), interpolation=cv2.INTER_AREA)
-                ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 80])
-                if ok:
-                    atomic_write_bytes(self.path(segment, k), jpeg.tobytes())
-
-    def render(self, segment: Segment) -> None:
-        """Render the strips of ``segment``'s video unless cached (one pass per video)."""
-        with self._guard:
-            lock = self._locks.setdefault(segment.video, threading.Lock())
-        with lock:
-            self._render_video(segment.video)
-
-    def prefetch(self, segments: list[Segment]) -> None:
-        for segment in segments:
-            self._pool.submit(self._quietly, segment)
-
-    def _quietly(self, segment: Segment) -> None:
-        with contextlib.suppress(VideoError):  # answered as a 404 when the page asks
-            self.render(segment)
+AHEAD = 4  # segments of each tab's queue whose strips are rendered ahead
+_STATUS_CACHE_S = 20.0  # the lead's status is recomputed at most this often [s]
 
 
 @lru_cache(maxsize=64)
@@ -109,113 +86,192 @@ def trace(segment: Segment) -> dict[str, Any] | None:
     }
 
 
+class BadRequest(Exception):
+    """A request the app refuses: ``status`` and the message, maybe with the progress."""
+
+    def __init__(self, status: int, message: str, progress: dict | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.progress = progress
+
+
+@dataclass
+class ServeOptions:
+    """What may change between sittings without changing anyone's queue.
+
+    Attributes:
+        token: the volunteers' token (None: none needed, on loopback).
+        lead_token: the lead's token for ``/status`` and ``/review``.
+        min_watch_s: the least time a segment is shown before it may be labelled [s].
+        practice: segment id -> ``(level, driving)`` of the practice set.
+        uncertainty: segment id -> entropy, for most-uncertain-first orders.
+        strip_workers: threads rendering strips.
+    """
+
+    token: str | None = None
+    lead_token: str | None = None
+    min_watch_s: float = 4.0
+    practice: dict[str, tuple[int, int]] = field(default_factory=dict)
+    uncertainty: dict[str, float] | None = None
+    strip_workers: int = 2
+
+
 def create_app(
     catalogue: Catalogue,
     labels_dir: str | Path,
     settings: CampaignSettings,
-    token: str | None = None,
-    uncertainty: dict[str, float] | None = None,
+    options: ServeOptions | None = None,
+    strips: StripCache | None = None,
 ):
     """The Flask app of one campaign (serve it with a threaded WSGI server)."""
     from flask import Flask, jsonify, request, send_file
     from werkzeug.exceptions import HTTPException
 
+    options = options or ServeOptions()
     labels_dir = Path(labels_dir)
     by_id = catalogue.by_id
-    ids = [s.id for s in catalogue.segments]
+    gold = load_gold(labels_dir)
+    practice = {s: a for s, a in options.practice.items() if s in by_id}
+    ids = [s.id for s in catalogue.segments if s.id not in practice]
+    assigner = Assigner(
+        ids,
+        seed=settings.seed,
+        shared=settings.shared,
+        per_segment=settings.per_segment,
+        gold=sorted(gold),
+        gold_rate=settings.gold_rate,
+        uncertainty=options.uncertainty,
+        min_watch_s=options.min_watch_s,
+    )
+    for name in volunteers(logs_dir(labels_dir)):
+        assigner.update(name, VolunteerLog(logs_dir(labels_dir), name).state())
+    strips = strips or StripCache(labels_dir / "cache" / "strips", options.strip_workers)
     allowed_videos = {s.video_path.resolve() for s in catalogue.segments}
-    keyframes = KeyframeCache(labels_dir / "cache" / "keyframes", catalogue)
-    orders: dict[str, list[str]] = {}
+    status_cache: dict[str, Any] = {}
     app = Flask(__name__, static_folder=str(STATIC_DIR), static_url_path="/static")
     app.config["MAX_CONTENT_LENGTH"] = 16 * 1024  # answers are tiny
     app.url_map.merge_slashes = False  # "/video//etc/x" reaches the check, not a redirect
+    app.config["campaign"] = {"assigner": assigner, "strips": strips}
 
-    class BadRequest(Exception):
-        def __init__(self, status: int, message: str) -> None:
-            super().__init__(message)
-            self.status = status
+    # -- errors and tokens ---------------------------------------------------------------
 
     @app.errorhandler(BadRequest)
     def _bad(e: BadRequest):
-        return jsonify(error=str(e)), e.status
+        body = {"error": str(e)}
+        if e.progress is not None:
+            body["progress"] = e.progress
+        return jsonify(body), e.status
 
     @app.errorhandler(HTTPException)
     def _http(e: HTTPException):
         return jsonify(error=e.description), e.code
 
-    def _token_ok() -> bool:
-        given = (
-            request.args.get("token")
-            or request.headers.get("X-Labels-Token")
-            or request.cookies.get("labels_token")
+    @app.errorhandler(Exception)
+    def _internal(e: Exception):  # a bug: logged here, never a traceback to the page
+        log.exception("internal error on %s", request.path)
+        return jsonify(error=f"internal error ({type(e).__name__}); the server logged it"), 500
+
+    def _given(name: str) -> str:
+        return (
+            request.args.get(name)
+            or request.headers.get(f"X-Labels-{name.title()}")
+            or request.cookies.get(f"labels_{name}")
             or ""
         )
-        return hmac.compare_digest(given.encode(), (token or "").encode())
+
+    def _matches(given: str, expected: str | None) -> bool:
+        return expected is not None and hmac.compare_digest(given.encode(), expected.encode())
+
+    lead_paths = ("/status", "/review", "/api/status", "/api/review")
 
     @app.before_request
-    def _check_token():
-        if token is not None and not _token_ok():
+    def _check_tokens():
+        if request.path.startswith(lead_paths):
+            if not _matches(_given("lead"), options.lead_token):
+                raise BadRequest(403, "the lead's token is required (open the URL serve printed)")
+        elif options.token is not None and not _matches(_given("token"), options.token):
             raise BadRequest(403, "a valid token is required (open the URL serve printed)")
 
     @app.after_request
-    def _remember_token(response):
-        if token is not None and request.args.get("token"):
-            response.set_cookie("labels_token", token, httponly=True, samesite="Strict")
+    def _remember_tokens(response):
+        for name, value in (("token", options.token), ("lead", options.lead_token)):
+            if value is not None and request.args.get(name) == value:
+                response.set_cookie(f"labels_{name}", value, httponly=True, samesite="Strict")
         response.headers["X-Content-Type-Options"] = "nosniff"
         return response
 
+    # -- pieces --------------------------------------------------------------------------
+
     def _body() -> dict[str, Any]:
-        body = request.get_json(silent=True)
+        try:
+            body = request.get_json(silent=True)
+        except RecursionError:  # JSON nested thousands deep
+            raise BadRequest(400, "the body is nested too deep") from None
         if not isinstance(body, dict):
             raise BadRequest(400, "the body must be a JSON object")
         return body
 
-    def _log(body: dict[str, Any]) -> VolunteerLog:
+    def _who(value: object) -> tuple[VolunteerLog, str]:
         try:
-            return VolunteerLog(logs_dir(labels_dir), check_volunteer(body.get("volunteer")))
+            name = volunteer_name(value)
+        except ValueError as e:
+            raise BadRequest(400, str(e)) from None
+        return VolunteerLog(logs_dir(labels_dir), name), name
+
+    def _tab(value: object) -> str | None:
+        try:
+            return check_tab(value)
         except ValueError as e:
             raise BadRequest(400, str(e)) from None
 
-    def _order(volunteer: str) -> list[str]:
-        if volunteer not in orders:
-            orders[volunteer] = volunteer_order(
-                ids, volunteer, settings.seed, settings.shared, uncertainty
-            )
-        return orders[volunteer]
-
-    def _video_url(segment: Segment) -> str:
-        return "/video/" + segment.video_path.relative_to(catalogue.root).as_posix()
+    def _segment(value: object, known: dict) -> Segment:
+        if not isinstance(value, str) or value not in known:
+            raise BadRequest(404, f"unknown segment {value!r}")
+        return by_id[value]
 
     def _payload(segment: Segment) -> dict[str, Any]:
+        relative = segment.video_path.relative_to(catalogue.root).as_posix()
         return {
             "id": segment.id,
             "video": segment.video,
             "start_s": segment.start_s,
             "end_s": segment.end_s,
-            "video_url": _video_url(segment),
-            "trace": trace(segment),
+            "video_url": "/video/" + relative,
+            "has_trace": segment.dynamics_path is not None,
         }
 
-    def _progress(log: VolunteerLog, prefer: str | None = None) -> dict[str, Any]:
-        state = log.state()
-        order = _order(log.volunteer)
-        todo = [s for s in order if s not in state.labels and s not in state.skipped]
-        todo += [s for s in order if s in state.skipped]
+    def _progress(volunteer: VolunteerLog, tab: str | None, prefer: str | None = None) -> dict:
+        state = volunteer.state()
+        queue = assigner.queue(volunteer.volunteer, state, tab)
         if prefer is not None and prefer not in state.labels:
-            todo = [prefer] + [s for s in todo if s != prefer]
+            queue = [prefer] + [s for s in queue if s != prefer]
+        head = queue[0] if queue else None
+        assigner.lease(volunteer.volunteer, tab, head)
+        strips.request([by_id[s] for s in queue[:AHEAD]])
         counts = [0] * N_LEVELS
         for level, _ in state.labels.values():
             counts[level] += 1
-        keyframes.prefetch([by_id[s] for s in todo[: _PREFETCH + 1]])
         return {
-            "volunteer": log.volunteer,
-            "total": len(order),
+            "volunteer": volunteer.volunteer,
+            "tab": tab,
             "labelled": len(state.labels),
             "skipped": len(state.skipped),
+            "remaining": len(queue),
+            "total": len(state.labels) + len(queue),
             "counts": counts,
-            "next": _payload(by_id[todo[0]]) if todo else None,
-            "upcoming_segment": _payload(by_id[todo[1]]) if len(todo) > 1 else None,
+            "can_undo": state.latest(tab) is not None,
+            "next": _payload(by_id[head]) if head else None,
+            "upcoming_segment": _payload(by_id[queue[1]]) if len(queue) > 1 else None,
+            "min_watch_s": options.min_watch_s,
         }
+
+    def _digits(name: str, low: int, high: int) -> int:
+        text = request.args.get(name, "")
+        if not re.fullmatch(r"[0-9]{1,4}", text) or not low <= int(text) <= high:
+            raise BadRequest(400, f"{name} must be {low}..{high}, got {text!r}")
+        return int(text)
+
+    # -- the volunteers' page ------------------------------------------------------------
 
     @app.get("/")
     def index():
@@ -227,58 +283,174 @@ def create_app(
 
     @app.get("/api/levels")
     def levels():
-        return jsonify(definitions=list(LEVEL_DEFINITIONS), segments=len(ids))
+        return jsonify(
+            definitions=list(LEVEL_DEFINITIONS),
+            segments=len(ids),
+            question=QUESTION,
+            guidance=GUIDANCE,
+            not_driving=NOT_DRIVING,
+            keys=[list(k) for k in KEYS],
+            min_watch_s=options.min_watch_s,
+            practice=len(practice),
+        )
 
     @app.post("/api/session")
     def session():
-        return jsonify(_progress(_log(_body())))
+        body = _body()
+        volunteer, _ = _who(body.get("volunteer"))
+        tab = _tab(body.get("tab"))
+        progress = _progress(volunteer, tab)
+        done = VolunteerLog(practice_dir(labels_dir), volunteer.volunteer).state()
+        progress["new"] = progress["labelled"] == 0 and progress["skipped"] == 0
+        progress["practice"] = {
+            "total": len(practice),
+            "done": len(set(done.labels) & set(practice)),
+        }
+        return jsonify(progress)
 
     @app.post("/api/answer")
     def answer():
         body = _body()
-        log = _log(body)
+        volunteer, name = _who(body.get("volunteer"))
+        tab = _tab(body.get("tab"))
         event, undone = body.get("event"), None
-        if event in ("label", "skip") and body.get("segment") not in by_id:
-            raise BadRequest(404, f"unknown segment {body.get('segment')!r}")
+        if event in ("label", "skip"):
+            _segment(body.get("segment"), by_id)
+            if body["segment"] in practice:
+                raise BadRequest(400, f"{body['segment']} is a practice segment")
+        state = volunteer.state()
         if event == "undo":
-            history = log.state().history
-            if not history:
-                raise BadRequest(409, "nothing to undo")
-            undone = history[-1]["segment"]
+            latest = state.latest(tab)
+            if latest is None:
+                raise BadRequest(409, "nothing to undo in this tab", _progress(volunteer, tab))
+            undone = latest["segment"]
         try:
-            log.append(body)
+            assigner.check_answer(name, state, body)
+            volunteer.append({**body, "tab": tab})
+        except AnswerRefused as e:
+            raise BadRequest(e.status, str(e), _progress(volunteer, tab)) from None
         except ValueError as e:
             raise BadRequest(400, str(e)) from None
-        return jsonify(_progress(log, prefer=undone))
+        assigner.update(name, volunteer.state())
+        return jsonify(_progress(volunteer, tab, prefer=undone))
 
-    @app.get("/api/keyframe")
-    def keyframe():
-        segment = by_id.get(request.args.get("segment", ""))
-        k = request.args.get("k", "")
-        if segment is None:
-            raise BadRequest(404, f"unknown segment {request.args.get('segment')!r}")
-        if not (k.isdigit() and 0 <= int(k) < 12):
-            raise BadRequest(400, f"k must be 0..11, got {k!r}")
-        try:
-            keyframes.render(segment)
-        except VideoError as e:
-            raise BadRequest(404, str(e)) from None
-        path = keyframes.path(segment, int(k))
-        if not path.exists():
-            raise BadRequest(404, f"keyframe {k} of {segment.id} could not be decoded")
-        return send_file(path, mimetype="image/jpeg", max_age=3600)
+    @app.get("/api/answers")
+    def answers():
+        volunteer, _ = _who(request.args.get("volunteer"))
+        state = volunteer.state()
+        when = {e["segment"]: e.get("t") for e in state.history if e["event"] == "label"}
+        rows = [
+            {**_payload(by_id[s]), "level": level, "driving": driving, "t": when.get(s)}
+            for s, (level, driving) in state.labels.items()
+            if s in by_id
+        ]
+        rows.sort(key=lambda r: -(r["t"] or 0))
+        return jsonify(answers=rows)
+
+    @app.post("/api/practice")
+    def practice_answer():
+        body = _body()
+        volunteer, _ = _who(body.get("volunteer"))
+        tab = _tab(body.get("tab"))
+        log_ = VolunteerLog(practice_dir(labels_dir), volunteer.volunteer)
+        reply: dict[str, Any] = {}
+        if body.get("segment") is not None:
+            segment = _segment(body.get("segment"), practice)
+            try:
+                log_.append({**body, "event": "label", "tab": tab})
+            except ValueError as e:
+                raise BadRequest(400, str(e)) from None
+            known, known_driving = practice[segment.id]
+            reply.update(segment=segment.id, given=body["level"], known=known,
+                         known_driving=known_driving)  # fmt: skip
+        done = log_.state().labels
+        todo = [s for s in practice if s not in done]
+        reply.update(total=len(practice), done=len(practice) - len(todo),
+                     next=_payload(by_id[todo[0]]) if todo else None)  # fmt: skip
+        return jsonify(reply)
+
+    @app.get("/api/strip")
+    def strip():
+        sid = request.args.get("segment", "")
+        segment = _segment(sid, by_id)
+        found = strips.get(segment)
+        if found is None:
+            return jsonify(pending=True, retry_ms=250), 202
+        if isinstance(found, str):
+            raise BadRequest(404, found)
+        response = app.response_class(found, mimetype="image/jpeg")
+        response.headers["Cache-Control"] = "private, max-age=3600"
+        return response
+
+    @app.get("/api/trace")
+    def trace_of():
+        return jsonify(trace=trace(_segment(request.args.get("segment", ""), by_id)))
 
     @app.get("/video/<path:relative>")
     def video(relative: str):
         parts = relative.split("/")
-        if relative.startswith("/") or "\\" in relative or any(p in ("", ".", "..") for p in parts):
+        bad = relative.startswith("/") or "\\" in relative or "\x00" in relative
+        if bad or any(p in ("", ".", "..") for p in parts):
             raise BadRequest(404, "no such video")
         path = (catalogue.root / relative).resolve()
         if not path.is_relative_to(catalogue.root) or path not in allowed_videos:
             raise BadRequest(404, "no such video")
         return send_file(path, mimetype="video/mp4", conditional=True, max_age=3600)
 
+    # -- the lead's pages ----------------------------------------------------------------
+
+    @app.get("/status")
+    def status_page():
+        return send_file(STATIC_DIR / "status.html", max_age=0)
+
+    @app.get("/review")
+    def review_page():
+        return send_file(STATIC_DIR / "review.html", max_age=0)
+
+    @app.get("/api/status")
+    def status():
+        from envcomplex.labels.status import campaign_status
+
+        if time.monotonic() - status_cache.get("at", -1e9) > _STATUS_CACHE_S:
+            status_cache["figures"] = campaign_status(labels_dir, assigner, gold)
+            status_cache["at"] = time.monotonic()
+        return jsonify(status_cache["figures"])
+
+    @app.get("/api/review")
+    def review_list():
+        folder = logs_dir(labels_dir)
+        answers_ = {n: dict(VolunteerLog(folder, n).state().labels) for n in volunteers(folder)}
+        reviews = review_log(labels_dir).state().labels
+        rows = [
+            {
+                **_payload(by_id[d["segment"]]),
+                "levels": d["levels"],
+                "final": reviews.get(d["segment"], (None, None))[0],
+            }  # fmt: skip
+            for d in disputed_segments(answers_)
+            if d["segment"] in by_id
+        ]
+        return jsonify(segments=rows, reviewed=sum(r["final"] is not None for r in rows))
+
+    @app.post("/api/review")
+    def review_answer():
+        body = _body()
+        segment = _segment(body.get("segment"), by_id)
+        try:
+            review_log(labels_dir).append(
+                {
+                    "event": "label",
+                    "segment": segment.id,
+                    "level": body.get("level"),
+                    "driving": body.get("driving", 1),
+                    "change": True,
+                }  # fmt: skip
+            )
+        except ValueError as e:
+            raise BadRequest(400, str(e)) from None
+        return jsonify(segment=segment.id, final=body["level"])
+
     return app
 
 
-__all__ = ["STRIP_WIDTH_PX", "KeyframeCache", "create_app", "trace"]
+__all__ = ["AHEAD", "BadRequest", "ServeOptions", "create_app", "trace"]

@@ -20,4 +20,36 @@ LEVEL_DEFINITIONS = (
 
 TABLE_II_PERCENT = (32.84, 44.83, 18.59, 3.23, 0.52)  # the paper's share of each level [%]
 
-__all__ = ["LEVEL_DEFINITIONS", "N_LEVELS", "TABLE_II_PERCENT"]
+QUESTION = (
+    "How complex is the driving environment in this 4-second clip, for the driver of the car "
+    "the camera is in?"
+)
+GUIDANCE = (
+    "Judge what the driver has to watch and react to: other road users, how near they are "
+    "and how they move, the road layout, the weather and light. Use the whole scale; most "
+    "clips are 0 or 1, few are 3 or 4."
+)
+NOT_DRIVING = (
+    "Press D before your level when the car is not driving: it stands still for the whole "
+    "clip (parked, or waiting at a light or in a jam). The level still counts."
+)
+KEYS = (
+    ("0-4", "give the clip that level and go to the next"),
+    ("D", "not driving, for the level about to be given"),
+    ("S", "skip: the clip comes back at the end"),
+    ("U", "undo your latest answer in this tab"),
+    ("Space", "pause or play"),
+    (", .", "one frame back or forward (paused)"),
+    ("H", "half speed on or off"),
+    ("F", "enlarge the video or back"),
+)
+
+__all__ = [
+    "GUIDANCE",
+    "KEYS",
+    "LEVEL_DEFINITIONS",
+    "NOT_DRIVING",
+    "N_LEVELS",
+    "QUESTION",
+    "TABLE_II_PERCENT",
+]

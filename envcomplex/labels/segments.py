@@ -109,7 +109,8 @@ class Catalogue:
         return cls(root, tuple(segments), tuple(skipped))
 
 
-def _rng(seed: int, *words: str) -> np.random.Generator:
+def seeded_rng(seed: int, *words: str) -> np.random.Generator:
+    """A generator seeded by the campaign seed and ``words`` (a volunteer's name, a purpose)."""
     digest = hashlib.sha256("\0".join([str(seed), *words]).encode()).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
@@ -119,7 +120,7 @@ def shared_ids(ids: Sequence[str], share: float, seed: int) -> list[str]:
     if not 0.0 <= share <= 1.0:
         raise ValueError(f"shared share must be in [0, 1], got {share!r}")
     n = min(len(ids), math.ceil(share * len(ids)))
-    picked = _rng(seed, "shared").permutation(len(ids))[:n]
+    picked = seeded_rng(seed, "shared").permutation(len(ids))[:n]
     return [ids[i] for i in sorted(picked)]
 
 
@@ -160,7 +161,7 @@ def volunteer_order(
     The same (ids, volunteer, seed, shared, uncertainty) always give the same order.
     """
     common = set(shared_ids(ids, shared, seed))
-    rng = _rng(seed, "volunteer", volunteer)
+    rng = seeded_rng(seed, "volunteer", volunteer)
     rank = {sid: r for r, sid in enumerate(ids[i] for i in rng.permutation(len(ids)))}
     first = sorted(common, key=rank.__getitem__)
     rest = [sid for sid in ids if sid not in common]
@@ -175,6 +176,7 @@ __all__ = [
     "Catalogue",
     "Segment",
     "entropy_by_segment",
+    "seeded_rng",
     "segment_id",
     "shared_ids",
     "volunteer_order",
