@@ -150,7 +150,7 @@ class Assigner:
                 s for s in plain
                 if s not in answered and s not in others
                 and (not self.per_segment or s in self.common
-                     or self._counts[s] - (s in state.labels) + taken[s] < self.per_segment)
+                     or self._counts[s] + taken[s] < self.per_segment)
             ]  # fmt: skip
             golden = [s for s in gold if s not in answered and s not in others]
             out: list[str] = []
@@ -159,7 +159,7 @@ class Assigner:
                 done_plain = len(answered) - done_gold
                 g = p = 0
                 while (g < len(golden) or p < len(fresh)) and (limit is None or len(out) < limit):
-                    due = done_plain + p >= (done_gold + g + 1) * self.gold_gap - 1
+                    due = done_plain + p >= (done_gold + g + 1) * (self.gold_gap - 1)
                     if g < len(golden) and (due or p >= len(fresh)):
                         out.append(golden[g])
                         g += 1

@@ -18,6 +18,7 @@ state.tab = sessionStorage.getItem(TAB_KEY) || (crypto.randomUUID ? crypto.rando
 sessionStorage.setItem(TAB_KEY, state.tab);
 window.labelTimings = [];  // key press -> the next segment's first frame on screen [ms]
 window.answerTimings = [];  // each answer request's round trip [ms]
+window.stripTimings = [];  // a segment shown -> its keyframe strip on screen [ms]
 const players = [$("va"), $("vb"), $("vc")];
 let front = players[0], previous = null;
 const held = new Set();  // keys down now: a label needs a fresh press
@@ -104,7 +105,7 @@ let stripCall = null;
 async function loadStrip(seg) {
   if (stripCall) stripCall.abort();
   const call = stripCall = new AbortController();
-  const img = $("strip");
+  const img = $("strip"), started = performance.now();
   img.classList.add("loading");
   for (let tries = 0; tries < 80 && state.current === seg; tries++) {
     let response;
@@ -117,6 +118,7 @@ async function loadStrip(seg) {
       if (img.src.startsWith("blob:")) URL.revokeObjectURL(img.src);
       img.src = url;
       img.classList.remove("loading");
+      window.stripTimings.push(performance.now() - started);
       return;
     }
     if (response.status !== 202) return;  // cannot be made: the video still plays
