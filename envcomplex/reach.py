@@ -42,6 +42,12 @@ DISTANCE_QUANTILE = 0.995  # of the training distances: the limit of the feature
 _STD_FLOOR = 0.05  # a unit's spread is at least this share of the mean spread
 
 
+def _beyond(value: float, limit: float) -> bool:
+    """``value`` above ``limit`` by more than float32 rounding (a training segment classified
+    again, batch 1 instead of batched, gives its own numbers to about 1e-6)."""
+    return value > limit + 1e-5 * max(abs(limit), 1.0)
+
+
 def heat_stats(heatmaps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Heat-map mass (a keyframe's sum, mean over keyframes) and peak of ``(..., K, H, W)``."""
     heat = np.asarray(heatmaps, np.float64)
@@ -94,12 +100,12 @@ class Reach:
             unseen = sorted(c for c, n in classes.items() if n and not self.classes.get(c))
             if unseen:
                 reasons.append(f"classes never seen: {', '.join(unseen)}")
-        if heat_mass > self.heat_mass[1]:
+        if _beyond(heat_mass, self.heat_mass[1]):
             reasons.append(f"heat mass {heat_mass:.3g} > training max {self.heat_mass[1]:.3g}")
-        if heat_peak > self.heat_peak[1]:
+        if _beyond(heat_peak, self.heat_peak[1]):
             reasons.append(f"heat peak {heat_peak:.3g} > training max {self.heat_peak[1]:.3g}")
         distance = float(self.distance(features))
-        if distance > self.distance_limit:
+        if _beyond(distance, self.distance_limit):
             reasons.append(
                 f"feature distance {distance:.2f} > {self.distance_limit:.2f} "
                 f"(training 99.5th percentile)"
