@@ -65,7 +65,13 @@ from envcomplex.data.samples import (
     StoreSpec,
 )
 from envcomplex.data.sources import VideoSource, find_sources
-from envcomplex.data.tracks import DynamicsError, DynamicsTrack, EmptyDynamicsError, read_track
+from envcomplex.data.tracks import (
+    DynamicsError,
+    DynamicsTrack,
+    EmptyDynamicsError,
+    InfoTrack,
+    read_track,
+)
 from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.heatmap import render_overlay
@@ -186,6 +192,7 @@ def _sample(
     dyn: np.ndarray,
     source: str,
     note: str | None,
+    track: DynamicsTrack | None,
 ) -> Sample:
     found = part.found or []
     classes = Counter(canonical_class(c) for d in found for c in d.categories)
@@ -204,6 +211,8 @@ def _sample(
     }
     if note:
         meta["dynamics_note"] = note
+    if isinstance(track, InfoTrack) and source != NO_DYNAMICS:
+        meta["vehicle_frame"] = track.frame.to_json()
     return Sample(heatmaps=part.heat, dynamics=dyn, label=int(row.complexity), group=video.name,
                   meta=meta)  # fmt: skip
 
@@ -297,7 +306,7 @@ def process_video(
             if source == NO_DYNAMICS and settings.require_dynamics:
                 result.skip(row, "no dynamics", note or "")
                 continue
-            result.samples.append(_sample(video, row, settings, part, dyn, source, note))
+            result.samples.append(_sample(video, row, settings, part, dyn, source, note, track))
             if preview and result.preview_png is None:
                 strip = preview_strip(part.frames.frames, part.found, part.heat)
                 ok, png = cv2.imencode(".png", strip)

@@ -56,6 +56,29 @@ def test_fallback_accuracies(heldout) -> None:
         assert figures[f"cost_points_{name}"] == pytest.approx(cost)
 
 
+def test_fallback_compares_other_classifiers_with_paired_intervals(heldout, tmp_path) -> None:
+    data, store = heldout
+    figures = predict_fallback.main(["--data", str(data), "--store", str(store), "--boot", "200",
+                                     "--compare", "same=complexity-sim"])  # fmt: skip
+    assert figures["rows"][-2:] == ["same, true dynamics", "same, fallback"]
+    assert figures["cost_points_same_true_dynamics"] == 0  # the same weights: no cost
+    assert figures["cost_points_same_true_dynamics_ci95"] == [0.0, 0.0]
+    assert figures["cost_macro_recall_points_same_fallback"] == pytest.approx(
+        figures["cost_macro_recall_points_fallback"]
+    )
+    low, high = figures["cost_macro_recall_points_fallback_ci95"]
+    assert low <= high
+
+
+def test_video_weights_draw_whole_videos() -> None:
+    import numpy as np
+
+    groups = np.array(["a", "a", "b", "c", "c", "c"])
+    weights = predict_fallback.video_weights(groups, 50, 0)
+    assert weights.shape == (50, 6) and (weights.sum(1) > 0).all()
+    assert (weights[:, 0] == weights[:, 1]).all() and (weights[:, 3] == weights[:, 5]).all()
+
+
 def test_fallback_refuses_the_training_seed(tmp_path, capsys) -> None:
     data = tmp_path / "data"
     assert (
@@ -65,9 +88,10 @@ def test_fallback_refuses_the_training_seed(tmp_path, capsys) -> None:
     store = tmp_path / "store"
     argv = ["--bdd-root", str(data), "--labels", str(data / "labels.csv"), "--out", str(store)]
     assert prepare.main([*argv, "--detector", "labels", "--no-progress", "--previews", "0"]) == 0
-    with pytest.raises(SystemExit) as stop:
-        predict_fallback.main(["--data", str(data), "--store", str(store)])
-    assert stop.value.code == 2 and "training seed" in capsys.readouterr().err
+    from envcomplex.cli import run
+
+    assert run(predict_fallback.main, ["--data", str(data), "--store", str(store)]) == 2
+    assert "training seed" in capsys.readouterr().err
 
 
 def test_domain_gap_compares_the_three_sources(

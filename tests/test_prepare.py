@@ -99,6 +99,9 @@ def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path
     assert (meta["video"], meta["start_s"], meta["end_s"], meta["driving"]) == ("ok", 4.0, 8.0, 0)
     assert meta["detector"] == "none" and meta["n_boxes"] == [0] * 12 and meta["boxes"] == {}
     assert meta["dynamics_source"] == "info" and "dynamics_note" not in meta
+    assert meta["vehicle_frame"]["forward_method"] == "speed-fit"
+    np.testing.assert_allclose(meta["vehicle_frame"]["forward"], [0, 0, -1], atol=0.05)
+    assert "vehicle_frame" not in store.meta(1)  # no info file: no frame
     assert meta["frame_indices"] == keyframe_indices(4.0, 8.0, FPS).tolist()
     info = read_info(bdd / "info" / "100k" / "train" / "ok.json")
     np.testing.assert_allclose(
