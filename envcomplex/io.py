@@ -66,23 +66,24 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any, indent: int = 2) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (NaN is written as null)."""
-    return atomic_write_text(path, json.dumps(_json_safe(obj), indent=indent) + "\n")
+    return atomic_write_text(path, json.dumps(json_safe(obj), indent=indent) + "\n")
 
 
-def _json_safe(obj: Any) -> Any:
-    """Replace NaN/inf by None and numpy scalars/arrays by Python values, recursively."""
+def json_safe(obj: Any) -> Any:
+    """Replace NaN/inf by None and numpy scalars/arrays by Python values, recursively (what
+    strict JSON, and so a browser's ``JSON.parse``, accepts)."""
     import math
 
     import numpy as np
 
     if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
+        return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
+        return json_safe(obj.tolist())
     if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
+        return json_safe(obj.item())
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
@@ -119,4 +120,10 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
     _fsync_dir(path.parent)
 
 
-__all__ = ["atomic_directory", "atomic_write_bytes", "atomic_write_json", "atomic_write_text"]
+__all__ = [
+    "atomic_directory",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "json_safe",
+]

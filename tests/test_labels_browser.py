@@ -84,7 +84,10 @@ class Page:
         box = self.d.find_element(By.ID, "name")
         box.clear()
         box.send_keys(name + "\n")
-        self.wait.until(lambda d: self.js("return $('start').hidden"), message=self.js("return $('start-error').textContent"))
+        self.wait.until(
+            lambda d: self.js("return $('start').hidden"),
+            message=self.js("return $('start-error').textContent"),
+        )
         if start and not self.js("return $('instructions').hidden"):
             self.js("$('start-labelling').click()")
         if start:
@@ -353,3 +356,34 @@ def test_the_done_screen_undoes_after_a_reload_and_lists_answers(
     events = _events(tmp_path)
     assert [e["event"] for e in events] == ["label"] * 4 + ["undo", "label", "label"]
     assert events[-1]["change"] is True and events[-1]["level"] == 1
+
+
+def test_the_lead_settles_a_dispute_in_the_review_view(driver, real_dashcam_dir, tmp_path):
+    from envcomplex.labels.log import VolunteerLog
+
+    for name, level in (("ann", 0), ("bob", 4)):
+        log = VolunteerLog(tmp_path / "logs", name)
+        log.append({"event": "label", "segment": "udacity-solidWhiteRight@4", "level": level,
+                    "driving": 1})  # fmt: skip
+    with _serve(real_dashcam_dir, tmp_path, lead_token="lead-token-0123456789") as url:
+        page = Page(driver, url + "review?lead=lead-token-0123456789")
+        page.wait.until(
+            lambda d: (
+                "1 segments, 0 given a final level" in page.js("return $('summary').textContent")
+            )
+        )
+        assert "ann 0, bob 4" in page.js("return $('review-levels').textContent")
+        page.wait.until(lambda d: page.js("return $('review-video').readyState") >= 2)
+        page.key("2")
+        page.wait.until(
+            lambda d: "1 given a final level" in page.js("return $('summary').textContent")
+        )
+        driver.get(url + "status")  # the cookie carries the lead's token
+        page.wait.until(
+            lambda d: (
+                "1 to review, 1 of them reviewed" in page.js("return $('summary').textContent")
+            )
+        )
+        assert page.js("return $('volunteers').tBodies[0].rows.length") == 2
+    assert main(["merge", str(tmp_path)]) == 0
+    assert "udacity-solidWhiteRight,4,8,2,1" in (tmp_path / "merged.csv").read_text()

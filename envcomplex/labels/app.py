@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from envcomplex.data.tracks import DynamicsTrack, read_track
+from envcomplex.io import json_safe
 from envcomplex.labels.assign import AnswerRefused, Assigner
 from envcomplex.labels.campaign import (
     CampaignSettings,
@@ -412,7 +413,7 @@ def create_app(
         from envcomplex.labels.status import campaign_status
 
         if time.monotonic() - status_cache.get("at", -1e9) > _STATUS_CACHE_S:
-            status_cache["figures"] = campaign_status(labels_dir, assigner, gold)
+            status_cache["figures"] = json_safe(campaign_status(labels_dir, assigner, gold))
             status_cache["at"] = time.monotonic()
         return jsonify(status_cache["figures"])
 
