@@ -111,6 +111,13 @@ class TrainConfig:
             "flipped, a_y and yaw rate negated)"
         },
     )
+    withhold_dynamics: float = field(
+        default=0.0,
+        metadata={
+            "help": "share of the training videos trained as if they had no dynamics (the "
+            "fallback in their place), to measure what missing dynamics cost"
+        },
+    )
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "patience", "lr_patience"):
@@ -145,6 +152,10 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.ema must be in [0, 1), got {self.ema}")
         if not 0.0 <= self.mirror <= 1.0:
             raise ValueError(f"TrainConfig.mirror must be in [0, 1], got {self.mirror}")
+        if not 0.0 <= self.withhold_dynamics <= 1.0:
+            raise ValueError(
+                f"TrainConfig.withhold_dynamics must be in [0, 1], got {self.withhold_dynamics}"
+            )
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
@@ -287,6 +298,24 @@ def predict_indices(
     batches = iterate_batches(store, np.asarray(indices, np.int64), batch_size, fallback)
     out = [model(heat, dyn)[0].softmax(-1).numpy() for heat, dyn, _ in batches]
     return np.concatenate(out) if out else np.zeros((0, model.config.n_classes), np.float32)
+
+
+def withhold_dynamics(
+    store: SampleStore, indices: np.ndarray, share: float, seed: int
+) -> SampleStore:
+    """A view of ``store`` in which a seeded ``share`` of the videos of ``indices`` have no
+    dynamics (as if they had come without; the stored rows stay as they are)."""
+    import copy
+
+    groups = sorted(set(store.groups[np.asarray(indices, np.int64)].tolist()))
+    rng = np.random.default_rng([seed, 7919])
+    chosen = {groups[i] for i in rng.permutation(len(groups))[: round(share * len(groups))]}
+    view = copy.copy(store)
+    view.has_dynamics = store.has_dynamics & ~np.isin(store.groups, list(chosen))
+    sources = store.dynamics_sources.copy()
+    sources[~view.has_dynamics] = "none"
+    view.dynamics_sources = sources
+    return view
 
 
 _STORE_SHAPED = ("n_keyframes", "heatmap_size", "dynamics_steps", "dynamics_channels", "n_classes")
@@ -465,6 +494,10 @@ def fit(
     from tqdm import tqdm
 
     train_idx, val_idx = np.asarray(train_idx, np.int64), np.asarray(val_idx, np.int64)
+    if train_config.withhold_dynamics > 0:
+        store = withhold_dynamics(
+            store, train_idx, train_config.withhold_dynamics, train_config.seed
+        )
     cosine = train_config.schedule == "cosine"
     if len(train_idx) == 0 or (len(val_idx) == 0 and not cosine):
         raise ValueError(
@@ -801,6 +834,8 @@ def main(argv: list[str] | None = None) -> FitResult:
         f"{len(train_idx)} training and {len(val_idx)} validation samples "
         f"({len(set(store.groups[val_idx]))} held-out videos), {torch.get_num_threads()} threads"
     )
+    if tc.withhold_dynamics > 0:  # the samples as training sees them
+        store = withhold_dynamics(store, train_idx, tc.withhold_dynamics, tc.seed)
     print(f"dynamics: {store.describe_dynamics()}")
     result = fit(
         store, train_idx, val_idx, model_config, tc, args.out, resume=args.resume, init=args.init
@@ -843,6 +878,7 @@ __all__ = [
     "train_config_from_args",
     "training_record",
     "validation_split",
+    "withhold_dynamics",
     "write_report",
     "write_weights_record",
 ]

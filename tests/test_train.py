@@ -457,3 +457,23 @@ def test_the_weights_say_what_they_were_trained_on(half_without_dynamics, tmp_pa
     reach = meta["reach"]
     assert reach["segments"] == 120 and set(reach["classes"]) <= {"car", "person", "truck"}
     assert len(reach["feature_mean"]) == SMALL["branch_dim"]
+
+
+def test_withheld_dynamics_train_as_videos_without(toy, tmp_path, capsys) -> None:
+    from envcomplex.train import withhold_dynamics
+
+    view = withhold_dynamics(toy, np.arange(len(toy)), 0.5, seed=0)
+    gone = sorted(set(toy.groups[~view.has_dynamics].tolist()))
+    assert len(gone) == 15 and toy.has_dynamics.all()  # the store itself is untouched
+    assert set(view.dynamics_sources[~view.has_dynamics]) == {"none"}
+    again = withhold_dynamics(view, np.arange(len(toy)), 0.5, seed=0)
+    assert (again.has_dynamics == view.has_dynamics).all()  # the same seeded videos
+    cfg = tmp_path / "small.json"
+    cfg.write_text(json.dumps(SMALL))
+    main(["--data", str(toy.root), "--out", str(tmp_path / "out"), "--model-config", str(cfg),
+          "--epochs", "1", "--schedule", "cosine", "--val-fraction", "0",
+          "--withhold-dynamics", "0.5"])  # fmt: skip
+    assert "150 of 300 samples have real dynamics" in capsys.readouterr().out
+    meta = json.loads((tmp_path / "out" / "model.json").read_text())
+    assert meta["train_config"]["withhold_dynamics"] == 0.5
+    assert meta["training_data"]["dynamics_sources"]["none"] == 150
