@@ -152,6 +152,9 @@ def test_label_by_keys_undo_reload_resume_and_export(driver, real_dashcam_dir, t
         page.wait_playing()
         page.key("s")
         page.wait.until(lambda d: "1 skipped" in page.status())
+        # 2 labelled of 4: the skipped one is not done, and the bar says so
+        assert page.status().startswith("2 labelled, 2 to go")
+        assert page.js("return $('bar').style.width") == "50%"
         page.wait.until(lambda d: len(page.js("return window.labelTimings")) >= 2)
         timings = page.js("return window.labelTimings")
         assert len(timings) == 2 and all(0 <= t < 5000 for t in timings)  # since the reload
