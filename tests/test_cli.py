@@ -103,6 +103,10 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("envcomplex.train", "--data M --out B", "manifest.json"),
         ("envcomplex.train", "--data M --out B --threads 0", "--threads"),
         ("envcomplex.evaluate", "--data M --folds 1", "--folds"),
+        ("envcomplex.reach", "--classifier no-such --data M", "no-such.safetensors is missing"),
+        ("envcomplex.reach", "--classifier complexity-sim --data M", "is not a sample store"),
+        ("envcomplex.prepare", "--videos M --labels M --out B", "not a folder"),
+        ("envcomplex.labels.cli", "template --videos M --out B", "not a folder"),
         ("envcomplex.data.toy", "--out M --videos 0", "--videos"),
         ("envcomplex.data.toy", "--out B --videos 1", "--out"),
         ("envcomplex.sim.record", "--env nope-v0 --out M.mp4", "--env nope-v0"),
@@ -123,6 +127,7 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("benchmarks.predict_fallback", "--data M --store M", "missing"),
         ("benchmarks.domain_gap", "--sim M --sim-videos 0", "--sim-videos"),
         ("benchmarks.label_speed", "--volunteers 0", "--volunteers"),
+        ("benchmarks.out_of_reach", "--data M --store M --classifier no-such", "no-such"),
         ("benchmarks.complexity_risk", "--episodes 0", "--episodes"),
         ("benchmarks.backend_overhead", "--workers 0", "--workers"),
     ]

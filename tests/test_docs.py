@@ -203,6 +203,118 @@ def fallback_rows(figures: dict) -> list[str]:
     return rows
 
 
+OWN_FALLBACK_ROWS = (
+    ("`complexity-sim`, true dynamics", "true_dynamics"),
+    ("`complexity-sim`, the fallback (what a video without dynamics gets)", "fallback"),
+    ("`complexity-sim`, a constant 50 km/h", "constant_50_kmh"),
+    ("trained with half its videos' dynamics withheld, true dynamics", "withheld_true_dynamics"),
+    ("trained with half its videos' dynamics withheld, the fallback", "withheld_fallback"),
+    ("a camera-only network (no dynamics branch)", "camera_true_dynamics"),
+)
+
+
+def own_fallback_rows(figures: dict) -> list[str]:
+    """Classifiers on held-out simulator videos with and without dynamics: accuracy and
+    macro recall, and their paired costs against the shipped classifier with dynamics."""
+    rows = []
+    for label, key in OWN_FALLBACK_ROWS:
+        cells = [f"{100 * figures[f'accuracy_{key}']:.2f} %",
+                 f"{100 * figures[f'macro_recall_{key}']:.2f} %"]  # fmt: skip
+        if key == "true_dynamics":
+            cells += ["(reference)", "(reference)"]
+        else:
+            for name in ("cost_points", "cost_macro_recall_points"):
+                low, high = figures[f"{name}_{key}_ci95"]
+                cells.append(f"{figures[f'{name}_{key}']:+.2f} [{low:+.2f}, {high:+.2f}]")
+        rows.append(_row(label, *cells))
+    return rows
+
+
+def prepare_speed_rows(figures: dict) -> list[str]:
+    """``prepare --videos`` with the real YOLOv3-tiny against ``predict``, one run."""
+    return [
+        _row(
+            "prepare, seconds per 40 s 1280x720 video (1 worker)",
+            f"{figures['prepare_seconds_per_video']:.2f}",
+            "",
+        ),  # fmt: skip
+        _row(
+            "predict on the same videos, the same rounds",
+            f"{figures['predict_seconds_per_video']:.2f}",
+            "",
+        ),  # fmt: skip
+        _row("prepare over predict", f"{figures['prepare_over_predict']:.2f}", "<= 1"),
+        _row(
+            "prepare with 2 workers, seconds per video",
+            f"{figures['prepare_seconds_per_video_2_workers']:.2f}",
+            "",
+        ),  # fmt: skip
+        _row(
+            "800 such videos with 2 workers",
+            f"{figures['hours_for_800_videos_2_workers']:.2f} h",
+            "< 2.5 h",
+        ),  # fmt: skip
+    ]
+
+
+def label_speed_rows(figures: dict) -> list[str]:
+    """The labelling page: what a volunteer sees, with strips cold and warm; memory."""
+
+    def both(key: str, unit: str = "ms") -> list[str]:
+        return [f"{figures[f'{run}_{key}']:.0f} {unit}" for run in ("cold", "warm")]
+
+    n = figures["cold_presses"]
+    return [
+        _row(
+            "key press to the next segment's first frame, median",
+            *both("shown_median_ms"),
+            "<= 150 ms",
+        ),  # fmt: skip
+        _row("the same, p95", *both("shown_p95_ms"), "<= 300 ms"),
+        _row(f"the same, slowest of {n}", *both("shown_max_ms"), ""),
+        _row("answer request, median", *both("answer_median_ms"), ""),
+        _row("answer request, slowest", *both("answer_max_ms"), "<= 200 ms"),
+        _row(
+            "segment shown to its keyframe strip on screen, median",
+            *both("strip_shown_median_ms"),
+            "",
+        ),  # fmt: skip
+        _row("server memory, idle", f"{figures['server_rss_idle_mib']:.0f} MiB", "", ""),
+        _row(
+            f"server memory with {figures['volunteers']} volunteers at once (peak)",
+            f"{figures['server_rss_peak_with_volunteers_mib']:.0f} MiB",
+            "",
+            "",
+        ),  # fmt: skip
+    ]
+
+
+REACH_INPUTS = (
+    ("held-out simulator videos, oracle boxes", "sim_oracle"),
+    ("the same videos through YOLOv3-tiny", "sim_yolov3_tiny"),
+    ("real dashcam clips through YOLOv3-tiny", "real_yolov3_tiny"),
+)
+
+
+def reach_rows(figures: dict) -> list[str]:
+    """How often the shipped classifier's reach flags segments, by input and by test."""
+    rows = []
+    for label, key in REACH_INPUTS:
+        f = lambda name, key=key: figures[f"{key}.{name}"]  # noqa: E731
+        rows.append(
+            _row(
+                label,
+                str(f("segments")),
+                f"{f('flagged')} ({100 * f('flagged_share'):.1f} %)",
+                *(
+                    str(f(f"by_{t}"))
+                    for t in ("classes_never_seen", "heat_mass", "heat_peak", "feature_distance")
+                ),
+            )  # fmt: skip
+        )
+    return rows
+
+
 GAP_SOURCES = ("sim_oracle", "sim_yolov3_tiny", "real_yolov3_tiny")
 
 
@@ -282,6 +394,22 @@ PAGE_TABLES = {
         RESULTS / "predict_fallback.json",
         fallback_rows,
     ),
+    "own classifier: missing dynamics": (
+        DOCS / "own-classifier.md",
+        RESULTS / "predict_fallback.json",
+        own_fallback_rows,
+    ),
+    "own classifier: reach": (
+        DOCS / "own-classifier.md",
+        RESULTS / "out_of_reach.json",
+        reach_rows,
+    ),
+    "own classifier: prepare speed": (
+        DOCS / "own-classifier.md",
+        RESULTS / "prepare_speed.json",
+        prepare_speed_rows,
+    ),
+    "labelling speed": (DOCS / "labelling.md", RESULTS / "label_speed.json", label_speed_rows),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),

@@ -137,3 +137,17 @@ def test_check_reports_the_bad_line(tmp_path: Path, capsys) -> None:
     path = _csv(tmp_path, "a,0,4,1,1\na,4,8,,\nb,0,4,3,0\n")
     assert main(["check", "--labels", str(path)]) == 0
     assert "3 segments of 2 videos, 1 unlabelled; complexity 1: 1, 3: 1" in capsys.readouterr().out
+
+
+def test_a_template_of_a_plain_folder_and_a_check_against_it(tmp_path: Path, capsys) -> None:
+    write_video(tmp_path / "mine" / "day1" / "drive.mp4", 8.3, 10.0, (64, 36))
+    write_video(tmp_path / "mine" / "park.mov", 4.1, 10.0, (64, 36))
+    out = tmp_path / "labels.csv"
+    assert main(["template", "--videos", str(tmp_path / "mine"), "--out", str(out)]) == 0
+    assert out.read_text().splitlines()[1:] == ["drive,0,4,,", "drive,4,8,,", "park,0,4,,"]
+    assert main(["check", "--labels", str(out), "--videos", str(tmp_path / "mine")]) == 0
+    (tmp_path / "other.csv").write_text(HEADER + "elsewhere,0,4,1,1\n")
+    capsys.readouterr()
+    assert main(["check", "--labels", str(tmp_path / "other.csv"), "--videos",
+                 str(tmp_path / "mine")]) == 2  # fmt: skip
+    assert "unknown video 'elsewhere'" in capsys.readouterr().err

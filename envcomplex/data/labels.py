@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from envcomplex.cli import UsageError, positive
-from envcomplex.data.bdd import find_videos
 from envcomplex.data.keyframes import VideoError, probe_video
+from envcomplex.data.sources import find_sources
 from envcomplex.io import atomic_write_text
 
 COLUMNS = ("video", "start_s", "end_s", "complexity", "driving")
@@ -152,12 +152,14 @@ def segment_windows(
 
 
 def write_template(
-    bdd_root: str | os.PathLike[str],
+    bdd_root: str | os.PathLike[str] | None,
     out: str | os.PathLike[str],
     segment_s: float = SEGMENT_S,
     splits: Sequence[str] | None = None,
+    videos: str | os.PathLike[str] | None = None,
 ) -> tuple[int, int, list[str]]:
-    """Write a labels CSV of every segment of every readable video, labels left empty.
+    """Write a labels CSV of every segment of every readable video (of a BDD100K root, or
+    of a plain folder ``videos``), labels left empty.
 
     Returns:
         ``(videos, rows, unreadable)``: counts written and the videos skipped, with reasons.
@@ -166,7 +168,8 @@ def write_template(
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(COLUMNS)
     n_videos, n_rows, unreadable = 0, 0, []
-    for video in find_videos(bdd_root, splits):
+    found = find_sources(bdd_root=bdd_root, videos=videos)
+    for video in (v for v in found if splits is None or v.split in splits):
         try:
             duration_s = probe_video(video.video_path).duration_s
         except VideoError as e:
@@ -184,13 +187,17 @@ def write_template(
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add the ``template`` and ``check`` subcommands to ``sub``."""
     t = sub.add_parser("template", help="write every segment of every video, labels empty")
-    t.add_argument("--bdd-root", type=Path, required=True, help="BDD100K root (videos/, info/)")
+    where = t.add_mutually_exclusive_group(required=True)
+    where.add_argument("--bdd-root", type=Path, help="BDD100K root (videos/, info/)")
+    where.add_argument("--videos", type=Path, help="a plain folder of .mp4/.mov videos")
     t.add_argument("--out", type=Path, required=True, help="the labels CSV to write")
     t.add_argument("--segment-s", type=positive, default=SEGMENT_S, help="segment length [s]")
     t.add_argument("--split", action="append", help="only this split (repeatable)")
     c = sub.add_parser("check", help="validate a labels file and count its classes")
     c.add_argument("--labels", type=Path, required=True, help="the labels CSV to check")
-    c.add_argument("--bdd-root", type=Path, help="also require every video to exist here")
+    known = c.add_mutually_exclusive_group()
+    known.add_argument("--bdd-root", type=Path, help="also require every video to exist here")
+    known.add_argument("--videos", type=Path, help="or in this plain folder of videos")
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -203,12 +210,13 @@ def run_command(args: argparse.Namespace) -> int:
     try:
         if args.command == "template":
             n_videos, n_rows, unreadable = write_template(
-                args.bdd_root, args.out, args.segment_s, args.split
+                args.bdd_root, args.out, args.segment_s, args.split, args.videos
             )
         else:
             videos = None
-            if args.bdd_root is not None:
-                videos = {v.name for v in find_videos(args.bdd_root)}
+            if args.bdd_root is not None or args.videos is not None:
+                found = find_sources(bdd_root=args.bdd_root, videos=args.videos)
+                videos = {v.name for v in found}
             labels = read_labels(args.labels, videos)
     except (ValueError, OSError) as e:  # LabelError and BDDFormatError are ValueErrors
         raise UsageError(str(e)) from None
