@@ -30,16 +30,15 @@ from envcomplex.data.samples import SampleStore, SampleStoreError
 from envcomplex.detection import make_detector
 from envcomplex.model import fallback_dynamics
 from envcomplex.predict import predict_video
-from envcomplex.reach import DISTANCE_QUANTILE, heat_stats
+from envcomplex.reach import DISTANCE_QUANTILE, TESTS, heat_stats, test_of
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-dashcam"
-TESTS = ("classes never seen", "heat mass", "heat peak", "feature distance")
 
 
 def _tally(reasons: list[list[str]]) -> dict:
-    """The share flagged, and how many each test flagged."""
+    """The share flagged, and how many segments each test flagged."""
     n = max(len(reasons), 1)
-    by_test = Counter(t for r in reasons for t in TESTS if any(x.startswith(t) for x in r))
+    by_test = Counter(t for r in reasons for t in {test_of(x) for x in r})
     return {
         "segments": len(reasons),
         "flagged": sum(bool(r) for r in reasons),

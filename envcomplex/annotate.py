@@ -23,6 +23,7 @@ from envcomplex.detection.classes import OTHER, VEHICLE_OR_CONTROL, VULNERABLE, 
 from envcomplex.heatmap import heat_map, render_overlay
 from envcomplex.plotting import pyplot, save_png
 from envcomplex.prediction import VideoPrediction
+from envcomplex.reach import test_of
 
 LEVEL_BGR = ((76, 175, 80), (59, 235, 255), (0, 193, 255), (34, 87, 255), (54, 67, 244))
 GROUP_BGR = {VULNERABLE: (60, 60, 255), VEHICLE_OR_CONTROL: (0, 220, 255), OTHER: (200, 200, 200)}
@@ -58,7 +59,7 @@ def plot_timeline(
     ax.set_ylabel("level")
     ax.legend(loc="upper right", fontsize=8)
     if outside:
-        reasons = sorted({r.split(":")[0].split(" >")[0] for s in outside for r in s.out_of_reach})
+        reasons = sorted({test_of(r) for s in outside for r in s.out_of_reach})
         ax.text(0.01, 0.97, f"{len(outside)} of {len(segs)} segments out of reach: "
                 + "; ".join(reasons), transform=ax.transAxes, fontsize=7, va="top",
                 color=(0.3, 0.3, 0.3))  # fmt: skip

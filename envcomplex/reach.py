@@ -38,6 +38,7 @@ from envcomplex.inference import NumpyComplexityNet
 from envcomplex.io import atomic_write_json
 
 REACH_KEY = "reach"  # where the weights' JSON keeps it
+TESTS = ("classes never seen", "heat mass", "heat peak", "feature distance")  # in check's order
 DISTANCE_QUANTILE = 0.995  # of the training distances: the limit of the feature test
 _STD_FLOOR = 0.05  # a unit's spread is at least this share of the mean spread
 
@@ -46,6 +47,11 @@ def _beyond(value: float, limit: float) -> bool:
     """``value`` above ``limit`` by more than float32 rounding (a training segment classified
     again, batch 1 instead of batched, gives its own numbers to about 1e-6)."""
     return value > limit + 1e-5 * max(abs(limit), 1.0)
+
+
+def test_of(reason: str) -> str:
+    """Which of :data:`TESTS` a reason of :meth:`Reach.check` comes from."""
+    return next(t for t in TESTS if reason.startswith(t))
 
 
 def heat_stats(heatmaps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -254,7 +260,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run(_main, argv)
 
 
-__all__ = ["DISTANCE_QUANTILE", "REACH_KEY", "Reach", "heat_stats", "main", "measure"]
+__all__ = [
+    "DISTANCE_QUANTILE",
+    "REACH_KEY",
+    "TESTS",
+    "Reach",
+    "heat_stats",
+    "main",
+    "measure",
+    "test_of",
+]
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -360,6 +360,7 @@ def test_the_lead_reviews_disputes_and_the_final_level_wins(videos, tmp_path) ->
     assert client.post("/api/review", json={"segment": "a@0", "level": 2}).status_code == 200
     assert client.get("/api/review").get_json()["reviewed"] == 1  # the cookie carries the token
     assert client.get("/review").status_code == 200 and client.get("/status").status_code == 200
+
     def strict(constant):  # what a browser's JSON.parse refuses
         raise AssertionError(f"{constant} in /api/status")
 

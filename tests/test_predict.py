@@ -326,3 +326,32 @@ def test_a_rerun_with_other_settings_is_refused_unless_fresh(video_variants, tmp
     assert main([*base, "--stride-s", "2"]) == 0  # the same settings resume
     index = json.loads((tmp_path / "predict.json").read_text())
     assert index["videos"]["short"]["status"] == "done earlier"
+
+
+def test_the_shipped_classifier_flags_real_segments_out_of_its_reach(predicted) -> None:
+    """The simulator-trained weights carry their training segments' reach: on the real
+    clips, YOLOv3-tiny's overlapping boxes of near cars heap more heat than any simulated
+    keyframe held, and the segments where that happens are flagged in every output."""
+    from envcomplex.reach import TESTS
+
+    out, *_ = predicted
+    flagged = 0
+    for name in (WHITE, PROJECT):
+        folder = out / Path(name).stem
+        rows = _rows(folder / "segments.csv")
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["reach_checked"]
+        assert summary["out_of_reach"] == sum(r["out_of_reach"] == "1" for r in rows)
+        for r in rows:
+            reasons = r["reach"].split("; ") if r["reach"] else []
+            assert (r["out_of_reach"] == "1") == bool(reasons)
+            assert all(any(x.startswith(t) for t in TESTS) for x in reasons)
+        flagged += summary["out_of_reach"]
+        k = next((i for i, r in enumerate(rows) if r["out_of_reach"] == "1"), None)
+        if k is not None:  # the banner under the level, on that segment's frames
+            cap = cv2.VideoCapture(str(folder / "annotated.mp4"))
+            cap.set(cv2.CAP_PROP_POS_FRAMES, int(25 * (float(rows[k]["start_s"]) + 2)))
+            ok, frame = cap.read()
+            cap.release()
+            assert ok and np.abs(frame[30:44, 600:900].astype(int) - 60).mean() < 12
+    assert flagged >= 1

@@ -123,7 +123,9 @@ def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path
     settings = attrs["settings"]
     assert settings["accel_sign"] == -1.0 and settings["rate_hz"] == 10.0
     assert settings["n_keyframes"] == 12 and settings["segment_s"] == 4.0
-    assert settings["labels_sha256"] == hashlib.sha256((bdd / "labels.csv").read_bytes()).hexdigest()
+    assert (
+        settings["labels_sha256"] == hashlib.sha256((bdd / "labels.csv").read_bytes()).hexdigest()
+    )
     summary = json.loads((out / "prepare.json").read_text())
     assert summary["samples_written"] == 5 and summary["skipped"]["unlabelled"] == 2
     assert summary["dynamics_sources"] == {"info": 3, "none": 2}
@@ -143,7 +145,7 @@ def test_require_dynamics_skips_videos_without(bdd: Path, tmp_path: Path) -> Non
         (["--accel-sign", "1"], "accel_sign -1.0 (now 1.0)"),
         (["--rate-hz", "5"], "rate_hz 10.0 (now 5.0)"),
         (["--require-dynamics"], "require_dynamics false (now true)"),
-        (["--detector", "darknet"], "detector \"none\" (now \"darknet\")"),
+        (["--detector", "darknet"], 'detector "none" (now "darknet")'),
     ],
 )
 def test_a_resume_with_other_settings_is_refused(
@@ -410,7 +412,9 @@ def test_a_broken_dynamics_csv_skips_its_video_and_names_the_line(tmp_path: Path
     assert main(argv) == 1  # nothing in the store
     with open(out / "skipped.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
-    assert row["reason"] == "bad dynamics" and "clip.dynamics.csv:3: speed_mps 'fast'" in row["detail"]
+    assert (
+        row["reason"] == "bad dynamics" and "clip.dynamics.csv:3: speed_mps 'fast'" in row["detail"]
+    )
 
 
 def test_two_videos_of_one_name_in_a_folder_are_bad_input(tmp_path: Path, capsys) -> None:

@@ -186,8 +186,13 @@ def test_each_samples_dynamics_source_and_the_fallback(tmp_path) -> None:
     samples = make_samples("v", 4, 0)
     sources = ["info", "none", "csv", "none"]
     samples = [
-        Sample(s.heatmaps, s.dynamics * (src != "none"), s.label, s.group,
-               {**s.meta, "dynamics_source": src})  # fmt: skip
+        Sample(
+            s.heatmaps,
+            s.dynamics * (src != "none"),
+            s.label,
+            s.group,
+            {**s.meta, "dynamics_source": src},
+        )  # fmt: skip
         for s, src in zip(samples, sources)
     ]
     SampleWriter(tmp_path, SPEC).write_shard("v", samples)
