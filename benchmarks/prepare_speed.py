@@ -3,13 +3,14 @@
 A plain folder of ``--videos`` real 40 s 1280x720 dashcam videos (the 8 s Udacity clip of
 ``../shared/data/real-dashcam`` played ``--duration-s / 8`` times over, H.264 when the
 ``imageio-ffmpeg`` wheel is there to copy it, else re-encoded as MPEG-4 by OpenCV), every
-4 s segment labelled, no dynamics. ``python -m envcomplex.prepare --videos DIR --detector
-yolov3-tiny`` (one worker) and :func:`envcomplex.predict.predict_video` (the pipeline of
-``python -m envcomplex.predict``) run on the same videos with the same detector, in
-alternating rounds, so that the ratio of the two is measured on the same machine state; the
-machine's speed varies 2x from day to day, so the ratio is the figure that holds. Target:
-prepare no slower than predict (ratio <= 1). Then prepare again with ``--workers 2``: what
-800 videos take on 2 cores (target: under 2.5 h).
+4 s segment labelled, no dynamics. In alternating rounds, on the same videos with the same
+detector, so that their ratio is measured on the same machine state: ``prepare``'s work on
+each video (:func:`envcomplex.prepare.process_video` and the shard written) and
+``predict``'s (:func:`envcomplex.predict.predict_video`). The machine's speed varies 2x
+from day to day, so the ratio is the figure that holds; target: prepare no slower than
+predict (ratio <= 1). Then the command itself, ``python -m envcomplex.prepare --videos DIR
+--detector yolov3-tiny``, with 1 and with 2 workers (start-up included): what 800 videos
+take on 2 cores with the faster (target: under 2.5 h).
 
     python -m benchmarks.prepare_speed --json docs/results/prepare_speed.json
 
@@ -35,9 +36,12 @@ from benchmarks._common import finish, parser
 from benchmarks.predict_speed import DEFAULT_VIDEO, _model_dir
 from envcomplex.cli import UsageError, at_least, positive, run
 from envcomplex.data.keyframes import probe_video
-from envcomplex.data.labels import segment_windows
+from envcomplex.data.labels import read_labels, segment_windows
+from envcomplex.data.samples import SampleWriter
+from envcomplex.data.sources import find_sources
 from envcomplex.detection import make_detector
 from envcomplex.predict import Classifier, predict_video
+from envcomplex.prepare import PrepareSettings, process_video
 from envcomplex.prepare import main as prepare_main
 
 TARGET_RATIO = 1.0  # prepare's seconds per video over predict's
@@ -126,43 +130,56 @@ def main_benchmark(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="prepare-speed-") as tmp:
         root = Path(tmp)
         labels, codec, segments = _folder(root, args.clip, args.videos, args.duration_s)
-        videos = sorted((root / "videos").iterdir())
-        predict_video(videos[0], detector, classifier)  # warm-up: OpenCV's DNN set-up, caches
-        prepared, predicted = [], []
+        sources = find_sources(videos=root / "videos")
+        rows = read_labels(labels)
+        settings = PrepareSettings("yolov3-tiny")
+        predict_video(sources[0].video_path, detector, classifier)  # warm-up: DNN set-up, caches
+        prepared, predicted, stages = [], [], []
         for k in range(args.repeat):  # alternating, so that both see the same machine
-            prepared.append(_prepare(root, labels, root / f"store-{k}", model_dir, 1))
+            writer = SampleWriter(root / f"store-{k}", settings.spec)
             start = time.perf_counter()
-            for video in videos:
-                predict_video(video, detector, classifier)
+            for source in sources:
+                result = process_video(source, [r for r in rows if r.video == source.name],
+                                       settings, detector)  # fmt: skip
+                writer.write_shard(source.name, result.samples)
+                stages.append(result.seconds)
+            prepared.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            for source in sources:
+                predict_video(source.video_path, detector, classifier)
             predicted.append(time.perf_counter() - start)
+        one = _prepare(root, labels, root / "store-1-worker", model_dir, 1)
         two = _prepare(root, labels, root / "store-2-workers", model_dir, 2)
 
     n = args.videos
-    prepare_s = statistics.median(r["wall"] for r in prepared) / n
-    predict_s = statistics.median(predicted) / n
-    two_s = two["wall"] / n
-    stages = {k: v / n for k, v in prepared[-1]["seconds"].items() if k != "wall"}
+    ratios = [a / b for a, b in zip(prepared, predicted)]
+    command_s = {w: r["wall"] / n for w, r in ((1, one), (2, two))}
+    best = min(command_s, key=command_s.get)
+    stage = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
     figures = {
         "video": f"{args.clip.name} played to {args.duration_s:g} s, 1280x720, {codec}",
         "videos": n,
         "segments_per_video": segments,
         "detector": detector.description,
         "rounds": args.repeat,
-        "prepare_seconds_per_video": prepare_s,
-        "prepare_seconds_per_video_rounds": [r["wall"] / n for r in prepared],
-        "predict_seconds_per_video": predict_s,
+        "prepare_seconds_per_video": statistics.median(prepared) / n,
+        "prepare_seconds_per_video_rounds": [w / n for w in prepared],
+        "predict_seconds_per_video": statistics.median(predicted) / n,
         "predict_seconds_per_video_rounds": [w / n for w in predicted],
-        "prepare_over_predict": prepare_s / predict_s,
+        "prepare_over_predict": statistics.median(ratios),
+        "prepare_over_predict_rounds": ratios,
         "target_prepare_over_predict": TARGET_RATIO,
-        **{f"prepare_{k}_seconds_per_video": v for k, v in stages.items()},
-        "prepare_seconds_per_video_2_workers": two_s,
-        "hours_for_800_videos_2_workers": 800 * two_s / 3600,
+        **{f"prepare_{k}_seconds_per_video": v for k, v in stage.items()},
+        "command_seconds_per_video_1_worker": command_s[1],
+        "command_seconds_per_video_2_workers": command_s[2],
+        "workers_for_800": best,
+        "hours_for_800_videos": 800 * command_s[best] / 3600,
         "target_hours_for_800_videos": TARGET_HOURS_800,
         "samples_per_video": two["samples_in_store"] / n,
     }
     figures["target_met"] = bool(
         figures["prepare_over_predict"] <= TARGET_RATIO
-        and figures["hours_for_800_videos_2_workers"] < TARGET_HOURS_800
+        and figures["hours_for_800_videos"] < TARGET_HOURS_800
     )
     finish(figures, args.json)
     return figures

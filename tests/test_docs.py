@@ -232,26 +232,37 @@ def own_fallback_rows(figures: dict) -> list[str]:
 
 def prepare_speed_rows(figures: dict) -> list[str]:
     """``prepare --videos`` with the real YOLOv3-tiny against ``predict``, one run."""
+    rounds = ", ".join(f"{r:.2f}" for r in figures["prepare_over_predict_rounds"])
+    best = figures["workers_for_800"]
     return [
         _row(
-            "prepare, seconds per 40 s 1280x720 video (1 worker)",
+            "prepare's work, seconds per 40 s 1280x720 video",
             f"{figures['prepare_seconds_per_video']:.2f}",
             "",
         ),  # fmt: skip
         _row(
-            "predict on the same videos, the same rounds",
+            "predict's work on the same videos, the same rounds",
             f"{figures['predict_seconds_per_video']:.2f}",
             "",
         ),  # fmt: skip
-        _row("prepare over predict", f"{figures['prepare_over_predict']:.2f}", "<= 1"),
         _row(
-            "prepare with 2 workers, seconds per video",
-            f"{figures['prepare_seconds_per_video_2_workers']:.2f}",
+            f"prepare over predict (rounds: {rounds})",
+            f"{figures['prepare_over_predict']:.2f}",
+            "<= 1",
+        ),  # fmt: skip
+        _row(
+            "the command, 1 worker, seconds per video",
+            f"{figures['command_seconds_per_video_1_worker']:.2f}",
             "",
         ),  # fmt: skip
         _row(
-            "800 such videos with 2 workers",
-            f"{figures['hours_for_800_videos_2_workers']:.2f} h",
+            "the command, 2 workers, seconds per video",
+            f"{figures['command_seconds_per_video_2_workers']:.2f}",
+            "",
+        ),  # fmt: skip
+        _row(
+            f"800 such videos ({best} worker{'s' if best > 1 else ''})",
+            f"{figures['hours_for_800_videos']:.2f} h",
             "< 2.5 h",
         ),  # fmt: skip
     ]

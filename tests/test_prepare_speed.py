@@ -29,8 +29,13 @@ def test_benchmark_figures_add_up(tmp_path: Path, yolov3_tiny_dir: Path) -> None
     )
     assert figures["segments_per_video"] == 2 and figures["samples_per_video"] == 2
     assert figures["prepare_over_predict"] == pytest.approx(
-        figures["prepare_seconds_per_video"] / figures["predict_seconds_per_video"]
+        figures["prepare_seconds_per_video_rounds"][0]
+        / figures["predict_seconds_per_video_rounds"][0]
     )
     parts = sum(figures[f"prepare_{k}_seconds_per_video"] for k in ("decode", "detect", "heatmaps"))
     assert 0 < parts < 2 * figures["prepare_seconds_per_video"]
+    best = figures["workers_for_800"]
+    assert figures["hours_for_800_videos"] == pytest.approx(
+        800 * figures[f"command_seconds_per_video_{best}_worker{'s' if best == 2 else ''}"] / 3600
+    )
     assert json.loads(out.read_text())["videos"] == 2
