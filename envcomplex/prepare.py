@@ -40,6 +40,7 @@ import io
 import json
 import logging
 import multiprocessing
+import os
 import shlex
 import sys
 import time
@@ -330,8 +331,11 @@ def process_video(
 _WORKER: tuple[PrepareSettings, Detector] | None = None
 
 
-def _init_worker(settings: PrepareSettings) -> None:
+def _init_worker(settings: PrepareSettings, threads: int) -> None:
+    """A worker process: its share of the cores for OpenCV (DNN and colour conversion), so
+    that the workers together do not ask for more threads than there are cores."""
     global _WORKER
+    cv2.setNumThreads(threads)
     _WORKER = (settings, settings.make_detector())
 
 
@@ -525,7 +529,8 @@ def _main(argv: list[str] | None) -> int:
             results = map(_run, tasks)
         else:
             context = multiprocessing.get_context("spawn")
-            pool = context.Pool(args.workers, initializer=_init_worker, initargs=(settings,))
+            threads = max(1, (os.cpu_count() or 1) // args.workers)
+            pool = context.Pool(args.workers, initializer=_init_worker, initargs=(settings, threads))
             results = pool.imap(_run, tasks, chunksize=1)
         for result in results:
             if result.samples:
