@@ -530,7 +530,9 @@ def _main(argv: list[str] | None) -> int:
         else:
             context = multiprocessing.get_context("spawn")
             threads = max(1, (os.cpu_count() or 1) // args.workers)
-            pool = context.Pool(args.workers, initializer=_init_worker, initargs=(settings, threads))
+            pool = context.Pool(
+                args.workers, initializer=_init_worker, initargs=(settings, threads)
+            )
             results = pool.imap(_run, tasks, chunksize=1)
         for result in results:
             if result.samples:
