@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import torch
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 
@@ -32,9 +33,7 @@ class DictFlattenExtractor(BaseFeaturesExtractor):
             if not isinstance(space, gym.spaces.Box):
                 raise TypeError(f"observation {key!r} must be a Box, got {space}")
         self.keys = sorted(observation_space.spaces)
-        with torch.no_grad():  # size the output with a dry run, as SB3's extractors do
-            sample = {k: torch.as_tensor(s.sample()[None]) for k, s in observation_space.items()}
-            dim = sum(sample[k].flatten(1).shape[1] for k in self.keys)
+        dim = sum(get_flattened_obs_dim(observation_space[k]) for k in self.keys)  # prod(shape)
         super().__init__(observation_space, features_dim=dim)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:

@@ -86,6 +86,19 @@ def test_extractor_concatenates_in_key_order() -> None:
         DictFlattenExtractor(gym.spaces.Box(0, 1, (3,)))
 
 
+def test_extractor_sizes_its_features_from_the_space_without_sampling(monkeypatch) -> None:
+    def no_sample(*_args, **_kwargs):
+        raise AssertionError("the features' size must come from the shapes, not a sample")
+
+    monkeypatch.setattr(gym.spaces.Box, "sample", no_sample)
+    space = gym.spaces.Dict(
+        {"kinematics": gym.spaces.Box(-1, 1, (7, 4)), "complexity": gym.spaces.Box(0, 1, (5,))}
+    )
+    assert DictFlattenExtractor(space).features_dim == 7 * 4 + 5
+    with pytest.raises(TypeError, match="observation 'k' must be a Box"):
+        DictFlattenExtractor(gym.spaces.Dict({"k": gym.spaces.Discrete(3)}))
+
+
 @pytest.mark.parametrize("variant", ["baseline", "noise"])
 def test_plain_highway_variants(variant: str) -> None:
     env = make_variant_env("highway-fast-v0", variant, seed=0)
