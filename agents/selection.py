@@ -8,9 +8,16 @@ training. The validation scenarios (seeds from ``VALIDATION_SEED_OFFSET``) are n
 training ones nor the held-out ones of :func:`agents.eval_seeds`, so the choice never sees
 the episodes the agent is scored on.
 
-    >>> select = SelectBest(val_env, every=2000, n_episodes=20)  # doctest: +SKIP
-    >>> model.learn(20_000, callback=select)  # doctest: +SKIP
-    >>> select.restore(model)  # doctest: +SKIP
+    >>> import highway_env  # noqa: F401
+    >>> from stable_baselines3 import DQN
+    >>> val_env = gym.make("highway-fast-v0")  # made before the run is seeded
+    >>> env = gym.make("highway-fast-v0")
+    >>> model = DQN("MlpPolicy", env, learning_starts=16, buffer_size=1000, seed=0)
+    >>> select = SelectBest(val_env, every=32, n_episodes=1)  # the study's: 2000 and 20
+    >>> _ = model.learn(64, callback=select)
+    >>> select.history["timesteps"], select.best_timesteps in (32, 64)
+    ([32, 64], True)
+    >>> select.restore(model)  # the policy kept, in place of the last
 
 The validation env is the caller's and plays nothing but validation episodes, so training
 (its env, replay buffer and random streams) runs exactly as without the callback, provided

@@ -120,10 +120,15 @@ class KeyframeReader:
     """One decoding pass over a video, handing out the keyframes of many segments.
 
     Example:
-        >>> reader = KeyframeReader("videos/train/01b0505f-5f564e84.mov")  # doctest: +SKIP
-        >>> for seg in reader.segments([(0, 4), (4, 8)]):  # doctest: +SKIP
+        >>> import tempfile
+        >>> from envcomplex.data.synthetic import write_video
+        >>> tmp = tempfile.TemporaryDirectory()  # a 9 s, 30 fps test video is made in it
+        >>> reader = KeyframeReader(write_video(f"{tmp.name}/clip.mov", 9.0, 30.0, (128, 72)))
+        >>> for seg in reader.segments([(0, 4), (4, 8)]):
         ...     len(seg.frames), seg.image_size
-        (12, (1280, 720))
+        (12, (128, 72))
+        (12, (128, 72))
+        >>> tmp.cleanup()
     """
 
     def __init__(self, path: str | os.PathLike[str], n_keyframes: int = N_KEYFRAMES) -> None:

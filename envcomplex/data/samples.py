@@ -184,9 +184,15 @@ class SampleStore(Sequence[Sample]):
     naming it when first read; :meth:`verify` opens every shard at once.
 
     Example:
-        >>> store = SampleStore("runs/bdd-store")  # doctest: +SKIP
-        >>> s = store[0]; s.heatmaps.shape, s.dynamics.shape, s.label  # doctest: +SKIP
+        >>> import tempfile
+        >>> tmp = tempfile.TemporaryDirectory()  # the store is made inside it
+        >>> clip = Sample(np.zeros((12, 72, 128)), np.zeros((40, 4)), 1, group="video-0001")
+        >>> SampleWriter(f"{tmp.name}/store").write_shard("video-0001", [clip])
+        1
+        >>> store = SampleStore(f"{tmp.name}/store")
+        >>> s = store[0]; s.heatmaps.shape, s.dynamics.shape, s.label
         ((12, 72, 128), (40, 4), 1)
+        >>> tmp.cleanup()
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
@@ -328,9 +334,16 @@ class SampleWriter:
     Opening an existing store resumes it: its shards are kept, and the spec must match.
 
     Example:
-        >>> w = SampleWriter("runs/store", StoreSpec())  # doctest: +SKIP
-        >>> if not w.has_shard("video-0001"):  # doctest: +SKIP
+        >>> import tempfile
+        >>> tmp = tempfile.TemporaryDirectory()  # the store is made inside it
+        >>> samples = [Sample(np.zeros((12, 72, 128)), np.zeros((40, 4)), 2, "video-0001")]
+        >>> w = SampleWriter(f"{tmp.name}/store", StoreSpec())
+        >>> if not w.has_shard("video-0001"):
         ...     w.write_shard("video-0001", samples)
+        1
+        >>> SampleWriter(f"{tmp.name}/store").has_shard("video-0001")  # resumed: it is kept
+        True
+        >>> tmp.cleanup()
     """
 
     def __init__(
