@@ -29,7 +29,6 @@ CLASSIFIER_METHODS = (
     "majority class",
 )
 CONDITIONS = ("day", "night", "rain")
-VARIANTS = ("baseline", "complexity", "oracle", "noise")
 
 
 def _json(path: Path) -> dict:
@@ -123,30 +122,16 @@ def _interval(s: dict, fmt: str) -> str:
     return f"{s['mean']:{fmt}} [{s['ci_low']:{fmt}}, {s['ci_high']:{fmt}}]"
 
 
-def agent_rows(summary: dict) -> list[str]:
-    """Per variant: return, crash rate and speed with their 95 % intervals."""
+def baseline_rows(summary: dict) -> list[str]:
+    """The baseline variant's return, crash rate and speed with their 95 % intervals."""
+    s = summary["variants"]["baseline"]
     return [
         _row(
-            v,
-            _interval(summary["variants"][v]["return"], ".2f"),
-            _interval(summary["variants"][v]["crash_rate"], ".2f"),
-            _interval(summary["variants"][v]["speed"], ".2f"),
+            "baseline",
+            _interval(s["return"], ".2f"),
+            _interval(s["crash_rate"], ".2f"),
+            _interval(s["speed"], ".2f"),
         )
-        for v in VARIANTS
-    ]
-
-
-def agent_difference_rows(summary: dict) -> list[str]:
-    """Paired differences against baseline with the sign-flip p."""
-
-    def cell(s: dict) -> str:
-        interval = f"{s['mean']:+.2f} [{s['ci_low']:.2f}, {s['ci_high']:.2f}]"
-        return f"{interval}, p {s['p_sign_flip']:.2f}"
-
-    diffs = summary["differences_vs_baseline"]
-    return [
-        _row(v, *(cell(diffs[v][m]) for m in ("return", "crash_rate", "speed")))
-        for v in VARIANTS[1:]
     ]
 
 
@@ -430,11 +415,10 @@ PAGE_TABLES = {
         STUDY_SPEED,
         agent_study.control_rows,
     ),
-    "full comparison": (DOCS / "agents.md", DOCS / "compare-full" / "summary.json", agent_rows),
-    "full comparison differences": (
+    "full preset's baseline": (
         DOCS / "agents.md",
         DOCS / "compare-full" / "summary.json",
-        agent_difference_rows,
+        baseline_rows,
     ),
 }
 
