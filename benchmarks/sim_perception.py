@@ -32,8 +32,8 @@ from envcomplex.cli import at_least
 from envcomplex.heatmap import heat_map
 from envcomplex.sim.conditions import CONDITIONS
 from envcomplex.sim.dashcam import DashcamRenderer
-from envcomplex.sim.oracle import OracleDetector
-from envcomplex.sim.yolo import YoloDetector
+from envcomplex.sim.detectors.oracle import OracleDetector
+from envcomplex.sim.detectors.yolo import YoloDetector
 
 HELD_OUT_SEED_START = 200_000
 
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> dict:
             time_ms(lambda: fp32.detect(frames[:12]), number=2, repeat=3) / 12
         )
 
-    from envcomplex.sim.train_detector import EVAL_THRESHOLDS, FRAME_SIZE, evaluate_detectors
+    from envcomplex.sim.detectors.train_yolo import EVAL_THRESHOLDS, FRAME_SIZE, evaluate_detectors
 
     held_out = range(HELD_OUT_SEED_START, HELD_OUT_SEED_START + args.episodes)
     scored = {  # suffix of the figures -> the detector as it runs, at evaluation thresholds

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+import envcomplex.sim.detectors  # noqa: F401  (registers the "oracle" and "yolo" detectors)
 from envcomplex.annotate import plot_timeline, write_annotated_video
 from envcomplex.classifier import SIMULATOR_WARNING, Classifier, fallback_dynamics
 from envcomplex.cli import ArgumentParser, UsageError, make_out_dir, run

@@ -54,6 +54,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+import envcomplex.sim.detectors  # noqa: F401  (registers the "oracle" and "yolo" detectors)
 from envcomplex.cli import ArgumentParser, UsageError, at_least, run
 from envcomplex.data.keyframes import N_KEYFRAMES, KeyframeReader, VideoError
 from envcomplex.data.labels import SEGMENT_S, SegmentLabel, read_labels

@@ -36,9 +36,9 @@ from envcomplex.heatmap import heat_maps
 from envcomplex.inference import IncrementalEncoder
 from envcomplex.model import ComplexityNet
 from envcomplex.sim.dashcam import DashcamRenderer
+from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook
-from envcomplex.sim.oracle import OracleDetector
 from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, keyframe_view, score_to_level, window_score
 
 FEATURES = ("probs", "level")

@@ -116,7 +116,7 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("envcomplex.sim.make_dataset", "--envs nope-v0 --videos 1 --out M", "--envs 'nope-v0'"),
         ("envcomplex.sim.rubric.calibrate", "--windows 5", "--windows"),
         ("envcomplex.sim.rubric.calibrate", "--env nope-v0", "--env 'nope-v0'"),
-        ("envcomplex.sim.train_detector", "--out B --epochs 0", "--epochs"),
+        ("envcomplex.sim.detectors.train_yolo", "--out B --epochs 0", "--epochs"),
         ("benchmarks.heatmap_speed", "--boxes -1", "--boxes"),
         ("benchmarks.env_overhead", "--rounds 0", "--rounds"),
         ("benchmarks.classifier_speed", "--batch 0", "--batch"),

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -47,10 +50,39 @@ def test_unknown_backend_lists_the_known_ones() -> None:
         make_detector("yolov9")
 
 
-def test_registering_a_backend_by_factory_and_by_path() -> None:
+def test_registering_a_backend_takes_a_factory_not_a_module_path() -> None:
     register_detector("test-none", NoneDetector)
-    register_detector("test-path", "envcomplex.detection.base:NoneDetector")
-    assert {"test-none", "test-path"} <= set(available_detectors())
-    assert isinstance(make_detector("test-path"), NoneDetector)
+    assert "test-none" in available_detectors()
+    assert isinstance(make_detector("test-none"), NoneDetector)
     with pytest.raises(ValueError, match="non-empty str"):
         register_detector("", NoneDetector)
+    with pytest.raises(TypeError, match="must be callable, got 'envcomplex.detection.base:"):
+        register_detector("test-path", "envcomplex.detection.base:NoneDetector")
+
+
+def _imported_after(code: str) -> set[str]:
+    """The modules a fresh interpreter holds after running ``code``."""
+    probe = f"import sys\n{code}\nprint(' '.join(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(done.stdout.split())
+
+
+def test_a_detector_imports_only_its_own_backend() -> None:
+    """``none`` needs neither torch nor OpenCV's DNN backend (darknet); the simulator's
+    detectors register on ``import envcomplex.sim`` and still import no torch."""
+    held = _imported_after("from envcomplex.detection import make_detector; make_detector('none')")
+    assert "torch" not in held and "envcomplex.detection.darknet" not in held
+    held = _imported_after(
+        "import envcomplex.sim\n"
+        "from envcomplex.detection import available_detectors, make_detector\n"
+        "assert {'oracle', 'yolo'} <= set(available_detectors())\n"
+        "make_detector('oracle')"
+    )
+    assert "torch" not in held and "envcomplex.sim.detectors.yolo" not in held
+
+
+def test_the_unknown_name_error_lists_the_simulators_detectors_once_registered() -> None:
+    import envcomplex.sim  # noqa: F401
+
+    with pytest.raises(ValueError, match=r"available: darknet, labels, none, oracle, .*yolo"):
+        make_detector("yolov9")

@@ -13,7 +13,7 @@ from highway_env.vehicle.objects import Obstacle
 
 from envcomplex.detection import NoneDetector, SceneDetector, make_detector
 from envcomplex.sim import DashcamRenderer
-from envcomplex.sim.oracle import OracleDetector
+from envcomplex.sim.detectors.oracle import OracleDetector
 
 F, CY, H_CAM, FWD = 510.0, 180.0, 1.4, 0.5
 

@@ -16,8 +16,8 @@ from envcomplex.data.keyframes import probe_video
 from envcomplex.data.labels import read_labels
 from envcomplex.data.samples import SampleStore
 from envcomplex.sim import make_dataset as md
+from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.drive import drive
-from envcomplex.sim.oracle import OracleDetector
 from envcomplex.sim.phone import Track
 from envcomplex.sim.rubric import TABLE_II_FREQUENCIES, score_to_level
 

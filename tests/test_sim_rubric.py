@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
-from envcomplex.sim.oracle import OracleDetector
+from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.rubric import (
     FEATURE_NAMES,
     TABLE_II_FREQUENCIES,

@@ -197,7 +197,7 @@ def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights)
     """``complexity_true`` is the rubric of the oracle's boxes in the window's keyframes (the
     first repeated until the window is full, as the classifier's), with any detector and
     without a classifier."""
-    from envcomplex.sim.oracle import OracleDetector
+    from envcomplex.sim.detectors.oracle import OracleDetector
     from envcomplex.sim.rubric import keyframe_view, window_score
 
     runs = {}

@@ -1,47 +1,64 @@
-"""``make_detector(name, **kwargs)``: one place that knows every detector backend.
+"""``make_detector(name, **kwargs)``: every detector backend by name.
 
-Backends are registered by name, either as a factory or as a ``"module:attribute"`` string
-that is imported on first use, so that ``make_detector("darknet")`` does not import OpenCV's
-DNN module, nor ``make_detector("none")`` torch.
+This package registers its own backends here (``none``, ``darknet``, ``yolov3-tiny``,
+``labels``); the simulator's (``oracle``, ``yolo``) register themselves from
+:mod:`envcomplex.sim.detectors`, which ``import envcomplex.sim`` loads, so registration
+flows up the layers and this module imports nothing above it. A factory imports its backend
+when called, so that ``make_detector("none")`` imports neither OpenCV's DNN module nor torch.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
-from envcomplex.detection.base import Detector
+from envcomplex.detection.base import Detector, NoneDetector
 
-_REGISTRY: dict[str, Callable[..., Detector] | str] = {
-    "none": "envcomplex.detection.base:NoneDetector",
-    "darknet": "envcomplex.detection.darknet:DarknetDetector",
-    "yolov3-tiny": "envcomplex.detection.darknet:yolov3_tiny",
-    "labels": "envcomplex.detection.labels:LabelsDetector",
-    "oracle": "envcomplex.sim.oracle:OracleDetector",
-    "yolo": "envcomplex.sim.yolo:YoloDetector",
+
+def _darknet(**kwargs: Any) -> Detector:
+    from envcomplex.detection.darknet import DarknetDetector
+
+    return DarknetDetector(**kwargs)
+
+
+def _yolov3_tiny(**kwargs: Any) -> Detector:
+    from envcomplex.detection.darknet import yolov3_tiny
+
+    return yolov3_tiny(**kwargs)
+
+
+def _labels(**kwargs: Any) -> Detector:
+    from envcomplex.detection.labels import LabelsDetector
+
+    return LabelsDetector(**kwargs)
+
+
+_REGISTRY: dict[str, Callable[..., Detector]] = {
+    "none": NoneDetector,
+    "darknet": _darknet,
+    "yolov3-tiny": _yolov3_tiny,
+    "labels": _labels,
 }
 
 
-def register_detector(name: str, factory: Callable[..., Detector] | str) -> None:
-    """Make ``factory`` (or the ``"module:attribute"`` it names) available as ``name``."""
+def register_detector(name: str, factory: Callable[..., Detector]) -> None:
+    """Make ``factory(**kwargs)`` available as ``make_detector(name, **kwargs)``.
+
+    Raises:
+        ValueError: ``name`` is not a non-empty str.
+        TypeError: ``factory`` is not callable (a ``"module:attribute"`` string is not
+            taken: it would hide an import from the layers' checks).
+    """
     if not isinstance(name, str) or not name:
         raise ValueError(f"detector name must be a non-empty str, got {name!r}")
+    if not callable(factory):
+        raise TypeError(f"detector factory must be callable, got {factory!r}")
     _REGISTRY[name] = factory
 
 
 def available_detectors() -> list[str]:
     """The registered backend names, sorted."""
     return sorted(_REGISTRY)
-
-
-def _resolve(name: str) -> Callable[..., Detector]:
-    factory = _REGISTRY[name]
-    if isinstance(factory, str):
-        module, _, attribute = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attribute)
-        _REGISTRY[name] = factory
-    return factory
 
 
 def make_detector(name: str, **kwargs: Any) -> Detector:
@@ -60,7 +77,7 @@ def make_detector(name: str, **kwargs: Any) -> Detector:
         raise ValueError(
             f"unknown detector {name!r}; available: {', '.join(available_detectors())}"
         )
-    return _resolve(name)(**kwargs)
+    return _REGISTRY[name](**kwargs)
 
 
 __all__ = ["available_detectors", "make_detector", "register_detector"]

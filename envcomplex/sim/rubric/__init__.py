@@ -2,8 +2,8 @@
 
 BDD100K's labels came from people watching the videos; in the simulator this rubric stands
 in for them. It judges what the dashcam shows: the oracle's boxes
-(:class:`~envcomplex.sim.oracle.OracleDetector`) in a window's 12 keyframes, and whether
-the ego has crashed. :func:`keyframe_view` measures a keyframe (``traffic``: objects in view,
+(:class:`~envcomplex.sim.detectors.oracle.OracleDetector`) in a window's 12 keyframes, and
+whether the ego has crashed. :func:`keyframe_view` measures a keyframe (``traffic``: objects in view,
 counted by their height; ``coverage``: the share of the image their boxes cover);
 :func:`window_features` reduces a window to four numbers; the score is
 

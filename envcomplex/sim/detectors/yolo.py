@@ -40,7 +40,7 @@ from envcomplex.config import reject_unknown_keys
 from envcomplex.detection.base import Detection
 
 PRECISIONS = ("auto", "float32", "bfloat16")
-WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "yolo-sim.safetensors"
 PAD_VALUE = 114  # letterbox grey
 
@@ -351,7 +351,7 @@ def load_meta(path: str | Path = SHIPPED_WEIGHTS) -> dict[str, Any]:
         if not p.is_file():
             raise FileNotFoundError(
                 f"YOLO weights file {p} not found; train them with "
-                "`python -m envcomplex.sim.train_detector --out DIR`"
+                "`python -m envcomplex.sim.detectors.train_yolo --out DIR`"
             )
     meta = json.loads(meta_path.read_text())
     if "config" not in meta:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from envcomplex.sim.train_detector import yolo_loss
-from envcomplex.sim.yolo import (
+from envcomplex.sim.detectors.train_yolo import yolo_loss
+from envcomplex.sim.detectors.yolo import (
     SHIPPED_WEIGHTS,
     YoloConfig,
     YoloDetector,
@@ -151,7 +151,7 @@ def test_detector_frame_size_is_the_smallest_trained_on(tmp_path):
 
 
 def test_missing_weights_name_the_file_and_the_command(tmp_path):
-    with pytest.raises(FileNotFoundError, match="train_detector"):
+    with pytest.raises(FileNotFoundError, match="envcomplex.sim.detectors.train_yolo"):
         load_model(tmp_path / "nope.safetensors")
 
 
@@ -183,7 +183,7 @@ def _held_out_state(seed: int):
 def test_shipped_weights_find_the_oracle_cars():
     """On a day frame of a held-out seed, YOLO finds the large cars the oracle sees."""
     from envcomplex.sim import DashcamRenderer
-    from envcomplex.sim.evaluate import box_iou
+    from envcomplex.sim.detectors.average_precision import box_iou
 
     env = _held_out_state(123_456)
     frame, truth = DashcamRenderer(condition="day").render_with_objects(env)
@@ -204,7 +204,7 @@ def test_precision_names_and_auto():
 
 def test_bfloat16_finds_what_float32_finds():
     from envcomplex.sim import DashcamRenderer
-    from envcomplex.sim.evaluate import box_iou
+    from envcomplex.sim.detectors.average_precision import box_iou
 
     env = _held_out_state(123_457)
     frame = DashcamRenderer(320, 180).render(env)
@@ -237,6 +237,13 @@ def test_fused_network_gives_the_same_outputs():
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
 
 
+# the training command, and its name until the detectors moved to envcomplex/sim/detectors/
+TRAINING_COMMANDS = (
+    "python -m envcomplex.sim.detectors.train_yolo ",
+    "python -m envcomplex.sim.train_detector ",
+)
+
+
 def test_shipped_weights_list_the_runs_that_made_them():
     """Every invocation that trained the shipped weights is recorded, in order: a resumed
     run recomputes the learning-rate schedule, so the last command alone does not
@@ -245,9 +252,7 @@ def test_shipped_weights_list_the_runs_that_made_them():
         pytest.skip("no shipped weights")
     meta = json.loads(SHIPPED_WEIGHTS.with_suffix(".json").read_text())
     runs = meta["runs"]
-    assert runs and all(
-        r["command"].startswith("python -m envcomplex.sim.train_detector ") for r in runs
-    )
+    assert runs and all(r["command"].startswith(TRAINING_COMMANDS) for r in runs)
     firsts = [r["first_epoch"] for r in runs]
     assert firsts[0] == 1 and firsts == sorted(firsts)
     assert meta["command"] == runs[-1]["command"]
@@ -256,9 +261,7 @@ def test_shipped_weights_list_the_runs_that_made_them():
     if meta.get("init"):  # fine-tuned: the runs that made the starting weights, too
         assert "--init " in meta["command"]
         init_runs = meta["init"]["runs"]
-        assert init_runs and all(
-            r["command"].startswith("python -m envcomplex.sim.train_detector ") for r in init_runs
-        )
+        assert init_runs and all(r["command"].startswith(TRAINING_COMMANDS) for r in init_runs)
         assert [r["first_epoch"] for r in init_runs][0] == 1
 
 
@@ -315,7 +318,7 @@ def test_zoom_pass_adds_to_the_first_and_skips_small_frames():
     """At 640x360 the detector keeps what one pass finds and may add far objects; at
     320x180 (no pixels to spare) it is exactly one pass."""
     from envcomplex.sim import DashcamRenderer
-    from envcomplex.sim.evaluate import box_iou
+    from envcomplex.sim.detectors.average_precision import box_iou
 
     env = _held_out_state(123_458)
     small = DashcamRenderer(320, 180).render(env)

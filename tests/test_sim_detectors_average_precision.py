@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envcomplex.detection import Detection
-from envcomplex.sim.evaluate import average_precision, box_iou
+from envcomplex.sim.detectors.average_precision import average_precision, box_iou
 
 
 def _det(boxes, cats, scores=None):
@@ -81,7 +81,7 @@ def test_length_mismatch():
 
 
 def test_bootstrap_interval_brackets_the_map_and_narrows_with_more_images():
-    from envcomplex.sim.evaluate import bootstrap_map_interval
+    from envcomplex.sim.detectors.average_precision import bootstrap_map_interval
 
     rng = np.random.default_rng(0)
 

@@ -1,6 +1,6 @@
 """Train the compact YOLO on dashcam frames labelled by the oracle.
 
-    python -m envcomplex.sim.train_detector --out runs/yolo-sim
+    python -m envcomplex.sim.detectors.train_yolo --out runs/yolo-sim
 
 1. Frames: episodes of highway-fast-v0 (random lane count and density; in 80 % of them
    (``--obstacle-share``) 2-5 obstacles (``--obstacles``) on the lanes ahead, topped up as
@@ -9,7 +9,7 @@
    one frame per policy step, each labelled by ``DashcamRenderer.visible_objects``. Training
    episodes use seeds ``0 ..``, held-out episodes seeds ``100000 ..``. Episodes are drawn at
    the ``--frame-sizes`` in turn (default 640x360), their sky cropped and letterboxed to the
-   network's input (``envcomplex.sim.yolo.letterbox``), and cached in ``OUT/cache/*.npz``
+   network's input (``envcomplex.sim.detectors.yolo.letterbox``), and cached in ``OUT/cache/*.npz``
    (reused on rerun; not for committing).
 2. Training: YOLOv5-style targets (anchors within a 4x size ratio, the centre cell and its
    two nearest neighbours), GIoU box loss, objectness towards the IoU, BCE classes; AdamW
@@ -17,10 +17,10 @@
    weights. A checkpoint after every epoch (``OUT/checkpoint.pt``) makes it resumable.
    ``--init WEIGHTS`` starts from trained weights instead of from scratch (their runs are
    kept in the new ``.json`` under ``init``).
-3. Evaluation: mAP@0.5 per condition on the held-out frames (``envcomplex.sim.evaluate``),
-   with ground-truth boxes and detections lower than ``--eval-min-height`` px (at 640x360)
-   as don't-care, and also over all boxes. Writes ``OUT/yolo-sim.safetensors`` and
-   ``OUT/yolo-sim.json``.
+3. Evaluation: mAP@0.5 per condition on the held-out frames
+   (:mod:`envcomplex.sim.detectors.average_precision`), with ground-truth boxes and
+   detections lower than ``--eval-min-height`` px (at 640x360) as don't-care, and also over
+   all boxes. Writes ``OUT/yolo-sim.safetensors`` and ``OUT/yolo-sim.json``.
 """
 
 from __future__ import annotations
@@ -46,8 +46,8 @@ from envcomplex.io import atomic_write_bytes, atomic_write_json
 from envcomplex.seeding import seed_everything
 from envcomplex.sim.camera import parse_frame_size
 from envcomplex.sim.conditions import CONDITIONS
-from envcomplex.sim.evaluate import average_precision, bootstrap_map_interval
-from envcomplex.sim.yolo import (
+from envcomplex.sim.detectors.average_precision import average_precision, bootstrap_map_interval
+from envcomplex.sim.detectors.yolo import (
     YoloConfig,
     YoloNet,
     decode,
@@ -477,7 +477,7 @@ def evaluate_detectors(
 def main(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
     p = ArgumentParser(
-        prog="python -m envcomplex.sim.train_detector", description=__doc__.splitlines()[0]
+        prog="python -m envcomplex.sim.detectors.train_yolo", description=__doc__.splitlines()[0]
     )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
@@ -600,7 +600,7 @@ def main(argv: list[str] | None = None) -> dict:
         start_epoch, log, runs = state["epoch"], state["log"], state.get("runs", [])
         rng.bit_generator.state = state["rng"]
         print(f"resuming from {ckpt} after epoch {start_epoch}")
-    command = "python -m envcomplex.sim.train_detector " + shlex.join(argv)
+    command = "python -m envcomplex.sim.detectors.train_yolo " + shlex.join(argv)
     runs.append({"command": command, "first_epoch": start_epoch + 1})
     t_start = time.time()
     for epoch in range(start_epoch, args.epochs):
