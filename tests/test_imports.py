@@ -2,14 +2,17 @@
 
 The graph is read from the source (every ``import`` and ``from ... import``, also inside
 functions and under ``TYPE_CHECKING``), so a new circle fails here even where Python would
-tolerate it at run time. Layers, bottom up: simulation and data, perception, model,
-wrapper, env, agents, benchmarks.
+tolerate it at run time. Imports named by a string count too: ``importlib.import_module("m")``,
+``__import__("m")`` and a ``"package.module:attribute"`` string such as a registry keeps, so
+that a string cannot carry an import up the layers unseen. Layers, bottom up: simulation
+and data, perception, model, wrapper, env, agents, benchmarks.
 """
 
 from __future__ import annotations
 
 import ast
 import importlib
+import re
 from pathlib import Path
 
 import pytest
@@ -34,10 +37,46 @@ def project_modules() -> dict[str, Path]:
     }
 
 
+# "envcomplex.sim.detectors.yolo:YoloDetector": a module of the project and an attribute
+_MODULE_ATTRIBUTE = re.compile(rf"^(?:{'|'.join(PACKAGES)})(?:\.\w+)*:\w+(?:\.\w+)*$")
+_IMPORT_FUNCTIONS = ("import_module", "__import__")
+
+
+def _import_call(node: ast.AST) -> bool:
+    """``importlib.import_module(...)``, ``import_module(...)`` or ``__import__(...)``."""
+    if not isinstance(node, ast.Call):
+        return False
+    func = node.func
+    name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+    return name in _IMPORT_FUNCTIONS
+
+
+def _string_imports(tree: ast.Module) -> tuple[list[str], list[int]]:
+    """Modules named by strings that are imported: the literal argument of an import call,
+    and the module of every ``"module:attribute"`` string constant; with the lines of the
+    import calls whose argument is not a literal (those cannot be followed)."""
+    names: list[str] = []
+    unfollowed: list[int] = []
+    for node in ast.walk(tree):
+        if _import_call(node):
+            first = node.args[0] if node.args else None
+            if isinstance(first, ast.Constant) and isinstance(first.value, str):
+                names.append(first.value)
+            else:
+                unfollowed.append(node.lineno)
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and _MODULE_ATTRIBUTE.match(node.value)
+        ):
+            names.append(node.value.partition(":")[0])
+    return names, unfollowed
+
+
 def _imported_names(tree: ast.Module, module: str, is_package: bool) -> list[str]:
     """Dotted names the module imports, relative imports resolved, ``from X import y`` as
-    ``X.y`` (a submodule, if there is one) and ``X``."""
-    names: list[str] = []
+    ``X.y`` (a submodule, if there is one) and ``X``; string-named imports included."""
+    names: list[str] = _string_imports(tree)[0]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names.extend(alias.name for alias in node.names)
@@ -113,6 +152,56 @@ def test_the_layers_run_one_way():
     assert "envcomplex.wrappers" not in graph["envcomplex.sim.rubric"]
     assert "envcomplex.model" in graph["envcomplex.inference"]
     assert "envcomplex.sim.rubric" in graph["envcomplex.wrappers"]
+    assert "envcomplex.detection.registry" in graph["envcomplex.sim.detectors"]
+    assert not _perception_reaching_sim(graph)
+
+
+def _perception_reaching_sim(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """Imports from envcomplex.detection into envcomplex.sim, which sits above it."""
+    return sorted(
+        (m, target)
+        for m, targets in graph.items()
+        if m.startswith("envcomplex.detection")
+        for target in targets
+        if target.startswith("envcomplex.sim")
+    )
+
+
+def test_the_graph_sees_imports_named_by_strings():
+    source = (
+        "import importlib\n"
+        "def f():\n"
+        "    importlib.import_module('envcomplex.sim.dashcam')\n"
+        "    __import__('envcomplex.heatmap')\n"
+        "REGISTRY = {'yolo': 'envcomplex.sim.detectors.yolo:YoloDetector'}\n"
+        "TEXT = 'not a module: envcomplex.io:x within words'\n"
+    )
+    names = _imported_names(ast.parse(source), "envcomplex.detection.registry", False)
+    expected = {"envcomplex.sim.dashcam", "envcomplex.heatmap", "envcomplex.sim.detectors.yolo"}
+    assert expected <= set(names)
+    assert not any("within" in n or n == "envcomplex.io" for n in names)
+
+
+def test_a_string_import_up_the_layers_fails_the_layers():
+    """What detection/registry.py once held: a floor-2 module naming floor-5 detectors."""
+    tree = ast.parse("_REGISTRY = {'oracle': 'envcomplex.sim.detectors.oracle:OracleDetector'}")
+    graph = import_graph()
+    assert not _perception_reaching_sim(graph)
+    names = _imported_names(tree, "envcomplex.detection.registry", False)
+    graph["envcomplex.detection.registry"] |= {n for n in names if n in graph}
+    assert _perception_reaching_sim(graph) == [
+        ("envcomplex.detection.registry", "envcomplex.sim.detectors.oracle")
+    ]
+
+
+def test_every_string_import_of_the_project_can_be_followed():
+    """An import call with a computed argument would load something the graph cannot see."""
+    unfollowed = {}
+    for name, path in project_modules().items():
+        lines = _string_imports(ast.parse(path.read_text(encoding="utf-8")))[1]
+        if lines:
+            unfollowed[name] = lines
+    assert not unfollowed, f"import calls with a computed module name: {unfollowed}"
 
 
 @pytest.mark.parametrize("module", sorted(project_modules()))
