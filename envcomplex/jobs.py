@@ -1,4 +1,4 @@
-"""What a resumable job records about itself, and the rule that keeps a resume from mixing.
+"""One way to run a long job: a settings record, a plan of items, failures, exit codes.
 
 A long command writes its results into one output folder and, rerun on that folder, goes
 on where it stopped. That is only safe when everything that shapes a result is the same as
@@ -7,18 +7,42 @@ and a resume compares them (:func:`check_resume`): any difference is refused wit
 ``error:`` line (a :class:`~envcomplex.cli.UsageError`) that names each differing key with
 both values, before any work starts. Settings that do not shape a result (workers,
 progress bars, which videos to do now) are not recorded.
+
+:class:`Job` is that rule with the rest of a long command's bookkeeping, the same for
+every command that runs on it::
+
+    job = Job(out, "envcomplex.sim.make_dataset", settings, fresh=args.fresh)
+    for item in job.plan(items, key=name_of, done=is_done):   # what is left to do
+        ...                                                   # write the item atomically
+        job.fail(name_of(item), "error", "the last line")    # or list why it failed
+    return job.finish()                                       # 0 all done, 1 some failed
+
+- ``OUT/job.json``: the command and its settings, written once (again only with
+  ``fresh``);
+- ``OUT/skipped.csv``: one row per item, or part of an item, that gave no result:
+  ``item, part, outcome, reason, detail``, ``outcome`` ``failed`` (the item broke: an
+  error, an unreadable file) or ``skipped`` (the input says so: no label, no dynamics). A
+  resume keeps the rows of the items it does not redo and lists the redone ones anew;
+- exit codes: 0 when no item failed, 1 when some did, 2 (a ``UsageError`` through
+  :func:`envcomplex.cli.run`) for bad input, before any work.
 """
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from envcomplex.cli import UsageError
+from envcomplex.cli import UsageError, make_out_dir
+from envcomplex.io import atomic_write_json, atomic_write_text
+
+T = TypeVar("T")
 
 NOT_RECORDED = "(not recorded)"
 
@@ -85,4 +109,183 @@ def check_resume(
         )
 
 
-__all__ = ["NOT_RECORDED", "check_resume", "differences", "file_sha256", "settings_record"]
+@dataclass(frozen=True)
+class Skipped:
+    """One row of ``skipped.csv``: an item, or a part of it, that gave no result, and why.
+
+    Args:
+        item: the item's name (a video, a run, a fold).
+        reason: a short reason from a fixed set of the command's (``unlabelled``,
+            ``error``, ...), for counting.
+        detail: the specifics, e.g. an exception's last line.
+        part: the part of the item, e.g. a segment ``12-16`` (empty: the whole item).
+        outcome: ``failed`` (the item broke) or ``skipped`` (its input says so).
+    """
+
+    item: str
+    reason: str
+    detail: str = ""
+    part: str = ""
+    outcome: str = "failed"
+
+    def __post_init__(self) -> None:
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"outcome must be one of {OUTCOMES}, got {self.outcome!r}")
+
+
+OUTCOMES = ("failed", "skipped")
+SKIPPED_COLUMNS = ("item", "part", "outcome", "reason", "detail")
+
+
+def read_skipped(path: str | os.PathLike[str]) -> list[Skipped]:
+    """The rows of a ``skipped.csv`` (none when there is no file)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        missing = set(SKIPPED_COLUMNS) - set(reader.fieldnames or ())
+        if missing:
+            raise UsageError(f"{path}: not a skipped.csv of this version (no {sorted(missing)})")
+        return [Skipped(**{k: row[k] for k in SKIPPED_COLUMNS}) for row in reader]
+
+
+def write_skipped(path: str | os.PathLike[str], rows: Iterable[Skipped]) -> None:
+    """Write ``rows`` to ``path`` atomically, sorted by item and part."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, SKIPPED_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in sorted(rows, key=lambda r: (r.item, _part_key(r.part))):
+        writer.writerow(asdict(row))
+    atomic_write_text(path, buffer.getvalue())
+
+
+def _part_key(part: str) -> tuple[float, str]:
+    head = part.split("-", 1)[0]
+    try:
+        return float(head), part
+    except ValueError:
+        return float("-inf"), part
+
+
+class Job:
+    """A long command's run in one output folder: its settings, plan, failures and exit code.
+
+    Args:
+        out: the output folder (made if missing).
+        command: the command's module, recorded (``envcomplex.prepare``).
+        settings: everything that shapes a result, as JSON-able values.
+        fresh: start over: the record is replaced and every item planned again.
+        remedy: what the refusal suggests, e.g. ``"use another --out"``.
+        recorded: the settings an older version of the command recorded elsewhere, used
+            when the folder has no ``job.json`` yet.
+        option: the option naming ``out``, for its error messages.
+
+    Raises:
+        UsageError: ``out`` was made with other settings (each key named with both values),
+            or is not a folder that can be written.
+    """
+
+    RECORD = "job.json"
+    SKIPPED = "skipped.csv"
+
+    def __init__(
+        self,
+        out: str | os.PathLike[str],
+        command: str,
+        settings: Mapping[str, Any],
+        *,
+        fresh: bool = False,
+        remedy: str = "use another --out",
+        recorded: Mapping[str, Any] | None = None,
+        option: str = "--out",
+    ) -> None:
+        self.out = Path(out)
+        self.command = command
+        self.settings = settings_record(settings)
+        self.fresh = fresh
+        before = self.recorded() or recorded
+        if not fresh:
+            check_resume(before, self.settings, self.out, remedy)
+        make_out_dir(self.out, option)
+        if fresh or before is None or self.recorded() is None:
+            atomic_write_json(
+                self.out / self.RECORD, {"command": command, "settings": self.settings}
+            )
+        self.rows: list[Skipped] = [] if fresh else read_skipped(self.out / self.SKIPPED)
+        self._redone: set[str] = set()
+
+    def recorded(self) -> dict[str, Any] | None:
+        """The settings ``job.json`` holds, or None when there is none."""
+        path = self.out / self.RECORD
+        if not path.is_file():
+            return None
+        try:
+            return dict(json.loads(path.read_text(encoding="utf-8"))["settings"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise UsageError(f"{path} is unreadable: {e}; use another --out") from None
+
+    def plan(
+        self, items: Iterable[T], key: Callable[[T], str], done: Callable[[T], bool]
+    ) -> list[T]:
+        """The items still to do, in order (all of them with ``fresh``); the rows an earlier
+        run listed for them are dropped, to be listed anew."""
+        pending = [item for item in items if self.fresh or not done(item)]
+        self._redone = {key(item) for item in pending}
+        self.rows = [row for row in self.rows if row.item not in self._redone]
+        return pending
+
+    def fail(self, item: str, reason: str, detail: str = "", part: str = "") -> None:
+        """List ``item`` (or its ``part``) as failed, and save the list."""
+        self.add([Skipped(item, reason, detail, part, "failed")])
+
+    def skip(self, item: str, reason: str, detail: str = "", part: str = "") -> None:
+        """List ``item`` (or its ``part``) as skipped by its input, and save the list."""
+        self.add([Skipped(item, reason, detail, part, "skipped")])
+
+    def add(self, rows: Iterable[Skipped], save: bool = True) -> None:
+        """List ``rows``; ``save`` writes ``skipped.csv`` now (else at :meth:`finish`)."""
+        self.rows.extend(rows)
+        if save:
+            self.save()
+
+    def save(self) -> None:
+        """Write ``skipped.csv`` atomically."""
+        write_skipped(self.out / self.SKIPPED, self.rows)
+
+    def failed(self) -> list[Skipped]:
+        """The rows of items that failed, this run's and those kept from earlier runs."""
+        return [row for row in self.rows if row.outcome == "failed"]
+
+    def counts(self) -> dict[str, int]:
+        """Rows by reason, sorted: what a summary prints."""
+        out: dict[str, int] = {}
+        for row in self.rows:
+            out[row.reason] = out.get(row.reason, 0) + 1
+        return dict(sorted(out.items()))
+
+    def progress(self, total: int, desc: str, unit: str, disable: bool = False) -> Any:
+        """A progress bar (tqdm) for ``total`` items."""
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit=unit, disable=disable)
+
+    def finish(self) -> int:
+        """Save ``skipped.csv`` and give the exit code: 0 when no item failed, else 1."""
+        self.save()
+        return 1 if self.failed() else 0
+
+
+__all__ = [
+    "NOT_RECORDED",
+    "OUTCOMES",
+    "SKIPPED_COLUMNS",
+    "Job",
+    "Skipped",
+    "check_resume",
+    "differences",
+    "file_sha256",
+    "read_skipped",
+    "settings_record",
+    "write_skipped",
+]

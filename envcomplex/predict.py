@@ -50,7 +50,7 @@ from envcomplex.data.tracks import DynamicsError, DynamicsTrack, dynamics_beside
 from envcomplex.detection import Detector, SceneDetector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.jobs import check_resume, settings_record
+from envcomplex.jobs import Job, settings_record
 from envcomplex.pipeline import detect_segments
 from envcomplex.prediction import SegmentPrediction, VideoPrediction, segments_csv
 from envcomplex.reach import heat_stats
@@ -488,11 +488,11 @@ def _predict_one(run_: _Run, video: Path, dynamics: Path | None, folder: Path, a
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     run_ = _setup(args)
-    if not args.fresh:
-        check_resume(
-            _recorded_settings(args.out), run_.settings, args.out,
-            "use another --out, or --fresh to predict every video again",
-        )  # fmt: skip
+    job = Job(
+        args.out, "envcomplex.predict", run_.settings, fresh=args.fresh,
+        remedy="use another --out, or --fresh to predict every video again",
+        recorded=_recorded_settings(args.out),
+    )  # fmt: skip
     _announce(run_)
     index: dict[str, Any] = {
         "command": shlex.join(
@@ -504,27 +504,30 @@ def _main(argv: Sequence[str] | None) -> int:
         "warning": SIMULATOR_WARNING if run_.classifier.simulator else None,
         "videos": {},
     }
-    names = _output_names([v for v, _ in run_.jobs])
-    for (video, dynamics), name in zip(run_.jobs, names):
-        folder = args.out / name
-        if (folder / "summary.json").is_file() and not args.fresh:
+    names = dict(zip(_output_names([v for v, _ in run_.jobs]), run_.jobs))
+    pending = job.plan(names, key=str, done=lambda n: (args.out / n / "summary.json").is_file())
+    for name, (video, dynamics) in names.items():
+        if name not in pending:
             index["videos"][name] = {"video": str(video), "status": "done earlier"}
             continue
-        index["videos"][name] = _predict_one(run_, video, dynamics, folder, args)
+        entry = index["videos"][name] = _predict_one(run_, video, dynamics, args.out / name, args)
+        if entry["status"] == "failed":
+            job.fail(name, "error", entry["reason"])
         atomic_write_json(args.out / "predict.json", index)
     atomic_write_json(args.out / "predict.json", index)
-    failed = sum(v["status"] == "failed" for v in index["videos"].values())
+    failed = len(job.failed())
     total = len(run_.jobs)
-    print(f"wrote {args.out} ({total - failed} of {total} videos; predict.json lists them)")
-    if failed == total:
-        return 2
-    return 1 if failed else 0
+    print(
+        f"wrote {args.out} ({total - failed} of {total} videos; predict.json lists them, "
+        "skipped.csv the failed ones)"
+    )
+    return job.finish()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m envcomplex.predict``: 0 when every video is done, 1 when some failed
-    (each listed in predict.json with its reason), 2 when all failed or after one
-    ``error:`` line for bad input."""
+    (each listed in ``skipped.csv`` and predict.json with its reason), 2 after one
+    ``error:`` line for bad input (:class:`envcomplex.jobs.Job`)."""
     return run(_main, argv)
 
 

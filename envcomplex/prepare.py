@@ -20,23 +20,23 @@ read skips its video. Every sample records where its dynamics came from.
 A rerun resumes: videos already in the store are skipped. Every setting that shapes a
 sample (detector and its arguments and settings, accel sign, rate, segment length,
 keyframes, heat-map size, the labels file's SHA-256, ``--require-dynamics``) is recorded in
-the manifest, and a rerun with any of them changed is refused with one ``error:`` line
-naming each. Every video or segment that did not become a sample is listed in
-``STORE/skipped.csv`` (``video,start_s,end_s,reason,detail``), rewritten atomically every few
-seconds, at the end and on Ctrl-C; the reasons are ``no dynamics`` (with
-``--require-dynamics``), ``bad info``, ``bad dynamics``, ``unreadable video``, ``too
-short``, ``unlabelled``, ``bad segment``, ``detector failure`` and ``internal error``.
-``STORE/prepare.json`` holds the counts (dynamics sources included) and the time per stage,
-and ``STORE/previews/<video>.png`` shows keyframes of the first few videos with their boxes
-and heat maps, to check the detector at a glance. The exit code is non-zero only when the
-store ends up empty.
+``STORE/job.json`` and the manifest, and a rerun with any of them changed is refused with
+one ``error:`` line naming each (:class:`envcomplex.jobs.Job`). Every video or segment that
+did not become a sample is listed in ``STORE/skipped.csv`` (``item,part,outcome,reason,
+detail``; ``part`` the segment, ``12-16``), rewritten atomically every few seconds, at the
+end and on Ctrl-C. The reasons are ``unreadable video``, ``detector failure`` and
+``internal error`` (outcome ``failed``), and ``no dynamics`` (with ``--require-dynamics``),
+``bad info``, ``bad dynamics``, ``too short``, ``unlabelled`` and ``bad segment``
+(``skipped``: what the input says). ``STORE/prepare.json`` holds the counts (dynamics
+sources included) and the time per stage, and ``STORE/previews/<video>.png`` shows
+keyframes of the first few videos with their boxes and heat maps, to check the detector at
+a glance. Exit code 0, 1 when a video failed or the store ends up empty, 2 for bad input.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import io
+import contextlib
 import json
 import logging
 import multiprocessing
@@ -46,7 +46,7 @@ import sys
 import time
 import traceback
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,13 +77,14 @@ from envcomplex.data.tracks import (
 from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.heatmap import render_overlay
-from envcomplex.io import atomic_write_bytes, atomic_write_json, atomic_write_text
-from envcomplex.jobs import check_resume, file_sha256, settings_record
+from envcomplex.io import atomic_write_bytes, atomic_write_json
+from envcomplex.jobs import Job, Skipped, file_sha256, settings_record
 from envcomplex.pipeline import DetectedSegment, detect_segments
 
 log = logging.getLogger(__name__)
 
-SKIPPED_COLUMNS = ("video", "start_s", "end_s", "reason", "detail")
+# reasons for which a video counts as failed (the others are what its input says)
+FAILURES = frozenset({"unreadable video", "detector failure", "internal error"})
 _SAVE_EVERY_S = 2.0  # skipped.csv is rewritten at most this often, and at the end [s]
 STAGES = ("dynamics", "decode", "detect", "heatmaps")  # seconds spent in each
 
@@ -141,20 +142,15 @@ class VideoResult:
 
     video: str
     samples: list[Sample] = field(default_factory=list)
-    skipped: list[dict[str, str]] = field(default_factory=list)
+    skipped: list[Skipped] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     preview_png: bytes | None = None
 
     def skip(self, row: SegmentLabel | None, reason: str, detail: str) -> None:
-        self.skipped.append(
-            {
-                "video": self.video,
-                "start_s": "" if row is None else f"{row.start_s:g}",
-                "end_s": "" if row is None else f"{row.end_s:g}",
-                "reason": reason,
-                "detail": detail,
-            }
-        )
+        """List ``row`` (None: the whole video) as left out, failed where the video broke."""
+        part = "" if row is None else f"{row.start_s:g}-{row.end_s:g}"
+        outcome = "failed" if reason in FAILURES else "skipped"
+        self.skipped.append(Skipped(self.video, reason, detail, part, outcome))
 
 
 def preview_strip(
@@ -355,21 +351,6 @@ def _run(task: tuple[VideoSource, list[SegmentLabel], bool]) -> VideoResult:
         return result
 
 
-def _read_skipped(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with open(path, newline="", encoding="utf-8") as f:
-        return [dict(row) for row in csv.DictReader(f)]
-
-
-def _write_skipped(path: Path, rows: list[dict[str, str]]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, SKIPPED_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(sorted(rows, key=lambda r: (r["video"], float(r["start_s"] or -1))))
-    atomic_write_text(path, buffer.getvalue())
-
-
 def parse_detector_args(items: Sequence[str]) -> tuple[tuple[str, str], ...]:
     """``["K=V", ...]`` -> ``(("K", "V"), ...)``; raises ValueError naming a bad item."""
     pairs = []
@@ -472,14 +453,20 @@ def _setup(args: argparse.Namespace) -> tuple[PrepareSettings, Detector, list, l
 
 def _open_store(
     args, argv: list[str] | None, settings: PrepareSettings, record: dict[str, Any]
-) -> SampleWriter:
-    """The store to write, its settings checked against a store it resumes."""
+) -> tuple[Job, SampleWriter]:
+    """The job and the store it writes, its settings checked against a store it resumes
+    (a store made before ``job.json``: against the settings its manifest holds)."""
     root = args.bdd_root or args.videos
     try:
         old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else None
+        if old is None:  # a new store (or a folder that is not one: refused here)
+            writer = SampleWriter(args.out, settings.spec)
+        job = Job(
+            args.out, "envcomplex.prepare", record,
+            recorded=None if old is None else old.get("settings", {}),
+        )  # fmt: skip
         if old is not None:
-            check_resume(old.get("settings", {}), record, args.out, "use another --out")
-        writer = SampleWriter(args.out, settings.spec)
+            writer = SampleWriter(args.out, settings.spec)
     except SampleStoreError as e:
         raise UsageError(str(e)) from None
     writer.set_attrs(
@@ -493,71 +480,71 @@ def _open_store(
         labels_sha256=record["labels_sha256"],
         command=shlex.join([sys.executable, "-m", "envcomplex.prepare", *(argv or sys.argv[1:])]),
     )
-    return writer
+    return job, writer
+
+
+def _tasks(args, job: Job, writer: SampleWriter, videos: list, labels: list) -> list[tuple]:
+    """The videos still to do, with their rows; previews for those likeliest to give one."""
+    rows_of: dict[str, list[SegmentLabel]] = {}
+    for row in labels:
+        rows_of.setdefault(row.video, []).append(row)
+    pending = job.plan(videos, key=lambda v: v.name, done=lambda v: writer.has_shard(v.name))
+    labelled = [
+        v for v in pending if any(r.complexity is not None for r in rows_of.get(v.name, []))
+    ]
+    labelled.sort(key=lambda v: v.dynamics_path is None)  # stable: those with dynamics first
+    hopeful = {v.name for v in labelled[: max(args.previews, 0)]}  # likeliest to give samples
+    return [(v, rows_of.get(v.name, []), v.name in hopeful) for v in pending]
+
+
+def _results(args, settings: PrepareSettings, detector: Detector, tasks: list) -> Iterator:
+    """Each task's :class:`VideoResult`, in this process or in ``--workers`` processes."""
+    if args.workers == 1 or len(tasks) <= 1:
+        global _WORKER
+        _WORKER = (settings, detector)
+        yield from map(_run, tasks)
+        return
+    context = multiprocessing.get_context("spawn")
+    threads = max(1, (os.cpu_count() or 1) // args.workers)
+    pool = context.Pool(args.workers, initializer=_init_worker, initargs=(settings, threads))
+    try:
+        yield from pool.imap(_run, tasks, chunksize=1)
+    finally:
+        pool.terminate()
+        pool.join()
 
 
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     settings, detector, videos, labels, labels_sha = _setup(args)
-    writer = _open_store(args, argv, settings, settings.record(detector, labels_sha))
-
-    rows_of: dict[str, list[SegmentLabel]] = {}
-    for row in labels:
-        rows_of.setdefault(row.video, []).append(row)
-    pending = [v for v in videos if not writer.has_shard(v.name)]
-    pending_names = {v.name for v in pending}
-    skipped_path = args.out / "skipped.csv"
-    skipped = [r for r in _read_skipped(skipped_path) if r["video"] not in pending_names]
-    labelled = [
-        v for v in pending if any(r.complexity is not None for r in rows_of.get(v.name, []))
-    ]
-    labelled.sort(key=lambda v: v.dynamics_path is None)  # stable: those with dynamics first
-    hopeful = {v.name for v in labelled[: max(args.previews, 0)]}  # likeliest to give samples
-    tasks = [(v, rows_of.get(v.name, []), v.name in hopeful) for v in pending]
-
-    from tqdm import tqdm
-
+    job, writer = _open_store(args, argv, settings, settings.record(detector, labels_sha))
+    tasks = _tasks(args, job, writer, videos, labels)
     seconds = dict.fromkeys(STAGES, 0.0)
     written = 0
     start = last_saved = time.perf_counter()
-    bar = tqdm(total=len(tasks), unit="video", disable=args.no_progress, desc="prepare")
-    pool = None
+    bar = job.progress(len(tasks), "prepare", "video", args.no_progress)
     try:
-        if args.workers == 1 or len(tasks) <= 1:
-            global _WORKER
-            _WORKER = (settings, detector)
-            results = map(_run, tasks)
-        else:
-            context = multiprocessing.get_context("spawn")
-            threads = max(1, (os.cpu_count() or 1) // args.workers)
-            pool = context.Pool(
-                args.workers, initializer=_init_worker, initargs=(settings, threads)
-            )
-            results = pool.imap(_run, tasks, chunksize=1)
-        for result in results:
-            if result.samples:
-                written += writer.write_shard(result.video, result.samples)
-            if result.preview_png is not None:
-                atomic_write_bytes(
-                    args.out / "previews" / f"{result.video}.png", result.preview_png
-                )
-            skipped += result.skipped
-            for stage, value in result.seconds.items():
-                seconds[stage] += value
-            if time.perf_counter() - last_saved >= _SAVE_EVERY_S:
-                _write_skipped(skipped_path, skipped)
-                last_saved = time.perf_counter()
-            bar.update(1)
-            bar.set_postfix(samples=written, skipped=len(skipped))
+        with contextlib.closing(_results(args, settings, detector, tasks)) as results:
+            for result in results:
+                if result.samples:
+                    written += writer.write_shard(result.video, result.samples)
+                if result.preview_png is not None:
+                    atomic_write_bytes(
+                        args.out / "previews" / f"{result.video}.png", result.preview_png
+                    )
+                job.add(result.skipped, save=False)
+                if time.perf_counter() - last_saved >= _SAVE_EVERY_S:
+                    job.save()
+                    last_saved = time.perf_counter()
+                for stage, value in result.seconds.items():
+                    seconds[stage] += value
+                bar.update(1)
+                bar.set_postfix(samples=written, skipped=len(job.rows))
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate()
-            pool.join()
-        _write_skipped(skipped_path, skipped)  # also when interrupted: nothing is lost
+        job.save()  # also when interrupted: nothing is lost
     store = SampleStore(args.out)
-    reasons = Counter(r["reason"] for r in skipped)
     summary = {
         "videos": len(videos),
         "videos_processed": len(tasks),
@@ -565,12 +552,13 @@ def _main(argv: list[str] | None) -> int:
         "samples_written": written,
         "samples_in_store": len(store),
         "dynamics_sources": store.dynamics_counts(),
-        "skipped": dict(sorted(reasons.items())),
+        "skipped": job.counts(),
+        "videos_failed": sorted({row.item for row in job.failed()}),
         "seconds": {**seconds, "wall": time.perf_counter() - start},
         "workers": args.workers,
     }
     atomic_write_json(args.out / "prepare.json", summary)
-    shown = ", ".join(f"{k}: {n}" for k, n in sorted(reasons.items())) or "none"
+    shown = ", ".join(f"{k}: {n}" for k, n in job.counts().items()) or "none"
     print(
         f"{written} samples from {len(tasks)} videos ({len(videos) - len(tasks)} already done); "
         f"{len(store)} in the store; skipped {shown}"
@@ -578,7 +566,7 @@ def _main(argv: list[str] | None) -> int:
     if len(store):
         print(store.describe_dynamics())
     print(f"wrote {args.out} (skipped.csv lists what did not become a sample)")
-    return 0 if len(store) else 1
+    return job.finish() if len(store) else 1
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -178,7 +178,7 @@ def test_make_dataset_videos_as_ray_tasks_give_the_same_files(tmp_path, local_ra
     assert md.main([*tiny, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
     for sub in ("info/train", "boxes"):
         assert read_folder(tmp_path / "ray" / sub) == read_folder(tmp_path / "local" / sub), sub
-    for name in ("labels.csv", "failed.csv"):
+    for name in ("labels.csv", "skipped.csv", "job.json"):
         assert (tmp_path / "ray" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
     videos = sorted((tmp_path / "ray" / "videos" / "train").glob("*.mov"))
     assert len(videos) == 2 and all(v.stat().st_size > 0 for v in videos)

@@ -217,6 +217,9 @@ def test_bad_file_is_named_and_others_go_on(video_variants, tmp_path, capsys) ->
     assert "broken.mp4" in index["videos"]["broken"]["reason"]
     assert index["videos"]["short"]["status"] == "done"
     assert (tmp_path / "short" / "segments.csv").is_file()
+    (row,) = _rows(tmp_path / "skipped.csv")
+    assert (row["item"], row["outcome"], row["reason"]) == ("broken", "failed", "error")
+    assert "broken.mp4" in row["detail"]
     with pytest.raises(VideoError, match="broken.mp4"):
         predict_video(video_variants["broken"], NoneDetector(), Classifier.load("complexity-sim"))
 
@@ -326,6 +329,44 @@ def test_a_rerun_with_other_settings_is_refused_unless_fresh(video_variants, tmp
     assert main([*base, "--stride-s", "2"]) == 0  # the same settings resume
     index = json.loads((tmp_path / "predict.json").read_text())
     assert index["videos"]["short"]["status"] == "done earlier"
+
+
+KILL_IN_SECOND_VIDEO = """
+import os, signal, sys
+import envcomplex.predict as predict
+real = predict.write_annotated_video
+def write(prediction, path, *args, **kwargs):
+    if path.parent.name == os.environ["KILL_AT"]:
+        os.kill(os.getpid(), signal.SIGKILL)  # the process dies inside the second video
+    return real(prediction, path, *args, **kwargs)
+predict.write_annotated_video = write
+predict.main(sys.argv[1:])
+"""
+
+
+def test_a_kill_mid_video_resumes_with_the_videos_done(video_variants, tmp_path) -> None:
+    """Killed (SIGKILL) inside the second video, after its segments.csv and before its
+    summary.json: the rerun keeps the first, predicts the second again, and lists both."""
+    import os
+    import subprocess
+    import sys
+
+    videos = [str(video_variants["short"]), str(video_variants["clip"])]
+    argv = [*videos, "--out", str(tmp_path), "--detector", "none", "--no-progress"]
+    env = {**os.environ, "KILL_AT": "clip"}
+    killed = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_VIDEO, *argv], env=env)
+    assert killed.returncode == -9
+    assert (tmp_path / "short" / "summary.json").is_file()
+    assert (tmp_path / "clip" / "segments.csv").is_file()
+    assert not (tmp_path / "clip" / "summary.json").exists()  # not done
+    assert main(argv) == 0
+    index = json.loads((tmp_path / "predict.json").read_text())
+    assert {n: v["status"] for n, v in index["videos"].items()} == {
+        "short": "done earlier",
+        "clip": "done",
+    }
+    assert (tmp_path / "clip" / "annotated.mp4").stat().st_size > 0
+    assert _rows(tmp_path / "skipped.csv") == []
 
 
 def test_the_shipped_classifier_flags_real_segments_out_of_its_reach(predicted) -> None:

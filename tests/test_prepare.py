@@ -71,8 +71,12 @@ def bdd(tmp_path_factory) -> Path:
 
 
 def _skipped(store: Path) -> dict[tuple[str, str], str]:
+    """``(video, start_s)`` -> the reason, of every row of ``skipped.csv``."""
     with open(store / "skipped.csv", newline="") as f:
-        return {(r["video"], r["start_s"]): r["reason"] for r in csv.DictReader(f)}
+        return {(r["item"], r["part"].split("-")[0]): r["reason"] for r in csv.DictReader(f)}
+
+
+SOME_FAILED = 1  # the fixture's exit code: its video "cut" is unreadable, the others are in
 
 
 def _run(bdd: Path, out: Path, *extra: str) -> int:
@@ -84,7 +88,7 @@ def _run(bdd: Path, out: Path, *extra: str) -> int:
 
 def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path) -> None:
     out = tmp_path / "store"
-    assert _run(bdd, out) == 0
+    assert _run(bdd, out) == 1  # a video failed (cut: unreadable); the others are in
     store = SampleStore(out)
     store.verify()
     # empty and noinfo have no dynamics: kept, with source "none"; ok 0..4, 4..8; short 0..4
@@ -126,14 +130,19 @@ def test_prepare_builds_the_store_and_lists_every_skip(bdd: Path, tmp_path: Path
     assert (
         settings["labels_sha256"] == hashlib.sha256((bdd / "labels.csv").read_bytes()).hexdigest()
     )
+    with open(out / "skipped.csv", newline="") as f:
+        outcomes = {r["item"]: r["outcome"] for r in csv.DictReader(f)}
+    assert outcomes == {"cut": "failed", "lapse": "skipped", "nolabel": "skipped",
+                        "noloc": "skipped", "ok": "skipped", "short": "skipped"}  # fmt: skip
     summary = json.loads((out / "prepare.json").read_text())
     assert summary["samples_written"] == 5 and summary["skipped"]["unlabelled"] == 2
+    assert summary["videos_failed"] == ["cut"]
     assert summary["dynamics_sources"] == {"info": 3, "none": 2}
 
 
 def test_require_dynamics_skips_videos_without(bdd: Path, tmp_path: Path) -> None:
     out = tmp_path / "store"
-    assert _run(bdd, out, "--require-dynamics") == 0
+    assert _run(bdd, out, "--require-dynamics") == SOME_FAILED
     assert SampleStore(out).groups.tolist() == ["ok", "ok", "short"]
     skipped = _skipped(out)
     assert skipped[("noinfo", "0")] == "no dynamics" and skipped[("empty", "0")] == "no dynamics"
@@ -152,7 +161,7 @@ def test_a_resume_with_other_settings_is_refused(
     bdd: Path, tmp_path: Path, capsys, extra, named
 ) -> None:
     out = tmp_path / "store"
-    assert _run(bdd, out) == 0
+    assert _run(bdd, out) == SOME_FAILED
     before = (out / "manifest.json").read_text()
     if extra[0] == "--detector":
         net = write_tiny_darknet(tmp_path / "net")
@@ -169,7 +178,7 @@ def test_edited_labels_are_another_setting(bdd: Path, tmp_path: Path, capsys) ->
     root = tmp_path / "bdd"
     shutil.copytree(bdd, root)
     out = tmp_path / "store"
-    assert _run(root, out) == 0
+    assert _run(root, out) == SOME_FAILED
     labels = root / "labels.csv"
     old = hashlib.sha256(labels.read_bytes()).hexdigest()
     labels.write_text(labels.read_text().replace("ok,0,4,1,1", "ok,0,4,2,1"))
@@ -196,7 +205,7 @@ def test_interrupted_run_resumes_and_refuses_another_detector(
     assert len(SampleStore(out)) == 4  # empty's, noinfo's and ok's survived the interruption
     assert _skipped(out)[("noloc", "0")] == "bad info"
     monkeypatch.setattr(prepare, "process_video", real)
-    assert _run(bdd, out) == 0
+    assert _run(bdd, out) == SOME_FAILED
     summary = json.loads((out / "prepare.json").read_text())
     assert summary["videos_resumed"] == 3 and summary["samples_written"] == 1  # only short
     assert len(SampleStore(out)) == 5 and _skipped(out)[("short", "4")] == "too short"
@@ -204,6 +213,43 @@ def test_interrupted_run_resumes_and_refuses_another_detector(
     (tmp_path / "boxes").mkdir()
     args = ["--detector", "labels", "--detector-arg", f"boxes_dir={tmp_path / 'boxes'}"]
     assert _run(bdd, out, *args) == 2
+
+
+KILL_BEFORE_MANIFEST = """
+import os, signal, sys
+from envcomplex import prepare
+from envcomplex.data.samples import SampleWriter
+real = SampleWriter._save
+def save(self):
+    if any(e["name"] == os.environ["KILL_AT"] for e in self._manifest["shards"]):
+        os.kill(os.getpid(), signal.SIGKILL)  # the shard is on disk, the manifest is not
+    return real(self)
+SampleWriter._save = save
+prepare.main(sys.argv[1:])
+"""
+
+
+def test_a_kill_between_a_shard_and_the_manifest_resumes_without_doubling(
+    bdd: Path, tmp_path: Path
+) -> None:
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "store"
+    argv = ["--bdd-root", str(bdd), "--labels", str(bdd / "labels.csv"), "--out", str(out),
+            "--no-progress"]  # fmt: skip
+    env = {**os.environ, "KILL_AT": "ok"}
+    killed = subprocess.run([sys.executable, "-c", KILL_BEFORE_MANIFEST, *argv], env=env)
+    assert killed.returncode == -9
+    assert (out / "ok").is_dir() and "ok" not in SampleStore(out).shard_names
+    assert json.loads((out / "job.json").read_text())["command"] == "envcomplex.prepare"
+    assert main(argv) == SOME_FAILED
+    whole = tmp_path / "whole"
+    assert _run(bdd, whole) == SOME_FAILED
+    a, b = SampleStore(out), SampleStore(whole)
+    assert a.shard_names == b.shard_names and a.labels.tolist() == b.labels.tolist()
+    assert _skipped(out) == _skipped(whole)  # every row once
 
 
 def test_labels_detector_heat_maps(bdd: Path, tmp_path: Path) -> None:
@@ -219,7 +265,7 @@ def test_labels_detector_heat_maps(bdd: Path, tmp_path: Path) -> None:
     (root / "boxes").mkdir()
     (root / "boxes" / "ok.json").write_text(json.dumps({"name": "ok", "frames": frames}))
     out = tmp_path / "store"
-    assert _run(root, out, "--detector", "labels") == 0
+    assert _run(root, out, "--detector", "labels") == SOME_FAILED
     store = SampleStore(out)
     assert [store.meta(i)["video"] for i in range(len(store))] == ["ok", "ok"]
     assert store.meta(0)["n_boxes"] == [1] * 12
@@ -239,7 +285,7 @@ def test_darknet_through_the_command_line(bdd: Path, tmp_path: Path) -> None:
     net = write_tiny_darknet(tmp_path / "net", box_cells=1.0)
     out = tmp_path / "store"
     args = [f"--detector-arg={k}={v}" for k, v in net.items()] + ["--detector-arg=input_size=32"]
-    assert _run(bdd, out, "--detector", "darknet", *args) == 0
+    assert _run(bdd, out, "--detector", "darknet", *args) == SOME_FAILED
     store = SampleStore(out)
     assert len(store) == 5 and store.meta(0)["n_boxes"] == [256] * 12
     assert store[0].heatmaps.min() > 0  # one box on every cell
@@ -248,8 +294,8 @@ def test_darknet_through_the_command_line(bdd: Path, tmp_path: Path) -> None:
 
 
 def test_two_spawned_workers_give_the_same_store(bdd: Path, tmp_path: Path) -> None:
-    assert _run(bdd, tmp_path / "one") == 0
-    assert _run(bdd, tmp_path / "two", "--workers", "2") == 0
+    assert _run(bdd, tmp_path / "one") == SOME_FAILED
+    assert _run(bdd, tmp_path / "two", "--workers", "2") == SOME_FAILED
     one, two = SampleStore(tmp_path / "one"), SampleStore(tmp_path / "two")
     assert one.shard_names == two.shard_names and one.labels.tolist() == two.labels.tolist()
     for a, b in zip(one.batch(range(len(one))), two.batch(range(len(two)))):
@@ -263,7 +309,7 @@ def test_split_selects_videos_while_labels_span_all(bdd: Path, tmp_path: Path) -
     val = root / "videos" / "val"
     val.mkdir()
     shutil.move(root / "videos" / "train" / "short.mov", val / "short.mov")
-    assert _run(root, tmp_path / "store", "--split", "train") == 0
+    assert _run(root, tmp_path / "store", "--split", "train") == SOME_FAILED
     store = SampleStore(tmp_path / "store")
     assert set(store.groups.tolist()) == {"empty", "noinfo", "ok"} and "short" not in {
         v for v, _ in _skipped(tmp_path / "store")

@@ -174,8 +174,24 @@ def test_rerun_skips_finished_videos(tiny: Path, capsys: pytest.CaptureFixture) 
     assert {p: p.stat().st_mtime_ns for p in (tiny / "videos" / "train").iterdir()} == before
 
 
-def test_changed_settings_are_refused(tiny: Path) -> None:
+def test_changed_settings_are_refused(tiny: Path, capsys: pytest.CaptureFixture) -> None:
+    before = {p: p.stat().st_mtime_ns for p in tiny.rglob("*") if p.is_file()}
     assert md.main([*TINY, "--fps", "15", "--out", str(tiny)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {tiny} was made with other settings: fps ")
+    assert "(now 15)" in line
+    assert {p: p.stat().st_mtime_ns for p in tiny.rglob("*") if p.is_file()} == before
+
+
+def test_a_dataset_without_a_job_record_is_still_checked(tiny: Path) -> None:
+    """A dataset made before ``job.json`` is resumed against its ``dataset.json``."""
+    record = json.loads((tiny / "job.json").read_text())
+    assert record["command"] == "envcomplex.sim.make_dataset" and record["settings"]["fps"]
+    (tiny / "job.json").unlink()
+    assert md.main([*TINY, "--fps", "15", "--out", str(tiny)]) == 2
+    assert not (tiny / "job.json").exists()
+    assert md.main([*TINY, "--out", str(tiny)]) == 0
+    assert json.loads((tiny / "job.json").read_text()) == record
 
 
 def test_same_seed_gives_identical_files_with_two_workers(tiny: Path, tmp_path: Path) -> None:
@@ -201,19 +217,61 @@ def test_a_failed_video_is_listed_and_retried(
         return real(config, k, out, phone)
 
     monkeypatch.setattr(md, "make_video", broken)
-    assert md.main([*argv, "--out", str(out)]) == 0
-    with open(out / "failed.csv", newline="") as f:
+    assert md.main([*argv, "--out", str(out)]) == 1  # some item failed
+    with open(out / "skipped.csv", newline="") as f:
         failed = list(csv.DictReader(f))
-    assert [(r["video"], r["reason"]) for r in failed] == [(md.video_name(0, 1), "error")]
+    assert [(r["item"], r["outcome"], r["reason"]) for r in failed] == [
+        (md.video_name(0, 1), "failed", "error")
+    ]
     assert "renderer exploded" in failed[0]["detail"]
     assert not (out / ".tmp").exists()  # no half-made video left behind
     assert [r.video for r in read_labels(out / "labels.csv")] == [md.video_name(0, 0)]
     monkeypatch.setattr(md, "make_video", real)
     assert md.main([*argv, "--out", str(out)]) == 0
-    assert (out / "failed.csv").read_text().strip() == "index,video,reason,detail"
+    assert (out / "skipped.csv").read_text().strip() == "item,part,outcome,reason,detail"
     assert {r.video for r in read_labels(out / "labels.csv")} == {
         md.video_name(0, k) for k in (0, 1)
     }
+
+
+KILL_MID_VIDEO = """
+import os, signal, sys
+from envcomplex.sim import make_dataset as md
+from envcomplex import io
+real = io.atomic_write_bytes
+def write(path, data):
+    if path.name == os.environ["KILL_AT"]:
+        real(path, data)
+        os.kill(os.getpid(), signal.SIGKILL)  # the process dies between two files of video 1
+    return real(path, data)
+import envcomplex.parallel as parallel
+parallel.atomic_write_bytes = write
+md.main(sys.argv[1:])
+"""
+
+
+def test_a_kill_mid_video_resumes_to_the_same_dataset(tiny: Path, tmp_path: Path) -> None:
+    """Killed (SIGKILL) while video 1's files are being written, the rerun makes video 1
+    again and the dataset equals one made in a single run."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "killed"
+    argv = [*TINY, "--out", str(out)]
+    env = {**os.environ, "KILL_AT": f"{NAMES[1]}.json"}  # its first file: boxes/ (sorted)
+    killed = subprocess.run(
+        [sys.executable, "-c", KILL_MID_VIDEO, *argv], capture_output=True, env=env
+    )
+    assert killed.returncode == -9, killed.stderr.decode()[-2000:]
+    assert (out / "scores" / f"{NAMES[0]}.json").is_file()
+    assert not (out / "scores" / f"{NAMES[1]}.json").exists()  # not done: no score file
+    assert md.main(argv) == 0
+    for sub in ("info/train", "boxes"):  # as in one run (score files hold timings)
+        for name in NAMES:
+            a, b = (d / sub / f"{name}.json" for d in (tiny, out))
+            assert a.read_bytes() == b.read_bytes(), f"{sub}/{name}"
+    assert (out / "labels.csv").read_bytes() == (tiny / "labels.csv").read_bytes()
 
 
 def test_calibration_on_the_whole_dataset_follows_table_ii(tmp_path: Path) -> None:
@@ -307,8 +365,10 @@ def test_a_drive_too_short_is_listed_and_leaves_nothing(
     out = tmp_path / "ds"
     argv = ["--videos", "1", "--seconds", "4", "--size", "64x36", "--no-progress"]
     assert md.main([*argv, "--out", str(out)]) == 1  # no video: a non-zero exit
-    with open(out / "failed.csv", newline="") as f:
-        assert [r["reason"] for r in csv.DictReader(f)] == ["too short"]
+    with open(out / "skipped.csv", newline="") as f:
+        assert [(r["outcome"], r["reason"]) for r in csv.DictReader(f)] == [
+            ("skipped", "too short")
+        ]
     assert not (out / ".tmp").exists()  # the temporary video was removed
     assert not list((out / "videos" / "train").iterdir())
 

@@ -11,8 +11,9 @@ BDD100K lays it out, so that ``python -m envcomplex.prepare`` reads it::
     DIR/scores/<name>.json        the drive and its segments' rubric features and scores
     DIR/labels.csv                video,start_s,end_s,complexity,driving from the rubric
     DIR/rubric.json, rubric.png   thresholds, level frequencies, the scores' histogram
-    DIR/failed.csv                videos that gave no clip, with the reason
-    DIR/dataset.json              the settings (a rerun with other settings is refused)
+    DIR/skipped.csv               videos that gave no clip, with the reason (envcomplex.jobs)
+    DIR/job.json                  the command and its settings, written once
+    DIR/dataset.json              the settings and the number of videos, for readers
 
 Labels are the rubric's (:mod:`envcomplex.sim.rubric`): each 4 s segment is scored on the
 oracle's boxes of its 12 keyframes (the frames ``prepare`` takes) and its crash flag, and
@@ -21,7 +22,9 @@ and ``rubric.json`` are rewritten from the score files at the end of every run.
 Each video is made in a temporary folder of its worker (a spawned process or, with
 ``--backend ray``, a Ray task on any node: docs/cluster.md) and its files are written here.
 Resumable: a video whose score file exists is done (written last, every file atomically);
-failed videos are listed and retried; ``--videos`` may grow between runs. The simulation
+videos that gave no clip are listed and retried; ``--videos`` may grow between runs; a rerun
+with other settings is refused, naming each (:class:`envcomplex.jobs.Job`). Exit status 0,
+1 when a video failed with an error (or none was made), 2 for bad input. The simulation
 rate, the drivers and the phone model: docs/simulator.md ("The simulated dataset").
 """
 
@@ -38,7 +41,7 @@ import os
 import tempfile
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +61,7 @@ from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
 from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.jobs import Job
 from envcomplex.parallel import Backend, add_backend_arguments, read_folder, run_tasks, write_folder
 from envcomplex.plotting import pyplot, save_png
 from envcomplex.sim.camera import parse_frame_size
@@ -83,7 +87,6 @@ from envcomplex.sim.rubric import (
 
 log = logging.getLogger(__name__)
 
-FAILED_COLUMNS = ("index", "video", "reason", "detail")
 MIN_CALIBRATION_SEGMENTS = 20
 _SALT_CHOICE, _SALT_PHONE = 0xC401CE, 0xF0E
 
@@ -427,14 +430,6 @@ def plot_scores(path: Path, scores: np.ndarray, thresholds: tuple, counts: np.nd
     return save_png(fig, path)
 
 
-def _write_failed(path: Path, rows: list[dict[str, Any]]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, FAILED_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(sorted(rows, key=lambda r: int(r["index"])))
-    atomic_write_text(path, buffer.getvalue())
-
-
 def _mix(text: str) -> tuple[float, float, float]:
     shares = dict.fromkeys(EGO_KINDS, 0.0)
     for item in text.split(","):
@@ -482,11 +477,8 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _main(argv: list[str] | None) -> int:
-    args = _parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+def _config(args: argparse.Namespace) -> DatasetConfig:
     try:
-        backend = Backend(args.backend, args.workers, 1, args.ray_address)
         config = DatasetConfig(
             seconds=args.seconds,
             fps=args.fps,
@@ -502,67 +494,66 @@ def _main(argv: list[str] | None) -> int:
         raise UsageError(str(e)) from None
     for env_id in config.envs:
         check_env_id(env_id, "--envs")
-    out: Path = args.out
-    settings_path = out / "dataset.json"
-    if settings_path.is_file():
-        try:
-            old = DatasetConfig.from_dict(json.loads(settings_path.read_text())["config"])
-        except (ValueError, TypeError, KeyError) as e:
-            raise UsageError(f"{settings_path} is unreadable: {e}") from None
-        if old != config:
-            changed = [
-                f.name for f in fields(config) if getattr(old, f.name) != getattr(config, f.name)
-            ]
-            raise UsageError(
-                f"{out} was made with other settings ({', '.join(changed)}); use another --out"
-            )
+    return config
+
+
+def _recorded(out: Path) -> dict[str, Any] | None:
+    """The config ``dataset.json`` holds (what a dataset made before ``job.json`` has)."""
+    path = out / "dataset.json"
+    if not path.is_file():
+        return None
+    try:
+        return asdict(DatasetConfig.from_dict(json.loads(path.read_text())["config"]))
+    except (ValueError, TypeError, KeyError) as e:
+        raise UsageError(f"{path} is unreadable: {e}") from None
+
+
+def _main(argv: list[str] | None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    try:
+        backend = Backend(args.backend, args.workers, 1, args.ray_address)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    config, out = _config(args), args.out
+    job = Job(out, "envcomplex.sim.make_dataset", asdict(config), recorded=_recorded(out))
     for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
         make_out_dir(sub)
-    atomic_write_json(settings_path, {"config": asdict(config), "videos": args.videos})
+    atomic_write_json(out / "dataset.json", {"config": asdict(config), "videos": args.videos})
 
     done = {r["index"] for r in read_records(out, config, args.videos)}
-    pending = [k for k in range(args.videos) if k not in done]
-    failed_path = out / "failed.csv"
-    failed: list[dict[str, Any]] = []
-    if failed_path.is_file():
-        with open(failed_path, newline="", encoding="utf-8") as f:
-            failed = [r for r in csv.DictReader(f) if int(r["index"]) not in pending]
-    tasks = [(config, k) for k in pending]
-
-    from tqdm import tqdm
-
+    pending = job.plan(
+        range(args.videos), key=lambda k: video_name(config.seed, k), done=done.__contains__
+    )
     start = time.perf_counter()
-    bar = tqdm(total=len(tasks), unit="video", disable=args.no_progress, desc="make_dataset")
+    bar = job.progress(len(pending), "make_dataset", "video", args.no_progress)
     try:
+        tasks = [(config, k) for k in pending]
         with contextlib.closing(run_tasks(_make_files, tasks, backend)) as results:
             for (_, k), result, error in results:
                 if error is not None:  # a bug or a broken scene must not lose the other videos
-                    name = video_name(config.seed, k)
-                    log.error("%s failed:\n%s", name, error)
-                    detail = error.strip().splitlines()[-1]
-                    result = {"index": k, "video": name, "reason": "error", "detail": detail}
-                if "files" in result:  # the score file last: it marks the video done
+                    log.error("%s failed:\n%s", video_name(config.seed, k), error)
+                    job.fail(video_name(config.seed, k), "error", error.strip().splitlines()[-1])
+                elif "files" in result:  # the score file last: it marks the video done
                     write_folder(out, result["files"], last=f"scores/{result['video']}.json")
                 else:
-                    failed.append(result)
-                    _write_failed(failed_path, failed)
+                    job.skip(result["video"], result["reason"], result["detail"])
                 bar.update(1)
-                bar.set_postfix(failed=len(failed))
+                bar.set_postfix(skipped=len(job.rows))
     finally:
         bar.close()
-        _write_failed(failed_path, failed)
+        job.save()
         with contextlib.suppress(OSError):  # only when empty: nothing half-made is lost
             (out / ".tmp").rmdir()
     records = [rescore(out, r, config) for r in read_records(out, config, args.videos)]
     summary = write_labels(out, records)
-    wall = time.perf_counter() - start
     print(
-        f"{len(tasks) - sum(1 for r in failed if int(r['index']) in set(pending))} videos made "
-        f"in {wall:.1f} s, {len(done)} already done, {len(failed)} failed (failed.csv); "
+        f"{len(records) - len(done)} videos made in {time.perf_counter() - start:.1f} s, "
+        f"{len(done)} already done, {len(job.rows)} not made (skipped.csv: {job.counts()}); "
         f"{summary['segments']} labelled segments, levels {summary['counts']}"
     )
     print(f"wrote {out}")
-    return 0 if records else 1
+    return job.finish() if records else 1
 
 
 def main(argv: list[str] | None = None) -> int:
