@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import json
 import logging
 import multiprocessing
@@ -78,7 +79,7 @@ from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.heatmap import render_overlay
 from envcomplex.io import atomic_write_bytes, atomic_write_json
-from envcomplex.jobs import Job, Skipped, file_sha256, settings_record
+from envcomplex.jobs import Job, Skipped, file_sha256, settings_record, write_skipped
 from envcomplex.pipeline import DetectedSegment, detect_segments
 
 log = logging.getLogger(__name__)
@@ -461,6 +462,8 @@ def _open_store(
         old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else None
         if old is None:  # a new store (or a folder that is not one: refused here)
             writer = SampleWriter(args.out, settings.spec)
+        else:
+            _upgrade_skipped(args.out / Job.SKIPPED)
         job = Job(
             args.out, "envcomplex.prepare", record,
             recorded=None if old is None else old.get("settings", {}),
@@ -481,6 +484,26 @@ def _open_store(
         command=shlex.join([sys.executable, "-m", "envcomplex.prepare", *(argv or sys.argv[1:])]),
     )
     return job, writer
+
+
+def _upgrade_skipped(path: Path) -> None:
+    """Rewrite a ``skipped.csv`` of a store made before ``job.json`` (``video, start_s,
+    end_s, reason, detail``) in the format jobs share, so that its rows survive a resume."""
+    if not path.is_file():
+        return
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames != ["video", "start_s", "end_s", "reason", "detail"]:
+            return
+        rows = [
+            Skipped(
+                r["video"], r["reason"], r["detail"],
+                f"{r['start_s']}-{r['end_s']}" if r["start_s"] else "",
+                "failed" if r["reason"] in FAILURES else "skipped",
+            )
+            for r in reader
+        ]  # fmt: skip
+    write_skipped(path, rows)
 
 
 def _tasks(args, job: Job, writer: SampleWriter, videos: list, labels: list) -> list[tuple]:

@@ -36,3 +36,67 @@ def test_long_values_are_shortened_and_files_hashed(tmp_path) -> None:
     assert len(digest) == 64
     (text,) = differences({"labels_sha256": digest}, {"labels_sha256": "0" * 64})
     assert text.startswith(f'labels_sha256 "{digest[:40]}') and len(text) < 200
+
+
+def test_a_job_records_once_plans_what_is_left_and_lists_failures(tmp_path) -> None:
+    from envcomplex.jobs import Job, read_skipped
+
+    out = tmp_path / "run"
+    job = Job(out, "envcomplex.example", {"seed": 0, "size": (4, 2)})
+    record = (out / "job.json").read_text()
+    assert '"command": "envcomplex.example"' in record and '"size": [\n' in record
+    items = ["a", "b", "c"]
+    assert job.plan(items, key=str, done=lambda item: False) == items
+    job.fail("b", "error", "ZeroDivisionError: division by zero")
+    job.skip("c", "unlabelled", "no rows", part="4-8")
+    assert job.finish() == 1  # some item failed
+    (row_b, row_c) = read_skipped(out / "skipped.csv")
+    assert (row_b.item, row_b.outcome, row_c.part, row_c.outcome) == (
+        "b",
+        "failed",
+        "4-8",
+        "skipped",
+    )
+
+    again = Job(out, "envcomplex.example", {"size": [4, 2], "seed": 0})  # the same settings
+    assert (out / "job.json").read_text() == record  # written once
+    assert again.plan(items, key=str, done=lambda item: item == "a") == ["b", "c"]
+    assert again.rows == []  # b and c are redone: their old rows go, to be listed anew
+    assert again.finish() == 0 and read_skipped(out / "skipped.csv") == []
+
+
+def test_a_job_refuses_other_settings_unless_fresh(tmp_path) -> None:
+    from envcomplex.jobs import Job
+
+    out = tmp_path / "run"
+    Job(out, "envcomplex.example", {"seed": 0}).fail("a", "error")
+    with pytest.raises(UsageError, match=r"run was made with other settings: seed 0 \(now 1\)"):
+        Job(out, "envcomplex.example", {"seed": 1}, remedy="use another --out or --fresh")
+    fresh = Job(out, "envcomplex.example", {"seed": 1}, fresh=True)
+    assert fresh.recorded() == {"seed": 1} and fresh.rows == []
+    assert fresh.plan(["a"], key=str, done=lambda item: True) == ["a"]  # fresh: all again
+
+
+def test_a_folder_of_an_older_version_is_checked_against_its_own_record(tmp_path) -> None:
+    from envcomplex.jobs import Job
+
+    out = tmp_path / "old"
+    out.mkdir()
+    with pytest.raises(UsageError, match="rate_hz 10.0 \\(now 5.0\\)"):
+        Job(out, "envcomplex.example", {"rate_hz": 5.0}, recorded={"rate_hz": 10.0})
+    assert not (out / "job.json").exists()  # nothing written by a refusal
+    Job(out, "envcomplex.example", {"rate_hz": 10.0}, recorded={"rate_hz": 10.0})
+    assert (out / "job.json").is_file()
+    (out / "job.json").write_text("{not json")
+    with pytest.raises(UsageError, match="job.json is unreadable"):
+        Job(out, "envcomplex.example", {"rate_hz": 10.0})
+
+
+def test_bad_rows_and_foreign_files_are_named(tmp_path) -> None:
+    from envcomplex.jobs import Skipped, read_skipped
+
+    with pytest.raises(ValueError, match="outcome must be one of"):
+        Skipped("a", "error", outcome="lost")
+    (tmp_path / "skipped.csv").write_text("video,start_s,end_s,reason,detail\n")
+    with pytest.raises(UsageError, match="skipped.csv: not a skipped.csv of this version"):
+        read_skipped(tmp_path / "skipped.csv")

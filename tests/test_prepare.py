@@ -252,6 +252,26 @@ def test_a_kill_between_a_shard_and_the_manifest_resumes_without_doubling(
     assert _skipped(out) == _skipped(whole)  # every row once
 
 
+def test_a_store_made_before_job_records_resumes_with_its_rows(bdd: Path, tmp_path: Path) -> None:
+    """A store of the version before ``job.json``: its settings are read from the manifest
+    and its ``skipped.csv`` (``video, start_s, end_s, reason, detail``) kept, converted."""
+    out = tmp_path / "store"
+    assert _run(bdd, out) == SOME_FAILED
+    now = _skipped(out)
+    with open(out / "skipped.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    old = ["video,start_s,end_s,reason,detail"] + [
+        ",".join([r["item"], *(r["part"].split("-") if r["part"] else ["", ""]),
+                  r["reason"], '"' + r["detail"] + '"'])
+        for r in rows
+    ]  # fmt: skip
+    (out / "skipped.csv").write_text("\n".join(old) + "\n")
+    (out / "job.json").unlink()
+    assert _run(bdd, out, "--accel-sign", "1") == 2  # the manifest's settings still hold
+    assert _run(bdd, out) == SOME_FAILED
+    assert _skipped(out) == now and (out / "job.json").is_file()
+
+
 def test_labels_detector_heat_maps(bdd: Path, tmp_path: Path) -> None:
     root = tmp_path / "bdd"
     shutil.copytree(bdd, root)
