@@ -150,6 +150,9 @@ def test_the_layers_run_one_way():
     graph = import_graph()
     assert "envcomplex.inference" not in graph["envcomplex.model"]
     assert "envcomplex.wrappers" not in graph["envcomplex.sim.rubric"]
+    assert not [
+        m for m in graph if m.startswith("envcomplex.sim") and "envcomplex.wrappers" in graph[m]
+    ]
     assert "envcomplex.model" in graph["envcomplex.inference"]
     assert "envcomplex.sim.rubric" in graph["envcomplex.wrappers"]
     assert "envcomplex.detection.registry" in graph["envcomplex.sim.detectors"]

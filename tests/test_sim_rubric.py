@@ -150,3 +150,27 @@ def test_simulated_windows_are_reproducible_and_calibratable() -> None:
     assert a.shape == (24,) and (a >= 0).all() and len(set(a.tolist())) > 5
     t = calibrate_thresholds(a)
     assert all(y > x for x, y in zip(t, t[1:]))
+
+
+def test_calibration_scores_windows_as_the_wrapper_does() -> None:
+    """The command measures windows without ComplexityObservation (which sits above the
+    simulator), and must give its ``info["complexity_true_score"]`` step for step."""
+    from envcomplex.sim.rubric.calibrate import _WindowRubric
+    from envcomplex.sim.scenario import ScenarioRandomization
+    from envcomplex.wrappers import ComplexityObservation
+
+    wrapped = ComplexityObservation(
+        ScenarioRandomization(gym.make("highway-fast-v0")), classifier=None
+    )
+    rubric = _WindowRubric(ScenarioRandomization(gym.make("highway-fast-v0")))
+    _, info = wrapped.reset(seed=7)
+    rubric.reset(seed=7)
+    expected, got = [info["complexity_true_score"]], [rubric.score()]
+    for action in [1, 3, 3, 0, 1, 4, 2, 1]:
+        info = wrapped.step(action)[-1]
+        rubric.env.step(action)
+        expected.append(info["complexity_true_score"])
+        got.append(rubric.score())
+    wrapped.close()
+    rubric.close()
+    assert got == expected and len(set(got)) > 2

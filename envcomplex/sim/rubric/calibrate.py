@@ -1,19 +1,82 @@
 """Calibrate the rubric's thresholds on simulated driving: ``python -m envcomplex.sim.rubric``.
 
-:func:`simulate_window_scores` drives randomised highway-env episodes under
-:class:`~envcomplex.wrappers.ComplexityObservation` (no classifier: the rubric alone) and
-collects the rubric's score of every 4 s window; the command calibrates thresholds to the
-paper's Table II on them and prints the thresholds and the level shares. It sits above the
-wrapper, so the rubric itself imports no env code.
+:func:`simulate_window_scores` drives randomised highway-env episodes and collects the
+rubric's score of every 4 s window, measured as ``ComplexityObservation`` measures
+``info["complexity_true_score"]`` (:class:`_WindowRubric`, from the same simulator parts:
+the oracle's 640x360 boxes in keyframes taken on the simulation's clock); the command
+calibrates thresholds to the paper's Table II on them and prints the thresholds and the
+level shares. It imports nothing above the simulator.
 """
 
 from __future__ import annotations
+
+from collections import deque
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from envcomplex.cli import ArgumentParser, at_least, check_env_id
-from envcomplex.sim.rubric import calibrate_thresholds, score_to_level
+from envcomplex.sim.detectors.oracle import OracleDetector
+from envcomplex.sim.hooks import SimulationStepHook
+from envcomplex.sim.rubric import (
+    calibrate_thresholds,
+    keyframe_view,
+    score_to_level,
+    window_score,
+)
+
+TRUTH_SIZE = (640, 360)  # [px] the frame the rubric's boxes are measured in
+IDLE_POLICY = {"LANE_LEFT": 0.03, "IDLE": 0.85, "LANE_RIGHT": 0.03, "FASTER": 0.06, "SLOWER": 0.03}
+
+
+class _WindowRubric:
+    """The rubric's score of the last ``window_s`` of driving of ``env``.
+
+    Keyframes are taken at ``keyframe_hz`` of simulated time from the reset on (the first at
+    the reset), each the oracle's boxes at :data:`TRUTH_SIZE`; a window not yet full repeats
+    its first keyframe, as the classifier pads. ``ComplexityObservation`` measures
+    ``info["complexity_true"]`` the same way.
+    """
+
+    def __init__(self, env: gym.Env, keyframe_hz: float = 3.0, window_s: float = 4.0) -> None:
+        self.env = env
+        self.keyframe_hz = float(keyframe_hz)
+        self._oracle = OracleDetector(*TRUTH_SIZE)
+        self._views: deque = deque(maxlen=int(round(self.keyframe_hz * float(window_s))))
+        self._pending: list[Any] = []  # the oracle's snapshots not yet measured
+        self._t_s = self._next_keyframe_s = 0.0
+        self._hook = SimulationStepHook(env, self._after_simulation_step)
+
+    def _after_simulation_step(self, env: Any, dt: float) -> None:
+        self._t_s += dt
+        while self._t_s >= self._next_keyframe_s - 1e-9:
+            self._take_keyframe()
+
+    def _take_keyframe(self) -> None:
+        self._pending.append(self._oracle.snapshot(self.env))
+        self._next_keyframe_s += 1.0 / self.keyframe_hz
+
+    def reset(self, seed: int) -> None:
+        """Reset ``env`` with ``seed`` and take the first keyframe."""
+        self._views.clear()
+        self._pending.clear()
+        self._t_s, self._next_keyframe_s = 0.0, 0.0
+        self.env.reset(seed=seed)
+        self._take_keyframe()
+
+    def score(self) -> float:
+        """The rubric's score of the window that ends now."""
+        snapshots, self._pending = self._pending, []
+        detections = self._oracle.detect_snapshots(snapshots)
+        self._views.extend(keyframe_view(d.boxes, TRUTH_SIZE) for d in detections)
+        views = list(self._views)
+        views = [views[0]] * (self._views.maxlen - len(views)) + views
+        return window_score(views, crashed=bool(self.env.unwrapped.vehicle.crashed))
+
+    def close(self) -> None:
+        self._hook.remove()
+        self.env.close()
 
 
 def simulate_window_scores(
@@ -21,40 +84,40 @@ def simulate_window_scores(
 ) -> np.ndarray:
     """Scores of ``n_windows`` windows of randomised driving, for calibration.
 
-    Each episode (scenario seed = episode number, from ``seed`` on) runs under
-    :class:`~envcomplex.wrappers.ComplexityObservation` without a classifier (the rubric
-    alone), driven either by highway-env's IDM model (60 %) or by a mostly idle random
-    policy (40 %); after every ``window_s`` of driving the rubric's score of the window just
-    driven (``info["complexity_true_score"]``) is taken.
+    Each episode (scenario seed = episode number, from ``seed`` on) is driven either by
+    highway-env's IDM model (60 %) or by a mostly idle random policy (40 %,
+    :data:`IDLE_POLICY`); after every ``window_s`` of driving the rubric's score of the
+    window just driven is taken.
     """
     import highway_env  # noqa: F401
 
     from envcomplex.sim.drive import make_idm_ego
     from envcomplex.sim.scenario import ScenarioRandomization
-    from envcomplex.wrappers import ComplexityObservation
 
     rng = np.random.default_rng(seed)
-    env = ComplexityObservation(
-        ScenarioRandomization(gym.make(env_id)), classifier=None, window_s=window_s
-    )
+    rubric = _WindowRubric(ScenarioRandomization(gym.make(env_id)), window_s=window_s)
+    env = rubric.env
+    actions = env.unwrapped.action_type.actions_indexes
+    idle_actions = [actions[name] for name in IDLE_POLICY]
+    idle_p = list(IDLE_POLICY.values())
     per_window = max(int(round(window_s * env.unwrapped.config["policy_frequency"])), 1)
     scores: list[float] = []
     episode = seed
     while len(scores) < n_windows:
-        env.reset(seed=episode)
+        rubric.reset(seed=episode)
         episode += 1
         idm = rng.random() < 0.6
         if idm:  # road.act() then drives the ego like every other vehicle
             make_idm_ego(env)
         steps, done = 0, False
         while not done and len(scores) < n_windows:
-            action = 1 if idm else int(rng.choice(5, p=[0.03, 0.85, 0.03, 0.06, 0.03]))
-            _, _, terminated, truncated, info = env.step(action)
+            action = actions["IDLE"] if idm else int(rng.choice(idle_actions, p=idle_p))
+            _, _, terminated, truncated, _ = env.step(action)
             steps += 1
             done = terminated or truncated
             if steps % per_window == 0:
-                scores.append(info["complexity_true_score"])
-    env.close()
+                scores.append(rubric.score())
+    rubric.close()
     return np.asarray(scores)
 
 
