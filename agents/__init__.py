@@ -7,7 +7,7 @@ policy of a run on validation scenarios.
 """
 
 from agents.config import ALGOS, AgentConfig
-from agents.evaluation import (
+from agents.episodes import (
     CRASH_KINDS,
     EpisodeResult,
     crash_kind,

@@ -36,7 +36,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.evaluation import eval_seeds, evaluate
+from agents.episodes import eval_seeds, evaluate
 
 VALIDATION_SEED_OFFSET = 2_000_000  # neither training nor held-out (1_000_000 + k)
 

@@ -590,7 +590,7 @@ def _print_table(name: str, table: Mapping[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from agents.evaluation import EVAL_SEED_OFFSET, eval_seeds
+    from agents.episodes import EVAL_SEED_OFFSET, eval_seeds
 
     p = parser("python -m benchmarks.complexity_risk", __doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=200, help="held-out episodes per policy")

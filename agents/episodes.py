@@ -1,4 +1,4 @@
-"""Evaluate a trained agent on fixed, held-out scenario seeds with a deterministic policy."""
+"""Held-out evaluation episodes: an agent played with its deterministic policy on fixed seeds."""
 
 from __future__ import annotations
 
