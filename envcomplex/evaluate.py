@@ -8,8 +8,10 @@ dynamics-only variants; early stopping on a grouped split of each training part,
 the baselines on each training part. It prints the paper's Table IV layout per fold and
 pooled over folds, and mean ± std over folds of accuracy, macro recall and quadratic
 weighted kappa; it writes ``report.json``, ``report.md``, one confusion-matrix PNG per
-method and each fold's training run under ``fold-<k>/``. ``--resume`` reuses the folds'
-finished or interrupted runs. ``--workers N`` trains N folds at a time in spawned processes
+method and each fold's training run under ``fold-<k>/``. A rerun resumes: finished runs are
+reused, interrupted ones go on from their checkpoints, failed ones (``skipped.csv``) are
+retried, and other settings are refused (:class:`envcomplex.jobs.Job`; ``--fresh`` starts
+over). ``--workers N`` trains N folds at a time in spawned processes
 of ``threads / N`` torch threads each (small networks use two processes of one thread better
 than one of two); the weights can then differ from a one-process run in the last digits, as
 a thread count changes the order of float sums. ``--backend ray`` trains each as a Ray task
@@ -19,7 +21,10 @@ declaring those threads as CPUs (docs/cluster.md: the store and ``--out`` on sha
 from __future__ import annotations
 
 import argparse
+import contextlib
+import shutil
 import statistics
+import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -29,10 +34,11 @@ import torch
 from tqdm import tqdm
 
 from envcomplex.baselines import FEATURE_NAMES, clip_features, make_baselines
-from envcomplex.cli import ArgumentParser, at_least, make_out_dir, run
+from envcomplex.cli import ArgumentParser, at_least, run
 from envcomplex.data.samples import SampleStore, SampleStoreError
 from envcomplex.folds import grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.jobs import Job
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
 from envcomplex.model import ComplexityConfig
 from envcomplex.parallel import Backend, add_backend_arguments, run_tasks
@@ -113,87 +119,102 @@ def _fit_task(task: tuple) -> str:
     return str(folder)
 
 
-def _train_in_workers(store: SampleStore, runs: list[tuple], args, tc: TrainConfig) -> int:
-    """Train ``runs`` (train, val, config, folder) ``args.workers`` at a time, on
-    ``args.backend``; returns the torch threads each used.
+def _runs(store: SampleStore, args, out_dir: Path) -> tuple[list[tuple], list, list, tuple]:
+    """The folds, their inner splits and every training run (name, train, val, config,
+    folder) of ``args``, with the configs they share."""
+    model_config, tc = configs_from_args(args, store)
+    splits = grouped_stratified_folds(store.labels, store.groups, args.folds, tc.seed)
+    variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
+    inner = [validation_split(store, tr, tc, tc.seed + k) for k, (tr, _) in enumerate(splits)]
+    runs = [
+        (
+            f"fold-{k}/{variant}",
+            tr[inner[k][0]],
+            tr[inner[k][1]],
+            replace(model_config, branches=variant),
+            out_dir / f"fold-{k}" / variant,
+        )
+        for k, (tr, _) in enumerate(splits)
+        for variant in variants
+    ]
+    return runs, splits, variants, (model_config, tc)
 
-    Raises:
-        FileExistsError: a run's folder holds a checkpoint and ``--resume`` is not given.
-        RuntimeError: runs failed (each is named, after the others finished).
-    """
-    threads = max(1, torch.get_num_threads() // args.workers)
+
+def settings(store: SampleStore, args) -> dict:
+    """What shapes an evaluation's results: the store, the folds, the variants, the configs
+    and the base weights (not the workers, threads or backend)."""
+    model_config, tc = configs_from_args(args, store)
+    return {
+        "store": str(store.root.resolve()),
+        "shards": store.shard_names,
+        "samples": len(store),
+        "folds": args.folds,
+        "ablations": bool(args.ablations),
+        "model_config": model_config.to_dict(),
+        "train_config": asdict(tc),
+        "init": None if getattr(args, "init", None) is None else str(args.init),
+    }
+
+
+def train_runs(job: Job, store: SampleStore, runs: list[tuple], args, tc: TrainConfig) -> int:
+    """Train the ``runs`` the job has not finished, ``args.workers`` at a time on
+    ``args.backend`` (one worker: in this process), resuming interrupted ones; a run that
+    fails is listed in ``skipped.csv`` while the others go on. Returns the torch threads
+    each run used."""
+    workers = getattr(args, "workers", 1)
+    threads = max(1, torch.get_num_threads() // workers)
     init = getattr(args, "init", None)
-    for *_, folder in runs:  # refused before any work starts, as fit() would refuse it
-        ckpt = Path(folder) / "checkpoint"
-        if not args.resume and (ckpt / "state.json").exists():
-            raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
+    pending = job.plan(runs, key=lambda r: r[0], done=lambda r: _finished(r[4]))
     tasks = [
-        (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), args.resume, threads, init)
-        for t, v, c, f in runs
+        (str(store.root), t, v, c.to_dict(), asdict(tc), str(f), True, threads, init)
+        for _, t, v, c, f in pending
     ]
     backend = Backend(
-        getattr(args, "backend", "local"), args.workers, threads, getattr(args, "ray_address", None)
+        getattr(args, "backend", "local"), workers, threads, getattr(args, "ray_address", None)
     )
-    failed = []
-    done = run_tasks(_fit_task, tasks, backend)
-    for task, _, error in tqdm(done, total=len(tasks), desc="training runs", unit="run"):
-        if error is not None:
-            failed.append(f"{task[5]}: {error.strip().splitlines()[-1]}")
-    if failed:
-        raise RuntimeError(f"{len(failed)} training run(s) failed: " + "; ".join(failed))
+    bar = job.progress(len(tasks), "training runs", "run")
+    with contextlib.closing(run_tasks(_fit_task, tasks, backend)) as done:
+        for task, _, error in done:
+            if error is not None:
+                name = Path(task[5]).relative_to(job.out).as_posix()
+                job.fail(name, "error", error.strip().splitlines()[-1])
+            bar.update(1)
+    bar.close()
     return threads
 
 
-def evaluate(
-    store: SampleStore,
-    args: argparse.Namespace,
-    out_dir: Path,
-) -> dict:
-    """Run the folds; returns the report written to ``out_dir/report.json``."""
-    model_config, tc = configs_from_args(args, store)
+def _finished(folder: Path) -> bool:
+    """A training run that wrote its weights (an interrupted one resumes from its
+    checkpoint instead)."""
+    return (Path(folder) / "model.safetensors").is_file()
+
+
+def evaluate(store: SampleStore, args: argparse.Namespace, job: Job) -> dict | None:
+    """Train the folds' runs, then fit the baselines and write the report into ``job.out``;
+    returns the report, or None when a run failed (listed in ``skipped.csv``)."""
+    out_dir = job.out
+    runs, splits, variants, (model_config, tc) = _runs(store, args, out_dir)
     n_classes = store.spec.n_classes
-    splits = grouped_stratified_folds(store.labels, store.groups, args.folds, tc.seed)
     features = clip_features(store)
-    variants = ["both", "camera", "dynamics"] if args.ablations else [model_config.branches]
-    inner = [validation_split(store, tr, tc, tc.seed + k) for k, (tr, _) in enumerate(splits)]
-    workers = getattr(args, "workers", 1)
-    in_tasks = workers > 1 or getattr(args, "backend", "local") == "ray"
-    threads = torch.get_num_threads()
     started = time.perf_counter()
-    if in_tasks:
-        runs = [
-            (
-                tr[inner[k][0]],
-                tr[inner[k][1]],
-                replace(model_config, branches=variant),
-                out_dir / f"fold-{k}" / variant,
-            )
-            for k, (tr, _) in enumerate(splits)
-            for variant in variants
-        ]
-        threads = _train_in_workers(store, runs, args, tc)
+    threads = train_runs(job, store, runs, args, tc)
+    if job.failed():
+        return None
     methods = [ABLATIONS[v] for v in variants] + [
         b.name for b in make_baselines(n_classes, tc.seed)
     ]
     per_fold: dict[str, list[ClassificationReport]] = {m: [] for m in methods}
     predictions: dict[str, np.ndarray] = {m: np.full(len(store), -1, np.int64) for m in methods}
     fold_info = []
+    trained = {name: (t, v, c, f) for name, t, v, c, f in runs}
     for k, (train_idx, test_idx) in enumerate(tqdm(splits, desc="folds", unit="fold")):
         y_train, y_test = store.labels[train_idx], store.labels[test_idx]
-        inner_train, inner_val = inner[k]
-        fold_dir = out_dir / f"fold-{k}"
         for variant in variants:
-            result = fit(  # trained in tasks: loads the finished run
-                store,
-                train_idx[inner_train],
-                train_idx[inner_val],
-                replace(model_config, branches=variant),
-                tc,
-                fold_dir / variant,
-                resume=args.resume or in_tasks,
-                progress=not in_tasks,
+            t, v, c, folder = trained[f"fold-{k}/{variant}"]
+            result = fit(  # the finished run, loaded
+                store, t, v, c, tc, folder, resume=True, progress=False,
                 init=getattr(args, "init", None),
-            )
+            )  # fmt: skip
             predictions[ABLATIONS[variant]][test_idx] = predict_indices(
                 result.model, store, test_idx
             ).argmax(1)
@@ -228,7 +249,7 @@ def evaluate(
         "features": list(FEATURE_NAMES),
         "box_counts_estimated_from_heat": features.n_estimated_boxes,
         "threads": threads,
-        "workers": workers,
+        "workers": getattr(args, "workers", 1),
         "backend": getattr(args, "backend", "local"),
         "wall_s": time.perf_counter() - started,
         "summary": summary,
@@ -287,7 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also train camera-only and dynamics-only networks on the same folds",
     )
-    p.add_argument("--resume", action="store_true", help="reuse the folds' runs in --out")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="start --out over: its folds' runs are deleted and trained again (without it, "
+        "a rerun resumes them, and other settings are refused)",
+    )
+    p.add_argument("--resume", action="store_true", help=argparse.SUPPRESS)  # the default
     p.add_argument(
         "--workers",
         type=at_least(1),
@@ -299,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _main(argv: list[str] | None) -> int:
     p = build_parser()
     args, store = parse_with_store(p, argv)
     try:
@@ -309,16 +336,27 @@ def main(argv: list[str] | None = None) -> dict:
     if args.init and args.ablations:
         p.error("--init trains the weights' own branches: drop --ablations")
     try:
-        configs_from_args(args, store)
+        recorded = settings(store, args)
     except (ValueError, FileNotFoundError) as e:
         p.error(str(e))
     try:
         store.verify()
     except SampleStoreError as e:
         p.error(str(e))
-    make_out_dir(args.out)
+    job = Job(
+        args.out, "envcomplex.evaluate", recorded, fresh=args.fresh,
+        remedy="use another --out, or --fresh to train every fold again",
+    )  # fmt: skip
+    if args.fresh:
+        for folder in sorted(args.out.glob("fold-*")):
+            shutil.rmtree(folder)
     print(f"dynamics: {store.describe_dynamics()}")
-    report = evaluate(store, args, args.out)
+    report = evaluate(store, args, job)
+    if report is None:
+        failed = ", ".join(row.item for row in job.failed())
+        print(f"error: training runs failed: {failed} (skipped.csv); rerun to retry them",
+              file=sys.stderr)  # fmt: skip
+        return job.finish()
     if report["box_counts_estimated_from_heat"]:
         print(
             f"note: {report['box_counts_estimated_from_heat']} samples had no meta['n_boxes']; "
@@ -326,10 +364,25 @@ def main(argv: list[str] | None = None) -> dict:
         )
     print(Path(args.out, "report.md").read_text())
     print(f"wrote {args.out}")
-    return report
+    return job.finish()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envcomplex.evaluate``: 0 with the report written, 1 when a training run
+    failed (listed in ``OUT/skipped.csv``; a rerun retries it), 2 for bad input."""
+    return run(_main, argv)
 
 
 if __name__ == "__main__":
-    raise SystemExit(run(main))
+    raise SystemExit(main())
 
-__all__ = ["build_parser", "evaluate", "main", "report_markdown", "summarise", "summary_markdown"]
+__all__ = [
+    "build_parser",
+    "evaluate",
+    "main",
+    "report_markdown",
+    "settings",
+    "summarise",
+    "summary_markdown",
+    "train_runs",
+]

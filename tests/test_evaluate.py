@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,7 +34,7 @@ def store(tmp_path):
     )
 
 
-def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> None:
+def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys, monkeypatch) -> None:
     cfg = tmp_path / "small.json"
     cfg.write_text(json.dumps(SMALL))
     out = tmp_path / "eval"
@@ -52,7 +53,8 @@ def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> N
         "--val-fraction",
         "0.25",
     ]
-    report = main(args)
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
     methods = list(report["summary"])
     assert methods[:3] == [NETWORK, f"{NETWORK} camera only", f"{NETWORK} dynamics only"]
     assert {
@@ -80,15 +82,63 @@ def test_report_has_every_method_on_the_same_folds(store, tmp_path, capsys) -> N
     assert json.loads((out / "report.json").read_text())["folds"] == 3
     assert (out / "fold-0" / "camera" / "model.safetensors").is_file()
     assert f"wrote {out}" in capsys.readouterr().out
-    again = main([*args, "--resume"])  # finished folds are reused, not retrained
+    import envcomplex.evaluate as evaluate
+
+    trained = []
+    monkeypatch.setattr(evaluate, "_fit_task", lambda task: trained.append(task[5]))
+    assert main(args) == 0  # a rerun resumes: finished folds are reused, not retrained
+    assert trained == []
+    monkeypatch.undo()
+    again = json.loads((out / "report.json").read_text())
     assert again["per_fold"][NETWORK] == report["per_fold"][NETWORK]
     # two processes of one thread each: the same runs, so the same predictions
-    parallel = main([*args, "--out", str(tmp_path / "parallel"), "--workers", "2"])
+    other = tmp_path / "parallel"
+    assert main([*args, "--out", str(other), "--workers", "2"]) == 0
+    parallel = json.loads((other / "report.json").read_text())
     assert parallel["workers"] == 2 and parallel["threads"] == 1
     for method in methods[:3]:
         assert parallel["per_fold"][method] == report["per_fold"][method], method
-    with pytest.raises(FileExistsError, match="pass --resume"):  # workers refuse old runs too
-        main([*args, "--out", str(tmp_path / "parallel"), "--workers", "2"])
+    capsys.readouterr()
+    assert main([*args, "--out", str(other), "--epochs", "3"]) == 2  # other settings
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {other} was made with other settings: train_config ")
+    assert "--fresh" in line
+
+
+def test_a_failed_run_is_listed_and_retried(store, tmp_path, monkeypatch, capsys) -> None:
+    """A training run that raises is listed in skipped.csv, no report is written, and the
+    rerun trains only that run."""
+    import envcomplex.evaluate as evaluate
+    from envcomplex.jobs import read_skipped
+
+    real = evaluate.fit
+    trained, failing = [], ["fold-1"]
+
+    def broken(store, train_idx, val_idx, config, tc, folder, **kwargs):
+        if not (Path(folder) / "model.safetensors").exists():
+            trained.append(Path(folder).relative_to(out).as_posix())
+        if Path(folder).parent.name in failing:
+            raise RuntimeError("out of memory")
+        return real(store, train_idx, val_idx, config, tc, folder, **kwargs)
+
+    out = tmp_path / "eval"
+    args = ["--data", str(store.root), "--out", str(out), "--folds", "2", "--epochs", "1",
+            "--val-fraction", "0.25", "--branches", "camera"]  # fmt: skip
+    monkeypatch.setattr(evaluate, "fit", broken)
+    assert main(args) == 1
+    (row,) = read_skipped(out / "skipped.csv")
+    assert (row.item, row.outcome, row.detail) == (
+        "fold-1/camera",
+        "failed",
+        "RuntimeError: out of memory",
+    )
+    assert "training runs failed: fold-1/camera" in capsys.readouterr().err
+    assert not (out / "report.json").exists()
+    failing.clear()
+    trained.clear()
+    assert main(args) == 0
+    assert trained == ["fold-1/camera"]  # only the failed run is trained again
+    assert read_skipped(out / "skipped.csv") == [] and (out / "report.json").is_file()
 
 
 def test_damaged_store_names_the_shard(store, tmp_path, capsys) -> None:

@@ -161,13 +161,16 @@ def test_evaluate_folds_as_ray_tasks_give_the_local_report(tmp_path, local_ray) 
     args = ["--data", str(store.root), "--folds", "2", "--epochs", "1"]
     args += ["--model-config", str(small), "--val-fraction", "0.25"]
     # one process of one thread, and two Ray tasks of one thread: the same runs
-    local = main([*args, "--out", str(tmp_path / "local"), "--threads", "1"])
+    assert main([*args, "--out", str(tmp_path / "local"), "--threads", "1"]) == 0
     args += ["--threads", "2", "--workers", "2"]
-    on_ray = main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"])
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    local, on_ray = (
+        json.loads((tmp_path / d / "report.json").read_text()) for d in ("local", "ray")
+    )
     assert on_ray["backend"] == "ray" and on_ray["threads"] == 1
     assert on_ray["per_fold"][NETWORK] == local["per_fold"][NETWORK]
-    with pytest.raises(FileExistsError, match="pass --resume"):  # old runs are refused
-        main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"])
+    # a rerun on Ray resumes the same job (workers and backend are not settings)
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
 
 
 def test_make_dataset_videos_as_ray_tasks_give_the_same_files(tmp_path, local_ray) -> None:
