@@ -77,11 +77,16 @@ class ComplexityObservation(gym.Wrapper):
     ``info["complexity_true_score"]`` its score.
 
     Example:
-        >>> import highway_env  # doctest: +SKIP
-        >>> env = ComplexityObservation(gym.make("highway-fast-v0"))  # doctest: +SKIP
-        >>> obs, info = env.reset(seed=42)  # doctest: +SKIP
-        >>> obs["kinematics"].shape, obs["complexity"].shape  # doctest: +SKIP
+        >>> import highway_env  # noqa: F401
+        >>> env = ComplexityObservation(gym.make("highway-fast-v0"))
+        >>> obs, info = env.reset(seed=42)
+        >>> obs["kinematics"].shape, obs["complexity"].shape
         ((5, 5), (5,))
+        >>> obs, reward, terminated, truncated, info = env.step(1)
+        >>> obs in env.observation_space, sorted(info["complexity"])
+        (True, ['expected', 'level', 'probs'])
+        >>> info["complexity_true"] in range(5), env.condition
+        (True, 'day')
     """
 
     def __init__(
@@ -97,39 +102,20 @@ class ComplexityObservation(gym.Wrapper):
         rubric_thresholds: tuple[float, float, float, float] = DEFAULT_THRESHOLDS,
         torch_threads: int | None = 1,
     ) -> None:
+        _check_arguments(env, feature, keyframe_hz, window_s, image_size, torch_threads)
+        model = _load_classifier(classifier, keyframe_hz * window_s)
         super().__init__(env)
-        if torch_threads is not None:
-            import torch
-
-            torch.set_num_threads(int(torch_threads))
-        if feature not in FEATURES:
-            raise ValueError(f"feature must be one of {FEATURES}, got {feature!r}")
-        if keyframe_hz <= 0 or window_s <= 0:
-            raise ValueError(f"keyframe_hz and window_s must be > 0, got {keyframe_hz}, {window_s}")
-        base_space = env.observation_space
-        if not isinstance(base_space, gym.spaces.Box):
-            raise TypeError(f"ComplexityObservation needs a Box observation, got {base_space}")
         self.feature, self.flatten = feature, flatten
         self.keyframe_hz, self.window_s = float(keyframe_hz), float(window_s)
+        self.n_keyframes = int(round(self.keyframe_hz * self.window_s))
         self.rubric_thresholds = tuple(rubric_thresholds)
         self.image_size = DEFAULT_IMAGE_SIZE if image_size is None else tuple(image_size)
-        self.perceives = classifier is not None
-        self.model: ComplexityNet | None = None
+        self.perceives = model is not None
+        self.model: ComplexityNet | None = model
         self.encoder: IncrementalEncoder | None = None
         self._renderer: DashcamRenderer | None = None
         if self.perceives:
-            if isinstance(classifier, ComplexityNet):
-                self.model = classifier.eval()
-            else:
-                name = "complexity-sim" if classifier == "sim" else classifier
-                self.model = ComplexityNet.from_pretrained(name)
-            config = self.model.config
-            n_keyframes = keyframe_hz * window_s
-            if not math.isclose(n_keyframes, config.n_keyframes):
-                raise ValueError(
-                    f"keyframe_hz * window_s = {n_keyframes:g} keyframes, but the classifier "
-                    f"takes {config.n_keyframes}"
-                )
+            config = model.config
             self.detector = make_detector(detector) if isinstance(detector, str) else detector
             if image_size is None:  # the frame the detector's boxes are in, if it says
                 self.image_size = tuple(getattr(self.detector, "frame_size", self.image_size))
@@ -137,32 +123,14 @@ class ComplexityObservation(gym.Wrapper):
                 self._renderer = DashcamRenderer(*self.image_size)
             self._heat_size = (config.heatmap_size[1], config.heatmap_size[0])  # (W, H)
             self._dyn_steps = config.dynamics_steps
-            self.encoder = IncrementalEncoder(self.model, pad_with_first=True)
+            self.encoder = IncrementalEncoder(model, pad_with_first=True)
             self.last_heatmap = np.zeros(config.heatmap_size, np.float32)
 
-        self.n_keyframes = int(round(self.keyframe_hz * self.window_s))
-        if self.n_keyframes < 1:
-            raise ValueError(
-                f"keyframe_hz * window_s gives no keyframe: {keyframe_hz} * {window_s}"
-            )
         # the rubric's keyframe measurements; the oracle's boxes are its ground truth, in the
         # 640x360 frame the dataset was labelled in whatever the dashcam's size
         self._views: deque = deque(maxlen=self.n_keyframes)
         self._truth_size = DEFAULT_IMAGE_SIZE
-        # the oracle whose snapshots give them; None: the frame's own scene does (16:9 too)
-        self._truth_oracle: OracleDetector | None = None
-        if self._renderer is not None:
-            w, h = self.image_size
-            if round(h * self._truth_size[0] / w) != self._truth_size[1]:
-                self._truth_oracle = OracleDetector(*self._truth_size)
-        elif (
-            self.perceives
-            and isinstance(self.detector, OracleDetector)
-            and tuple(self.detector.frame_size) == self._truth_size
-        ):
-            self._truth_oracle = self.detector  # the oracle detector's boxes are them
-        else:
-            self._truth_oracle = OracleDetector(*self._truth_size)
+        self._truth_oracle = self._truth_oracle_for()
         self._detector_is_truth = self.perceives and self._truth_oracle is self.detector
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
         self._pending_truth: list[Any] = []  # and the oracle's snapshots or boxes of them
@@ -174,26 +142,48 @@ class ComplexityObservation(gym.Wrapper):
         self._next_keyframe_s = 0.0
         self._initial_sample = np.zeros(4, np.float32)
         self.last_detection: Detection = Detection.empty()
+        self.observation_space = self._make_observation_space(env.observation_space)
+        if torch_threads is not None:  # process-wide: only once every argument is accepted
+            import torch
 
-        spaces = {"kinematics": base_space}
+            torch.set_num_threads(torch_threads)
+
+    def _truth_oracle_for(self) -> OracleDetector | None:
+        """The oracle whose snapshots give the rubric's boxes at ``_truth_size``; None where
+        the dashcam's frame of the same 16:9 shape gives them itself."""
+        if self._renderer is not None:
+            w, h = self.image_size
+            if round(h * self._truth_size[0] / w) == self._truth_size[1]:
+                return None
+            return OracleDetector(*self._truth_size)
+        if (
+            self.perceives
+            and isinstance(self.detector, OracleDetector)
+            and tuple(self.detector.frame_size) == self._truth_size
+        ):
+            return self.detector  # the oracle detector's boxes are them
+        return OracleDetector(*self._truth_size)
+
+    def _make_observation_space(self, base: gym.spaces.Box) -> gym.spaces.Space:
+        """``{"kinematics"[, "complexity"]}``, or both flattened into one Box."""
+        spaces = {"kinematics": base}
         if self.perceives:
             spaces["complexity"] = COMPLEXITY_SPACE
-        if flatten:
-            low = np.concatenate([sp.low.ravel() for sp in spaces.values()]).astype(np.float32)
-            high = np.concatenate([sp.high.ravel() for sp in spaces.values()]).astype(np.float32)
-            self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
-        else:
-            self.observation_space = gym.spaces.Dict(spaces)
+        if not self.flatten:
+            return gym.spaces.Dict(spaces)
+        low = np.concatenate([sp.low.ravel() for sp in spaces.values()]).astype(np.float32)
+        high = np.concatenate([sp.high.ravel() for sp in spaces.values()]).astype(np.float32)
+        return gym.spaces.Box(low, high, dtype=np.float32)
 
     # -- what happens inside the simulation -------------------------------------------------
 
     @property
     def condition(self) -> str:
-        """The camera condition of the current scenario (``"day"`` without a scenario)."""
-        try:
-            scenario = self.env.get_wrapper_attr("scenario")
-        except AttributeError:
+        """The camera condition of the current scenario: ``"day"`` where no wrapper below
+        keeps a ``scenario`` (no :class:`ScenarioRandomization`) or it has drawn none yet."""
+        if not self.env.has_wrapper_attr("scenario"):
             return "day"
+        scenario = self.env.get_wrapper_attr("scenario")
         return "day" if scenario is None else scenario.condition
 
     def _after_simulation_step(self, env: Any, dt: float) -> None:
@@ -315,6 +305,55 @@ class ComplexityObservation(gym.Wrapper):
         self._hook.remove()
         self.recorder.close()
         super().close()
+
+
+def _check_arguments(
+    env: gym.Env,
+    feature: str,
+    keyframe_hz: float,
+    window_s: float,
+    image_size: tuple[int, int] | None,
+    torch_threads: int | None,
+) -> None:
+    """Raise ``ValueError``/``TypeError`` on a bad argument, before anything is changed."""
+    if feature not in FEATURES:
+        raise ValueError(f"feature must be one of {FEATURES}, got {feature!r}")
+    if keyframe_hz <= 0 or window_s <= 0:
+        raise ValueError(f"keyframe_hz and window_s must be > 0, got {keyframe_hz}, {window_s}")
+    if round(keyframe_hz * window_s) < 1:
+        raise ValueError(f"keyframe_hz * window_s gives no keyframe: {keyframe_hz} * {window_s}")
+    if image_size is not None and (len(image_size) != 2 or min(image_size) < 1):
+        raise ValueError(f"image_size must be (width, height) in pixels, got {image_size!r}")
+    if torch_threads is not None and (
+        not isinstance(torch_threads, (int, np.integer))
+        or isinstance(torch_threads, bool)
+        or torch_threads < 1
+    ):
+        raise ValueError(f"torch_threads must be None or an int >= 1, got {torch_threads!r}")
+    if not isinstance(env.observation_space, gym.spaces.Box):
+        raise TypeError(
+            f"ComplexityObservation needs a Box observation, got {env.observation_space}"
+        )
+
+
+def _load_classifier(
+    classifier: str | ComplexityNet | None, n_keyframes: float
+) -> ComplexityNet | None:
+    """The classifier in eval mode (None for none), checked to take ``n_keyframes``."""
+    if classifier is None:
+        return None
+    if isinstance(classifier, ComplexityNet):
+        model = classifier.eval()
+    else:
+        model = ComplexityNet.from_pretrained(
+            "complexity-sim" if classifier == "sim" else classifier
+        )
+    if not math.isclose(n_keyframes, model.config.n_keyframes):
+        raise ValueError(
+            f"keyframe_hz * window_s = {n_keyframes:g} keyframes, but the classifier "
+            f"takes {model.config.n_keyframes}"
+        )
+    return model
 
 
 __all__ = ["COMPLEXITY_SPACE", "FEATURES", "ComplexityObservation"]

@@ -220,3 +220,71 @@ def test_the_rubric_judges_the_oracle_keyframes_whatever_the_perception(weights)
             assert env.get_wrapper_attr("image_size") == (320, 180)
     assert runs["none"] == runs["oracle"] == runs["yolo"] == runs["yolo_4_3"]
     assert len(set(runs["none"])) > 1  # the window moves
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"feature": "raw"}, ValueError, "feature must be one of"),
+        ({"keyframe_hz": 0.0}, ValueError, "keyframe_hz and window_s must be > 0"),
+        ({"keyframe_hz": 0.1, "window_s": 4.0}, ValueError, "gives no keyframe"),
+        ({"keyframe_hz": 2.0}, ValueError, "keyframes, but the classifier takes 12"),
+        ({"image_size": (640,)}, ValueError, "image_size must be"),
+        ({"torch_threads": 0}, ValueError, "torch_threads must be None or an int >= 1"),
+        ({"torch_threads": 2.5}, ValueError, "torch_threads must be None or an int >= 1"),
+        ({"env": "flat-dict"}, TypeError, "needs a Box observation"),
+    ],
+)
+def test_bad_arguments_raise_before_torch_threads_change(weights, kwargs, error, match) -> None:
+    import torch
+
+    kwargs = dict(kwargs)
+    base = gym.make("highway-fast-v0")
+    if kwargs.pop("env", None):
+        base = gym.wrappers.TransformObservation(
+            base, lambda o: {"o": o}, gym.spaces.Dict({"o": base.observation_space})
+        )
+    before = torch.get_num_threads()
+    other = 1 if before != 1 else 2  # a count the call would set, were it accepted
+    try:
+        torch.set_num_threads(other)
+        with pytest.raises(error, match=match):
+            ComplexityObservation(base, classifier=weights, **{"torch_threads": 1, **kwargs})
+        assert torch.get_num_threads() == other
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_accepted_arguments_set_torch_threads(weights) -> None:
+    import torch
+
+    before = torch.get_num_threads()
+    other = 1 if before != 1 else 2
+    try:
+        ComplexityObservation(gym.make("highway-fast-v0"), classifier=weights, torch_threads=other)
+        assert torch.get_num_threads() == other
+        ComplexityObservation(gym.make("highway-fast-v0"), classifier=weights, torch_threads=None)
+        assert torch.get_num_threads() == other  # None leaves them
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_condition_is_the_scenarios_and_day_without_one(weights) -> None:
+    """Explicit cases, not a caught AttributeError: no ScenarioRandomization below the
+    wrapper, one that has drawn no scenario yet, and one whose scenarios are all rain."""
+    from envcomplex.sim.scenario import ScenarioRandomization, ScenarioRanges
+
+    plain = ComplexityObservation(gym.make("highway-fast-v0"), classifier=weights)
+    assert not plain.env.has_wrapper_attr("scenario") and plain.condition == "day"
+    rain = ScenarioRanges(condition_probs=(0.0, 0.0, 1.0))
+    env = ComplexityObservation(
+        ScenarioRandomization(gym.make("highway-fast-v0"), rain), classifier=weights
+    )
+    assert env.condition == "day"  # no scenario drawn before the first reset
+    env.reset(seed=0)
+    assert env.condition == "rain"
+    yolo = gym.make("ComplexityHighway-v0", classifier=weights, detector="yolo")
+    yolo.reset(seed=0)
+    wrapper = yolo.get_wrapper_attr("condition")
+    assert wrapper == yolo.get_wrapper_attr("scenario").condition
+    assert yolo.get_wrapper_attr("_renderer").condition == wrapper  # the dashcam draws it
