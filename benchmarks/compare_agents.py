@@ -14,7 +14,10 @@ and the paired differences against ``baseline``.
 
 Each finished (variant, seed) is written atomically under ``--out``
 (``runs/<name>/result.json`` and its trained ``model.zip``); rerunning the same command
-skips them, Ctrl-C keeps them, and a failed run is reported while the others go on;
+skips them, Ctrl-C keeps them, and a failed run is reported (``skipped.csv``,
+``report.md``) while the others go on. ``--out`` may grow by variants and seeds; its other
+settings are recorded once (``job.json``, :class:`envcomplex.jobs.Job`) and a rerun with any
+of them changed is refused, naming each;
 ``--report-only`` reports the runs finished so far and trains nothing. Runs train in
 ``--workers`` local processes or as Ray tasks (``--backend ray``, docs/cluster.md).
 """
@@ -32,8 +35,9 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from envcomplex.cli import ArgumentParser, UsageError, check_env_id, make_out_dir, run
+from envcomplex.cli import ArgumentParser, UsageError, check_env_id, run
 from envcomplex.io import atomic_write_bytes, atomic_write_json
+from envcomplex.jobs import Job, check_resume
 from envcomplex.parallel import Backend, run_tasks
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -400,6 +404,21 @@ def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
     return result
 
 
+def job_settings(specs: list[RunSpec]) -> dict[str, Any]:
+    """What every run of one ``--out`` shares: the spec without its variant and seed (a
+    folder may grow by variants and seeds, as the study's did)."""
+    return {k: v for k, v in asdict(specs[0]).items() if k not in ("variant", "seed")}
+
+
+def _recorded(out: Path) -> dict[str, Any] | None:
+    """The shared settings of a folder made before ``job.json``: those of a finished run."""
+    for path in sorted(out.glob("runs/*/result.json")):
+        spec = json.loads(path.read_text()).get("spec")
+        if isinstance(spec, dict):
+            return {k: v for k, v in spec.items() if k not in ("variant", "seed")}
+    return None
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from tqdm import tqdm
 
@@ -412,6 +431,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     commit = git_commit()  # at the start: the code that trains is the code reported
     out: Path = args.out  # type: ignore[assignment]
     specs = plan_runs(args)
+    remedy = "use another --out"
+    if args.report_only:  # reads only: checked, nothing written
+        recorded = Job.read_record(out) or _recorded(out)
+        check_resume(recorded, job_settings(specs), out, remedy)
+    else:
+        job = Job(out, "benchmarks.compare_agents", job_settings(specs), remedy=remedy,
+                  recorded=_recorded(out))  # fmt: skip
 
     # skip the runs finished before
     results, failures, todo = {}, {}, []
@@ -430,7 +456,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{len(specs)} runs in {out}: {len(results)} finished, {len(todo)} not trained yet")
         todo = []
     else:
-        make_out_dir(out)
+        job.plan(specs, key=lambda s: s.name, done=lambda s: s.name in results)
         print(f"{len(specs)} runs in {out}: {len(results)} finished before, {len(todo)} to train")
 
     # train the others; each is saved as it finishes
@@ -451,6 +477,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 results[spec.name] = outcome[0]
             else:
                 failures[spec.name] = error
+                job.fail(spec.name, "error", error.strip().splitlines()[-1])
                 bar.write(f"run {spec.name} failed:\n{error.strip().splitlines()[-1]}")
     except KeyboardInterrupt:
         bar.close()
@@ -467,14 +494,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         atomic_write_json(args.json, summary)
     print(f"\nreport: {out / 'report.md'}\nresults in {out}")
     if failures:
-        print(f"{len(failures)} run(s) failed: {', '.join(sorted(failures))} (see report.md)")
+        print(
+            f"{len(failures)} run(s) failed: {', '.join(sorted(failures))} "
+            "(skipped.csv, report.md); rerun to retry them"
+        )
     return summary
 
 
+def _main(argv: list[str] | None) -> int:
+    return 1 if main(argv)["runs_failed"] else 0
+
+
 def cli(argv: list[str] | None = None) -> int:
-    """The command: :func:`main`, with a usage error as one ``error:`` line and exit 2
-    (a bad value on the command line, or an output folder of other settings)."""
-    return run(main, argv)
+    """The command: :func:`main`; 0 when every run finished, 1 when some failed (listed in
+    ``skipped.csv`` and ``report.md``), 2 after one ``error:`` line for bad input (a bad
+    value on the command line, or an output folder of other settings)."""
+    return run(_main, argv)
 
 
 if __name__ == "__main__":

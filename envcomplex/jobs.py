@@ -217,7 +217,13 @@ class Job:
 
     def recorded(self) -> dict[str, Any] | None:
         """The settings ``job.json`` holds, or None when there is none."""
-        path = self.out / self.RECORD
+        return self.read_record(self.out)
+
+    @classmethod
+    def read_record(cls, out: str | os.PathLike[str]) -> dict[str, Any] | None:
+        """The settings ``out/job.json`` holds, or None when there is none (for a command
+        that only reads a folder, and checks it without writing)."""
+        path = Path(out) / cls.RECORD
         if not path.is_file():
             return None
         try:

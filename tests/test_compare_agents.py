@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import benchmarks.compare_agents as compare
+from envcomplex.jobs import read_skipped
 
 TINY = [
     "--env",
@@ -105,21 +106,35 @@ def test_report_only_reports_the_finished_runs_and_trains_nothing(tmp_path, caps
         )
 
 
-def test_other_settings_in_the_same_folder_are_refused(tmp_path) -> None:
-    out = str(tmp_path / "cmp")
-    compare.main([*TINY, "--variants", "baseline", "--out", out])
-    with pytest.raises(ValueError, match="other settings"):
-        compare.main([*TINY, "--eval-episodes", "3", "--variants", "baseline", "--out", out])
+def test_other_settings_in_the_same_folder_are_refused(tmp_path, capsys) -> None:
+    out = tmp_path / "cmp"
+    compare.main([*TINY, "--variants", "baseline", "--out", str(out)])
+    argv = [*TINY, "--eval-episodes", "3", "--variants", "baseline", "--out", str(out)]
+    capsys.readouterr()
+    assert compare.cli(argv) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {out} was made with other settings: eval_episodes ")
+    assert "(now 3)" in line
+    assert compare.cli([*argv, "--report-only"]) == 2  # read-only, checked the same way
+    # a folder of the version before job.json: checked against its finished runs' specs
+    (out / "job.json").unlink()
+    assert compare.cli(argv) == 2 and "eval_episodes" in capsys.readouterr().err
+    assert not (out / "job.json").exists()
 
 
 def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
     out = tmp_path / "cmp"
     # highway-fast-v0 predicts no complexity: the oracle run fails, baseline still runs.
-    summary = compare.main([*TINY, "--variants", "baseline", "oracle", "--out", str(out)])
+    argv = [*TINY, "--variants", "baseline", "oracle", "--out", str(out)]
+    assert compare.cli(argv) == 1  # some run failed
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["runs_failed"] == ["highway-fast-v0__oracle__dqn__seed0"]
     assert summary["runs_finished"] == 1
     report = (out / "report.md").read_text()
     assert "## Failed runs" in report and "needs an environment that predicts" in report
+    (row,) = read_skipped(out / "skipped.csv")
+    assert (row.item, row.outcome) == ("highway-fast-v0__oracle__dqn__seed0", "failed")
+    assert "needs an environment that predicts" in row.detail
 
 
 @pytest.mark.parametrize(
