@@ -37,6 +37,7 @@ import numpy as np
 
 from benchmarks._common import parser
 from envcomplex.io import atomic_write_json
+from envcomplex.jobs import Job
 from envcomplex.plotting import pyplot, save_png
 
 SCORES = {
@@ -526,33 +527,49 @@ def plot_roc(
 # -- the command ------------------------------------------------------------------------------
 
 
-def _episodes(
-    folder: Path, settings: Mapping[str, Any], env_maker: Any, policy: Any, seeds: Sequence[int]
-) -> tuple[list[dict[str, Any]], float, int]:
-    """Every episode of ``seeds``: read if written before, else driven and written; also the
-    seconds and steps driven now."""
-    from tqdm import tqdm
-
-    folder.mkdir(parents=True, exist_ok=True)
+def _recorded(folder: Path) -> dict[str, Any] | None:
+    """The settings of a folder made before ``job.json``: its ``settings.json``."""
     saved = folder / "settings.json"
-    if saved.is_file() and json.loads(saved.read_text()) != json.loads(json.dumps(settings)):
-        raise ValueError(
-            f"{saved} holds other settings than this command's ({policy.name}); use another "
-            "--out or remove it"
-        )
-    atomic_write_json(saved, settings)
-    todo = [s for s in seeds if not (folder / f"{s}.json").is_file()]
+    return json.loads(saved.read_text()) if saved.is_file() else None
+
+
+def _job(folder: Path, settings: Mapping[str, Any]) -> Job:
+    """A policy's folder of episodes as a job: a rerun with other settings is refused."""
+    return Job(folder, "benchmarks.complexity_risk", settings, recorded=_recorded(folder))
+
+
+def _episodes(
+    job: Job, env_maker: Any, policy: Any, seeds: Sequence[int]
+) -> tuple[list[dict[str, Any]], float, int, list[str]]:
+    """Every episode of ``seeds``: read if written before, else driven and written into the
+    job's folder; also the seconds and steps driven now, and the seeds whose episode failed
+    (listed in ``skipped.csv``)."""
+    folder = job.out
+    todo = job.plan(seeds, key=str, done=lambda s: (folder / f"{s}.json").is_file())
     spent_s, steps, env = 0.0, 0, None
-    for seed in tqdm(todo, desc=policy.name, unit="episode", disable=not todo):
+    bar = job.progress(len(todo), policy.name, "episode", disable=not todo)
+    for seed in todo:
         env = env or env_maker()
         start = time.perf_counter()
-        episode = run_episode(env, policy, seed)
+        try:
+            episode = run_episode(env, policy, seed)
+        except Exception as e:  # one broken episode must not lose the others
+            job.fail(str(seed), "error", f"{type(e).__name__}: {e}")
+            env.close()
+            env = None  # a fresh env for the next episode
+            continue
+        finally:
+            bar.update(1)
         spent_s += time.perf_counter() - start
         steps += episode["n_steps"]
         atomic_write_json(folder / f"{seed}.json", episode)
+    bar.close()
     if env is not None:
         env.close()
-    return [json.loads((folder / f"{s}.json").read_text()) for s in seeds], spent_s, steps
+    job.finish()
+    done = [s for s in seeds if (folder / f"{s}.json").is_file()]
+    episodes = [json.loads((folder / f"{s}.json").read_text()) for s in done]
+    return episodes, spent_s, steps, [row.item for row in job.failed()]
 
 
 def _summary(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -649,9 +666,11 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
     for h in args.horizons:
         horizon_steps(h, policy_hz)
     by_policy, figures = {}, {}
-    for name, policy, env_maker, extra in runs:
-        folder = args.out / name
-        episodes, spent_s, steps = _episodes(folder, {**common, **extra}, env_maker, policy, seeds)
+    jobs = {name: _job(args.out / name, {**common, **extra}) for name, _, _, extra in runs}
+    for name, policy, env_maker, _ in runs:  # every folder checked before any driving
+        episodes, spent_s, steps, failed = _episodes(jobs[name], env_maker, policy, seeds)
+        if not episodes:
+            raise RuntimeError(f"{name}: every episode failed ({jobs[name].out / 'skipped.csv'})")
         by_policy[name] = episodes
         table = risk_table(episodes, args.horizons, first_step, policy_hz, args.boot)
         figures[name] = {
@@ -659,6 +678,7 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
             "driven_now_s": spent_s,
             "driven_now_steps": steps,
             "seconds_per_step": spent_s / steps if steps else None,
+            "episodes_failed": failed,
             "auc": table,
         }
         _print_table(name, table)
@@ -688,5 +708,12 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
     return result
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """The command: 0 when every episode was driven, 1 when some failed (each policy's
+    ``skipped.csv`` lists them; the figures are of the others), 2 for bad input."""
+    result = main(argv)
+    return 1 if any(p["episodes_failed"] for p in result["policies"].values()) else 0
+
+
 if __name__ == "__main__":
-    main()
+    raise SystemExit(cli())

@@ -278,3 +278,57 @@ def test_the_plot_leaves_out_a_policy_that_never_crashed(tmp_path) -> None:
     assert cv2.imread(str(both)).shape == one.shape  # two rows, not four
     only_safe = cv2.imread(str(plot_roc({"idm": safe}, [2.0], 4, tmp_path / "c.png")))
     assert only_safe.shape[0] > 0  # nothing crashed: the empty panels still say so
+
+
+KILL_IN_SECOND_EPISODE = """
+import os, signal, sys
+import benchmarks.complexity_risk as risk
+real, seen = risk.run_episode, []
+def run_episode(env, policy, seed):
+    seen.append(seed)
+    if len(seen) == 2:
+        os.kill(os.getpid(), signal.SIGKILL)  # the process dies inside the second episode
+    return real(env, policy, seed)
+risk.run_episode = run_episode
+risk.cli(sys.argv[1:])
+"""
+
+
+def test_a_kill_mid_episode_resumes_and_a_failed_episode_is_listed(
+    tmp_path, monkeypatch, capsys
+) -> None:
+    import os
+    import subprocess
+    import sys
+
+    import benchmarks.complexity_risk as risk
+    from envcomplex.jobs import read_skipped
+
+    out = tmp_path / "episodes"
+    argv = ["--episodes", "3", "--duration", "5", "--boot", "10", "--out", str(out)]
+    killed = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_EPISODE, *argv], env=os.environ)
+    assert killed.returncode == -9
+    assert len(list((out / "idm").glob("1*.json"))) == 1  # the first episode is kept
+    real, driven = risk.run_episode, []
+
+    def broken(env, policy, seed):
+        driven.append(seed)
+        if len(driven) == 1:
+            raise RuntimeError("the simulator diverged")
+        return real(env, policy, seed)
+
+    monkeypatch.setattr(risk, "run_episode", broken)
+    assert risk.cli(argv) == 1  # one episode failed; the figures are of the other two
+    (row,) = read_skipped(out / "idm" / "skipped.csv")
+    assert (row.item, row.outcome) == (str(driven[0]), "failed")
+    assert row.detail == "RuntimeError: the simulator diverged"
+    assert len(list((out / "idm").glob("1*.json"))) == 2
+    monkeypatch.setattr(risk, "run_episode", real)
+    assert risk.cli(argv) == 0  # the failed episode is driven again
+    assert len(list((out / "idm").glob("1*.json"))) == 3
+    assert read_skipped(out / "idm" / "skipped.csv") == []
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        risk.main([*argv[:-2], "--out", str(out), "--scenario", "aggressive"])
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {out / 'idm'} was made with other settings: scenario ")
