@@ -12,7 +12,16 @@ import pytest
 from test_evaluate import SMALL  # the evaluate tests' small network
 
 import benchmarks.compare_agents as compare
-from envcomplex.parallel import Backend, read_folder, run_tasks, write_folder
+from envcomplex.parallel import (
+    Backend,
+    Done,
+    Executor,
+    LocalExecutor,
+    RayExecutor,
+    read_folder,
+    run_tasks,
+    write_folder,
+)
 
 ray = pytest.importorskip("ray", reason='the Ray backend needs pip install -e ".[ray]"')
 
@@ -90,11 +99,21 @@ def test_ray_runs_no_more_tasks_at_once_than_their_cpus(local_ray) -> None:
         ({"workers": 0}, "--workers must be >= 1"),
         ({"ray_address": "auto"}, "--ray-address needs --backend ray"),
         ({"name": "ray", "ray_address": "10.0.0.1"}, "--ray-address must be 'auto' or"),
+        ({"cpus_per_task": 0}, "^the CPUs of a task must be >= 1"),  # no command has a flag
     ],
 )
 def test_bad_backends(kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         Backend(**kwargs)
+
+
+@pytest.mark.parametrize(("name", "kind"), [("local", LocalExecutor), ("ray", RayExecutor)])
+def test_each_backend_is_an_executor_and_yields_typed_records(name, kind, local_ray) -> None:
+    """The two backends implement one interface; a finished task is a ``Done`` record."""
+    backend = Backend(name, workers=2)
+    assert isinstance(backend.executor(), kind) and isinstance(backend.executor(), Executor)
+    (done,) = backend.executor().run(math.sqrt, [16], None)
+    assert isinstance(done, Done) and (done.task, done.result, done.error) == (16, 4.0, None)
 
 
 def test_folders_travel_as_files(tmp_path) -> None:
