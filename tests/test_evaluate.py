@@ -150,3 +150,37 @@ def test_damaged_store_names_the_shard(store, tmp_path, capsys) -> None:
     assert exit_info.value.code == 2 and err.startswith("error: ")
     assert re.search(rf"shard '{store.shard_names[3]}'.*heatmaps.npy is damaged", err)
     assert not (tmp_path / "e").exists()
+
+
+KILL_IN_A_FOLD = """
+import os, signal, sys
+import envcomplex.train as train
+from envcomplex.evaluate import main
+real = train._save_checkpoint
+def save(folder, *args, **kwargs):
+    real(folder, *args, **kwargs)
+    if "fold-1" in str(folder):
+        os.kill(os.getpid(), signal.SIGKILL)  # fold 1 dies after its first epoch's checkpoint
+train._save_checkpoint = save
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_kill_mid_fold_resumes_from_its_checkpoint_to_the_same_report(store, tmp_path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    base = ["--data", str(store.root), "--folds", "2", "--epochs", "2", "--val-fraction",
+            "0.25", "--branches", "camera", "--threads", "1"]  # fmt: skip
+    killed = tmp_path / "killed"
+    argv = [*base, "--out", str(killed)]
+    run = subprocess.run([sys.executable, "-c", KILL_IN_A_FOLD, *argv], env=os.environ)
+    assert run.returncode == -9
+    assert (killed / "fold-0" / "camera" / "model.safetensors").is_file()
+    assert (killed / "fold-1" / "camera" / "checkpoint" / "state.json").is_file()
+    assert not (killed / "fold-1" / "camera" / "model.safetensors").exists()
+    assert main(argv) == 0
+    assert main([*base, "--out", str(tmp_path / "whole")]) == 0
+    a, b = (json.loads((d / "report.json").read_text()) for d in (killed, tmp_path / "whole"))
+    assert a["per_fold"] == b["per_fold"]
