@@ -17,10 +17,7 @@ PACKAGES = ("envcomplex", "agents", "envs", "benchmarks")
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 # module -> why its examples fail today; they must be fixed by the module's owner
-STALE = {
-    "envcomplex.sim.scenario": "its example lists info['scenario']'s first keys as "
-    "['aggressive_share', 'condition'], but 'aggressive_vehicles' sorts second",
-}
+STALE: dict[str, str] = {}  # module -> why its example is known to fail (xfail)
 
 
 def modules_with_examples() -> list[str]:

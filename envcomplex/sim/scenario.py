@@ -121,8 +121,8 @@ class ScenarioRandomization(gym.Wrapper):
         >>> import highway_env  # noqa: F401
         >>> env = ScenarioRandomization(gym.make("highway-fast-v0"))
         >>> _, info = env.reset(seed=42)
-        >>> sorted(info["scenario"])[:2]
-        ['aggressive_share', 'condition']
+        >>> sorted(info["scenario"])[:3]
+        ['aggressive_share', 'aggressive_vehicles', 'condition']
     """
 
     def __init__(self, env: gym.Env, ranges: ScenarioRanges | None = None) -> None:
