@@ -30,6 +30,7 @@ import os
 import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -466,6 +467,222 @@ def _validate(
     }
 
 
+def _identity(
+    store: SampleStore,
+    train_idx: np.ndarray,
+    val_idx: np.ndarray,
+    model_config: ComplexityConfig,
+    tc: TrainConfig,
+    init: str | os.PathLike[str] | None,
+) -> dict[str, Any]:
+    """What a checkpoint must have been made with to be resumed: the data and settings."""
+    cosine = tc.schedule == "cosine"
+    identity = {
+        "store": str(store.root.resolve()),
+        "train": _fingerprint(train_idx),
+        "val": _fingerprint(val_idx),
+        "model_config": model_config.to_dict(),
+        # epochs and patience may change between runs: a resume can extend training (not
+        # a cosine one, whose schedule the epochs set)
+        "train_config": {
+            k: v
+            for k, v in asdict(tc).items()
+            if k not in (("patience",) if cosine else ("epochs", "patience"))
+        },
+    }
+    if init is not None:
+        identity["init"] = str(init)
+    return identity
+
+
+def _resume_checkpoint(
+    ckpt: Path, model, optimizer, identity: dict[str, Any]
+) -> tuple[dict, dict, dict | None]:
+    """Load the checkpoint ``ckpt`` into ``model`` and ``optimizer`` and return its
+    (state, best weights, averaged weights), after checking it was made with ``identity``
+    (settings added since it was made count as their defaults)."""
+    state, best_state, average_state = _load_checkpoint(ckpt, model, optimizer)
+    saved = dict(state["identity"])
+    if isinstance(saved.get("train_config"), dict):  # settings added since: defaults
+        saved["train_config"] = {**_defaults(TrainConfig), **saved["train_config"]}
+        saved["train_config"] = {
+            k: v for k, v in saved["train_config"].items() if k in identity["train_config"]
+        }
+    if isinstance(saved.get("model_config"), dict):
+        saved["model_config"] = {**_defaults(ComplexityConfig), **saved["model_config"]}
+    for key, value in identity.items():
+        if saved.get(key) != value:
+            raise ValueError(
+                f"{ckpt} was made with another {key}: {saved.get(key)!r}, now {value!r}"
+            )
+    log.info("resuming %s after epoch %d", ckpt.parent, state["epoch"])
+    return state, best_state, average_state
+
+
+def _start_fresh(
+    model: ComplexityNet,
+    store: SampleStore,
+    train_idx: np.ndarray,
+    init: str | os.PathLike[str] | None,
+    identity: dict[str, Any],
+) -> tuple[dict, dict]:
+    """Set up ``model`` for a new run (normalisation from ``train_idx``, or the weights
+    ``init``) and return the run's first (state, best weights)."""
+    if init is None:
+        model.set_normalization(*input_statistics(store, train_idx))
+    else:
+        pretrained = ComplexityNet.from_pretrained(init)
+        if pretrained.config != model.config:
+            raise ValueError(f"init {init}: its config {pretrained.config} is not {model.config}")
+        model.load_state_dict(pretrained.state_dict())
+    best_state = {k: v.clone() for k, v in model.state_dict().items()}
+    state = {
+        "identity": identity,
+        "epoch": -1,
+        "best_epoch": -1,
+        "best_val_loss": None,
+        "bad_epochs": 0,
+        "history": [],
+    }
+    return state, best_state
+
+
+def _train_epoch(
+    model: ComplexityNet,
+    optimizer: torch.optim.Optimizer,
+    average: WeightAverage | None,
+    batches: Iterator[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
+    rng: np.random.Generator,
+    tc: TrainConfig,
+    weights: torch.Tensor,
+) -> dict[str, float]:
+    """One pass over ``batches`` (``rng`` picks the mirrored samples); the epoch's training
+    loss, accuracy and speed."""
+    model.train()
+    loss_sum = correct = seen = 0.0
+    started = time.perf_counter()
+    for heat, dyn, labels in batches:
+        if tc.mirror > 0:
+            mirror(heat, dyn, torch.from_numpy(rng.random(len(labels)) < tc.mirror))
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
+            logits, loss = model(heat, dyn, labels, class_weights=weights)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if tc.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+        optimizer.step()
+        if average is not None:
+            average.update(model)
+        loss_sum += float(loss.detach()) * len(labels)
+        correct += float((logits.argmax(-1) == labels).sum())
+        seen += len(labels)
+        batches.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.3f}")
+    train_s = time.perf_counter() - started
+    return {
+        "train_loss": loss_sum / seen,
+        "train_accuracy": correct / seen,
+        "samples_per_s": seen / train_s,
+    }
+
+
+def _keep_best(
+    state: dict, row: dict[str, float], model, optimizer, tc: TrainConfig, best_state: dict
+) -> dict:
+    """Update ``state`` after the epoch ``row``: with cosine every epoch is kept, else a
+    better val loss is, and a plateau lowers the learning rate. Returns the best weights."""
+    epoch = row["epoch"]
+    if tc.schedule == "cosine":  # the schedule decides: every epoch is the best so far
+        state.update(best_val_loss=row.get("val_loss"), best_epoch=epoch)
+        return {k: v.detach().clone() for k, v in model.state_dict().items()}
+    if state["best_val_loss"] is None or row["val_loss"] < state["best_val_loss"] - 1e-6:
+        state.update(best_val_loss=row["val_loss"], best_epoch=epoch, bad_epochs=0)
+        return {k: v.detach().clone() for k, v in model.state_dict().items()}
+    state["bad_epochs"] += 1
+    if state["bad_epochs"] % tc.lr_patience == 0:  # a plateau: a smaller step
+        for group in optimizer.param_groups:
+            group["lr"] *= tc.lr_decay
+    return best_state
+
+
+_SCALARS = (  # history key, TensorBoard tag
+    ("train_loss", "losses/train"),
+    ("val_loss", "losses/val"),
+    ("train_accuracy", "charts/train_accuracy"),
+    ("val_accuracy", "eval/val_accuracy"),
+    ("val_macro_recall", "eval/val_macro_recall"),
+    ("samples_per_s", "charts/samples_per_s"),
+)
+
+
+def _check_sample_counts(train_idx: np.ndarray, val_idx: np.ndarray, cosine: bool) -> None:
+    """Refuse a run without training samples, or without validation ones but cosine's."""
+    if len(train_idx) == 0 or (len(val_idx) == 0 and not cosine):
+        raise ValueError(
+            f"need training and validation samples, got {len(train_idx)}, {len(val_idx)} "
+            "(only schedule 'cosine' trains without validation)"
+        )
+
+
+def _write_scalars(writer, row: dict[str, float]) -> None:
+    """The TensorBoard scalars of one epoch's history ``row``."""
+    for key, tag in _SCALARS:
+        if key in row:
+            writer.add_scalar(tag, row[key], row["epoch"])
+
+
+def _start(
+    ckpt: Path,
+    resume: bool,
+    model: ComplexityNet,
+    optimizer: torch.optim.Optimizer,
+    store: SampleStore,
+    train_idx: np.ndarray,
+    init: str | os.PathLike[str] | None,
+    identity: dict[str, Any],
+    tc: TrainConfig,
+) -> tuple[dict, dict, WeightAverage | None]:
+    """The run's (state, best weights, weight average): from the checkpoint ``ckpt`` when
+    there is one (which needs ``resume``), else fresh."""
+    if (ckpt / "state.json").exists():
+        if not resume:
+            raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
+        state, best_state, average_state = _resume_checkpoint(ckpt, model, optimizer, identity)
+    else:
+        state, best_state = _start_fresh(model, store, train_idx, init, identity)
+        average_state = None
+    average = None
+    if tc.ema > 0:
+        average = WeightAverage(model, tc.ema, average_state, state.get("average_updates", 0))
+    return state, best_state, average
+
+
+def _epoch_batches(store, order, tc: TrainConfig, fallback, epoch: int, progress: bool):
+    """The training batches of ``order``, behind a progress bar."""
+    from tqdm import tqdm
+
+    return tqdm(
+        iterate_batches(store, order, tc.batch_size, fallback),
+        total=-(-len(order) // tc.batch_size),
+        desc=f"epoch {epoch}",
+        disable=not progress,
+        leave=False,
+        unit="batch",
+    )
+
+
+@contextmanager
+def _averaged(model: ComplexityNet, average: WeightAverage | None) -> Iterator[None]:
+    """Within the block ``model`` holds the average's weights, when there is an average
+    (validated and kept instead of the weights themselves)."""
+    if average is None:
+        yield
+        return
+    current = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    model.load_state_dict(average.state)
+    yield
+    model.load_state_dict(current)
+
+
 def fit(
     store: SampleStore,
     train_idx: np.ndarray,
@@ -491,83 +708,24 @@ def fit(
         ValueError: the checkpoint was made with other data or settings, or is damaged.
     """
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
 
     train_idx, val_idx = np.asarray(train_idx, np.int64), np.asarray(val_idx, np.int64)
-    if train_config.withhold_dynamics > 0:
-        store = withhold_dynamics(
-            store, train_idx, train_config.withhold_dynamics, train_config.seed
-        )
-    cosine = train_config.schedule == "cosine"
-    if len(train_idx) == 0 or (len(val_idx) == 0 and not cosine):
-        raise ValueError(
-            f"need training and validation samples, got {len(train_idx)}, {len(val_idx)} "
-            "(only schedule 'cosine' trains without validation)"
-        )
     out_dir, tc = Path(out_dir), train_config
+    if tc.withhold_dynamics > 0:
+        store = withhold_dynamics(store, train_idx, tc.withhold_dynamics, tc.seed)
+    cosine = tc.schedule == "cosine"
+    _check_sample_counts(train_idx, val_idx, cosine)
     ckpt = out_dir / "checkpoint"
-    identity = {
-        "store": str(store.root.resolve()),
-        "train": _fingerprint(train_idx),
-        "val": _fingerprint(val_idx),
-        "model_config": model_config.to_dict(),
-        # epochs and patience may change between runs: a resume can extend training (not
-        # a cosine one, whose schedule the epochs set)
-        "train_config": {
-            k: v
-            for k, v in asdict(tc).items()
-            if k not in (("patience",) if cosine else ("epochs", "patience"))
-        },
-    }
-    if init is not None:
-        identity["init"] = str(init)
+    identity = _identity(store, train_idx, val_idx, model_config, tc, init)
     seed_everything(tc.seed)
     model = ComplexityNet(model_config)
     optimizer = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     weights = torch.from_numpy(
         class_weights(store.labels[train_idx], model_config.n_classes, tc.class_weighting)
     )
-    if (ckpt / "state.json").exists():
-        if not resume:
-            raise FileExistsError(f"{ckpt} holds a checkpoint: pass --resume, or another --out")
-        state, best_state, average_state = _load_checkpoint(ckpt, model, optimizer)
-        saved = dict(state["identity"])
-        if isinstance(saved.get("train_config"), dict):  # settings added since: defaults
-            saved["train_config"] = {**_defaults(TrainConfig), **saved["train_config"]}
-            saved["train_config"] = {
-                k: v for k, v in saved["train_config"].items() if k in identity["train_config"]
-            }
-        if isinstance(saved.get("model_config"), dict):
-            saved["model_config"] = {**_defaults(ComplexityConfig), **saved["model_config"]}
-        for key, value in identity.items():
-            if saved.get(key) != value:
-                raise ValueError(
-                    f"{ckpt} was made with another {key}: {saved.get(key)!r}, now {value!r}"
-                )
-        log.info("resuming %s after epoch %d", out_dir, state["epoch"])
-    else:
-        if init is None:
-            model.set_normalization(*input_statistics(store, train_idx))
-        else:
-            pretrained = ComplexityNet.from_pretrained(init)
-            if pretrained.config != model_config:
-                raise ValueError(
-                    f"init {init}: its config {pretrained.config} is not {model_config}"
-                )
-            model.load_state_dict(pretrained.state_dict())
-        best_state = {k: v.clone() for k, v in model.state_dict().items()}
-        average_state = None
-        state = {
-            "identity": identity,
-            "epoch": -1,
-            "best_epoch": -1,
-            "best_val_loss": None,
-            "bad_epochs": 0,
-            "history": [],
-        }
-    average = None
-    if tc.ema > 0:
-        average = WeightAverage(model, tc.ema, average_state, state.get("average_updates", 0))
+    state, best_state, average = _start(
+        ckpt, resume, model, optimizer, store, train_idx, init, identity, tc
+    )
     fallback = fallback_dynamics(model)  # for samples without dynamics, as predict's
     writer = SummaryWriter(str(out_dir / "tb"), purge_step=state["epoch"] + 1)
     try:
@@ -580,72 +738,20 @@ def fit(
             torch.manual_seed(tc.seed * 100_003 + epoch)  # this epoch's dropout, replayable
             rng = np.random.default_rng([tc.seed, epoch])
             order = rng.permutation(train_idx)
-            model.train()
-            loss_sum = correct = seen = 0.0
-            started = time.perf_counter()
-            bar = tqdm(
-                iterate_batches(store, order, tc.batch_size, fallback),
-                total=-(-len(order) // tc.batch_size),
-                desc=f"epoch {epoch}",
-                disable=not progress,
-                leave=False,
-                unit="batch",
-            )
-            for heat, dyn, labels in bar:
-                if tc.mirror > 0:
-                    mirror(heat, dyn, torch.from_numpy(rng.random(len(labels)) < tc.mirror))
-                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
-                    logits, loss = model(heat, dyn, labels, class_weights=weights)
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                if tc.grad_clip > 0:
-                    torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
-                optimizer.step()
-                if average is not None:
-                    average.update(model)
-                loss_sum += float(loss.detach()) * len(labels)
-                correct += float((logits.argmax(-1) == labels).sum())
-                seen += len(labels)
-                bar.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.3f}")
-            train_s = time.perf_counter() - started
-            if average is not None:  # validate (and keep) the average instead
-                current = {k: v.detach().clone() for k, v in model.state_dict().items()}
-                model.load_state_dict(average.state)
+            batches = _epoch_batches(store, order, tc, fallback, epoch, progress)
             row = {
                 "epoch": epoch,
-                "train_loss": loss_sum / seen,
-                "train_accuracy": correct / seen,
-                "samples_per_s": seen / train_s,
-                "lr": optimizer.param_groups[0]["lr"],  # this epoch's
+                **_train_epoch(model, optimizer, average, batches, rng, tc, weights),
             }
-            if len(val_idx):
-                row.update(_validate(model, store, val_idx, weights))
-            state["history"].append(row)
-            if cosine:  # the schedule decides: every epoch is the best so far
-                state.update(best_val_loss=row.get("val_loss"), best_epoch=epoch)
-                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-            elif state["best_val_loss"] is None or row["val_loss"] < state["best_val_loss"] - 1e-6:
-                state.update(best_val_loss=row["val_loss"], best_epoch=epoch, bad_epochs=0)
-                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-            else:
-                state["bad_epochs"] += 1
-                if state["bad_epochs"] % tc.lr_patience == 0:  # a plateau: a smaller step
-                    for group in optimizer.param_groups:
-                        group["lr"] *= tc.lr_decay
-            if average is not None:
-                model.load_state_dict(current)
+            row["lr"] = optimizer.param_groups[0]["lr"]  # this epoch's
+            with _averaged(model, average):
+                if len(val_idx):
+                    row.update(_validate(model, store, val_idx, weights))
+                state["history"].append(row)
+                best_state = _keep_best(state, row, model, optimizer, tc, best_state)
             state["epoch"] = epoch
             _save_checkpoint(ckpt, model, optimizer, best_state, state, average)
-            for key, tag in (
-                ("train_loss", "losses/train"),
-                ("val_loss", "losses/val"),
-                ("train_accuracy", "charts/train_accuracy"),
-                ("val_accuracy", "eval/val_accuracy"),
-                ("val_macro_recall", "eval/val_macro_recall"),
-                ("samples_per_s", "charts/samples_per_s"),
-            ):
-                if key in row:
-                    writer.add_scalar(tag, row[key], epoch)
+            _write_scalars(writer, row)
             log.info("epoch %d: %s", epoch, row)
     finally:
         writer.close()
