@@ -474,11 +474,8 @@ def evaluate_detectors(
     }
 
 
-def main(argv: list[str] | None = None) -> dict:
-    argv = sys.argv[1:] if argv is None else argv
-    p = ArgumentParser(
-        prog="python -m envcomplex.sim.detectors.train_yolo", description=__doc__.splitlines()[0]
-    )
+def _add_run_arguments(p: ArgumentParser) -> None:
+    """The output folder, the episodes and the optimisation settings."""
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
         "--train-episodes", type=at_least(1), default=240, help="training episodes (seeds 0..)"
@@ -492,6 +489,10 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--lr", type=positive, default=2e-3, help="peak AdamW learning rate")
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation and batches")
     p.add_argument("--threads", type=at_least(1), default=1, help="torch threads")
+
+
+def _add_frame_arguments(p: ArgumentParser) -> None:
+    """The network's input and how the frames are drawn and labelled."""
     p.add_argument(
         "--input-height",
         type=int,
@@ -535,6 +536,15 @@ def main(argv: list[str] | None = None) -> dict:
         default=OBSTACLES[0],
         help="share of highway episodes with obstacles (merge-v0 has its own one)",
     )
+
+
+def build_parser() -> ArgumentParser:
+    """The ``train_yolo`` command's arguments."""
+    p = ArgumentParser(
+        prog="python -m envcomplex.sim.detectors.train_yolo", description=__doc__.splitlines()[0]
+    )
+    _add_run_arguments(p)
+    _add_frame_arguments(p)
     p.add_argument(
         "--init",
         type=Path,
@@ -549,117 +559,117 @@ def main(argv: list[str] | None = None) -> dict:
         help="ground-truth boxes and detections lower than this [px at 640x360] are "
         "don't-care in map50_*",
     )
-    args = p.parse_args(argv)
-    obstacles = (args.obstacle_share, *args.obstacles)
-    try:  # before any frame is drawn
-        check_obstacles(obstacles)
-        config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
-    except ValueError as e:
-        p.error(str(e))
-    if args.init is not None and not args.init.is_file():
-        p.error(f"--init {args.init}: no such file")
-    torch.set_num_threads(args.threads)
-    out = make_out_dir(args.out)
-    sizes = [tuple(size) for size in args.frame_sizes]
-    train = make_frames(
-        range(args.train_episodes),
-        args.frames_per_episode,
-        config,
-        out / "cache",
-        "train",
-        sizes,
-        args.label_size,
-        obstacles,
-    )
-    val = make_frames(
-        range(VAL_SEED_START, VAL_SEED_START + args.val_episodes),
-        args.frames_per_episode,
-        config,
-        out / "cache",
-        "val",
-        sizes,
-        args.label_size,
-        obstacles,
-    )
-    rng = seed_everything(args.seed)
-    model = YoloNet(config)
-    init_runs = None if args.init is None else _load_init(model, args.init)
-    ema = EMA(model)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=5e-4)
-    steps_per_epoch = len(train.images) // args.batch
-    total = steps_per_epoch * args.epochs
-    warmup = min(300, total // 10)
-    start_epoch, log, runs = 0, [], []
-    ckpt = out / "checkpoint.pt"
-    if ckpt.is_file():
-        state = torch.load(ckpt, weights_only=False)
-        model.load_state_dict(state["model"])
-        ema.model.load_state_dict(state["ema"])
-        ema.updates = state["ema_updates"]
-        opt.load_state_dict(state["opt"])
-        start_epoch, log, runs = state["epoch"], state["log"], state.get("runs", [])
-        rng.bit_generator.state = state["rng"]
-        print(f"resuming from {ckpt} after epoch {start_epoch}")
-    command = "python -m envcomplex.sim.detectors.train_yolo " + shlex.join(argv)
-    runs.append({"command": command, "first_epoch": start_epoch + 1})
-    t_start = time.time()
-    for epoch in range(start_epoch, args.epochs):
-        model.train()
-        order = rng.permutation(len(train.images))
-        bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{args.epochs}", unit="batch")
-        losses = []
-        for step in bar:
-            g = epoch * steps_per_epoch + step
-            lr = args.lr * (
-                g / warmup
-                if g < warmup
-                else 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * (g - warmup) / (total - warmup)))
-            )
-            for group in opt.param_groups:
-                group["lr"] = lr
-            x, t = _batch(train, order[step * args.batch : (step + 1) * args.batch], rng, True)
-            loss, parts = yolo_loss(model(x), t, config)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-            opt.step()
-            ema.update(model)
-            losses.append(loss.item())
-            bar.set_postfix(
-                loss=f"{np.mean(losses[-50:]):.3f}",
-                lr=f"{lr:.1e}",
-                **{k: f"{v:.3f}" for k, v in parts.items()},
-            )
-        entry = {
-            "epoch": epoch + 1,
-            "loss": float(np.mean(losses)),
-            "seconds": time.time() - t_start,
-        }
-        if (epoch + 1) % 5 == 0 or epoch + 1 == args.epochs:
-            entry.update(evaluate(ema.model, val, args.eval_min_height * config.input_width / 640))
-        log.append(entry)
-        print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in entry.items()}))
-        buf = _to_bytes(
-            {
-                "model": model.state_dict(),
-                "ema": ema.model.state_dict(),
-                "ema_updates": ema.updates,
-                "opt": opt.state_dict(),
-                "epoch": epoch + 1,
-                "log": log,
-                "rng": rng.bit_generator.state,
-                "runs": runs,
-            }
+    return p
+
+
+@dataclass(frozen=True)
+class _LearningRate:
+    """Linear warm-up over the first tenth of the steps (at most 300), then a half cosine
+    from ``peak`` down to 5 % of it at the last step."""
+
+    peak: float
+    steps_per_epoch: int
+    epochs: int
+
+    @property
+    def total(self) -> int:
+        return self.steps_per_epoch * self.epochs
+
+    @property
+    def warmup(self) -> int:
+        return min(300, self.total // 10)
+
+    def at(self, step: int) -> float:
+        """The learning rate of the run's step ``step`` (counted from 0 over all epochs)."""
+        warmup, total = self.warmup, self.total
+        return self.peak * (
+            step / warmup
+            if step < warmup
+            else 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * (step - warmup) / (total - warmup)))
         )
-        atomic_write_bytes(ckpt, buf)
-    final = evaluate(ema.model, val, args.eval_min_height * config.input_width / 640)
+
+
+def _resume(ckpt: Path, model: YoloNet, ema: EMA, opt, rng: np.random.Generator):
+    """Load the checkpoint ``ckpt`` (when there is one) into the model, its average, the
+    optimizer and ``rng``; return (epochs done, log, runs) - (0, [], []) without one."""
+    if not ckpt.is_file():
+        return 0, [], []
+    state = torch.load(ckpt, weights_only=False)
+    model.load_state_dict(state["model"])
+    ema.model.load_state_dict(state["ema"])
+    ema.updates = state["ema_updates"]
+    opt.load_state_dict(state["opt"])
+    rng.bit_generator.state = state["rng"]
+    print(f"resuming from {ckpt} after epoch {state['epoch']}")
+    return state["epoch"], state["log"], state.get("runs", [])
+
+
+def _train_epoch(
+    model: YoloNet,
+    ema: EMA,
+    opt,
+    train: FrameSet,
+    rng: np.random.Generator,
+    epoch: int,
+    lr: _LearningRate,
+    batch: int,
+    desc: str,
+) -> list[float]:
+    """One epoch over ``train`` in batches of ``batch`` shuffled by ``rng``, the learning
+    rate set each step; returns the steps' losses."""
+    model.train()
+    order = rng.permutation(len(train.images))
+    bar = tqdm(range(lr.steps_per_epoch), desc=desc, unit="batch")
+    losses = []
+    for step in bar:
+        step_lr = lr.at(epoch * lr.steps_per_epoch + step)
+        for group in opt.param_groups:
+            group["lr"] = step_lr
+        x, t = _batch(train, order[step * batch : (step + 1) * batch], rng, True)
+        loss, parts = yolo_loss(model(x), t, model.config)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+        opt.step()
+        ema.update(model)
+        losses.append(loss.item())
+        bar.set_postfix(
+            loss=f"{np.mean(losses[-50:]):.3f}",
+            lr=f"{step_lr:.1e}",
+            **{k: f"{v:.3f}" for k, v in parts.items()},
+        )
+    return losses
+
+
+def _save_checkpoint(ckpt: Path, model, ema: EMA, opt, epochs_done: int, log, rng, runs):
+    """Everything a resume needs after ``epochs_done`` epochs, written atomically."""
+    buf = _to_bytes(
+        {
+            "model": model.state_dict(),
+            "ema": ema.model.state_dict(),
+            "ema_updates": ema.updates,
+            "opt": opt.state_dict(),
+            "epoch": epochs_done,
+            "log": log,
+            "rng": rng.bit_generator.state,
+            "runs": runs,
+        }
+    )
+    atomic_write_bytes(ckpt, buf)
+
+
+def _write_weights(path: Path, model: YoloNet) -> Path:
+    """``model``'s weights as safetensors at ``path``."""
     from safetensors.torch import save
 
-    weights = out / "yolo-sim.safetensors"
-    atomic_write_bytes(
-        weights, save({k: v.contiguous() for k, v in ema.model.state_dict().items()})
-    )
-    meta = {
+    atomic_write_bytes(path, save({k: v.contiguous() for k, v in model.state_dict().items()}))
+    return path
+
+
+def _metadata(args, config: YoloConfig, command: str, runs, init_runs, train, val, ema, final, log):
+    """The weights' ``.json``: how they were trained, on what, and how well they do."""
+    obstacles = (args.obstacle_share, *args.obstacles)
+    return {
         "config": config.to_dict(),
         "command": command,
         # every invocation that trained these weights (a resumed run recomputes the cosine
@@ -667,7 +677,7 @@ def main(argv: list[str] | None = None) -> dict:
         "runs": runs,
         "seed": args.seed,
         "init": None if args.init is None else {"weights": str(args.init), "runs": init_runs},
-        "frame_sizes": [list(size) for size in sizes],
+        "frame_sizes": [list(size) for size in args.frame_sizes],
         "label_size": None if args.label_size is None else list(args.label_size),
         "obstacles": {"share": obstacles[0], "least": obstacles[1], "most": obstacles[2]},
         "train_seeds": [0, args.train_episodes - 1],
@@ -679,6 +689,63 @@ def main(argv: list[str] | None = None) -> dict:
         "evaluation": final,
         "log": log,
     }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    p = build_parser()
+    args = p.parse_args(argv)
+    obstacles = (args.obstacle_share, *args.obstacles)
+    try:  # before any frame is drawn
+        check_obstacles(obstacles)
+        config = YoloConfig(input_height=args.input_height, crop_top=args.crop_top)
+    except ValueError as e:
+        p.error(str(e))
+    if args.init is not None and not args.init.is_file():
+        p.error(f"--init {args.init}: no such file")
+    torch.set_num_threads(args.threads)
+    out = make_out_dir(args.out)
+
+    # frames: rendered once, then read from the cache
+    sizes = [tuple(size) for size in args.frame_sizes]
+    frames = (args.frames_per_episode, config, out / "cache")
+    train_seeds = range(args.train_episodes)
+    val_seeds = range(VAL_SEED_START, VAL_SEED_START + args.val_episodes)
+    train = make_frames(train_seeds, *frames, "train", sizes, args.label_size, obstacles)
+    val = make_frames(val_seeds, *frames, "val", sizes, args.label_size, obstacles)
+
+    # the network, its average and optimizer, from scratch, --init or the checkpoint
+    rng = seed_everything(args.seed)
+    model = YoloNet(config)
+    init_runs = None if args.init is None else _load_init(model, args.init)
+    ema = EMA(model)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=5e-4)
+    lr = _LearningRate(args.lr, len(train.images) // args.batch, args.epochs)
+    ckpt = out / "checkpoint.pt"
+    start_epoch, log, runs = _resume(ckpt, model, ema, opt, rng)
+    command = "python -m envcomplex.sim.detectors.train_yolo " + shlex.join(argv)
+    runs.append({"command": command, "first_epoch": start_epoch + 1})
+
+    # training: a checkpoint after every epoch, mAP every 5 and at the end
+    min_height_px = args.eval_min_height * config.input_width / 640
+    t_start = time.time()
+    for epoch in range(start_epoch, args.epochs):
+        desc = f"epoch {epoch + 1}/{args.epochs}"
+        losses = _train_epoch(model, ema, opt, train, rng, epoch, lr, args.batch, desc)
+        entry = {
+            "epoch": epoch + 1,
+            "loss": float(np.mean(losses)),
+            "seconds": time.time() - t_start,
+        }
+        if (epoch + 1) % 5 == 0 or epoch + 1 == args.epochs:
+            entry.update(evaluate(ema.model, val, min_height_px))
+        log.append(entry)
+        print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in entry.items()}))
+        _save_checkpoint(ckpt, model, ema, opt, epoch + 1, log, rng, runs)
+
+    final = evaluate(ema.model, val, min_height_px)
+    weights = _write_weights(out / "yolo-sim.safetensors", ema.model)
+    meta = _metadata(args, config, command, runs, init_runs, train, val, ema, final, log)
     atomic_write_json(out / "yolo-sim.json", meta)
     print(json.dumps(final, indent=1))
     print(f"wrote {weights} and {out / 'yolo-sim.json'}")
