@@ -50,12 +50,12 @@ def ray_startup_s(cpus: int) -> dict[str, float]:
 
 
 def _run(backend: str, argv: list[str], out: Path) -> dict[str, Any]:
-    from benchmarks import compare_agents
+    from envcomplex.study import compare
 
     shutil.rmtree(out, ignore_errors=True)
     load_before = os.getloadavg()
     start = time.perf_counter()
-    summary = compare_agents.main([*argv, "--backend", backend, "--out", str(out)])
+    summary = compare.main([*argv, "--backend", backend, "--out", str(out)])
     wall = time.perf_counter() - start
     return {
         "wall_s": wall,
@@ -74,7 +74,7 @@ def _rows(out: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from benchmarks._agent_report import git_commit
+    from envcomplex.study.report import git_commit
 
     p = ArgumentParser(
         prog="python -m benchmarks.backend_overhead",

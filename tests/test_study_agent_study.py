@@ -1,4 +1,4 @@
-"""Tests of benchmarks.agent_study: the study's settings gathered into one figure and JSON."""
+"""Tests of envcomplex.study.agent_study (benchmarks.agent_study): the settings gathered into one figure and JSON."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-import benchmarks.agent_study as study
-import benchmarks.compare_agents as compare
-from tests.test_compare_agents import TINY
+import envcomplex.study.agent_study as study
+import envcomplex.study.compare as compare
+from tests.test_study_compare import TINY
 
 
 @pytest.fixture(scope="module")

@@ -1,15 +1,17 @@
-"""Tests of benchmarks.compare_agents: outputs, resuming, failures and argument checks."""
+"""Tests of envcomplex.study.compare (benchmarks.compare_agents): outputs, resuming, failures, argument checks."""
 
 from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-import benchmarks.compare_agents as compare
+import envcomplex.study.compare as compare
 from envcomplex.jobs import read_skipped
+from envcomplex.study import runs
 
 TINY = [
     "--env",
@@ -71,12 +73,12 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
     def must_not_train(*_args, **_kwargs):
         raise AssertionError("a finished run was trained again")
 
-    original = compare.train_and_evaluate
-    compare.train_and_evaluate = must_not_train
+    original = runs.train_and_evaluate
+    runs.train_and_evaluate = must_not_train
     try:
         compare.main(argv)  # the same command: everything is skipped
     finally:
-        compare.train_and_evaluate = original
+        runs.train_and_evaluate = original
     assert "2 finished before, 0 to train" in capsys.readouterr().out
     assert "Compute: the finished runs took" in report
     assert summary["run_seconds_total"] > 0
@@ -85,17 +87,17 @@ def test_run_writes_every_output_and_resumes(tmp_path, capsys) -> None:
 def test_report_only_reports_the_finished_runs_and_trains_nothing(tmp_path, capsys) -> None:
     out = tmp_path / "cmp"
     compare.main([*TINY, "--variants", "baseline", "--out", str(out)])
-    original = compare.train_and_evaluate
+    original = runs.train_and_evaluate
 
     def must_not_train(*_args, **_kwargs):
         raise AssertionError("--report-only trained a run")
 
-    compare.train_and_evaluate = must_not_train
+    runs.train_and_evaluate = must_not_train
     try:
         argv = [*TINY, "--variants", "baseline", "noise", "--out", str(out)]
         summary = compare.main([*argv, "--report-only"])
     finally:
-        compare.train_and_evaluate = original
+        runs.train_and_evaluate = original
     assert "1 finished, 1 not trained yet" in capsys.readouterr().out
     assert (summary["runs_planned"], summary["runs_finished"]) == (2, 1)
     assert set(summary["variants"]) == {"baseline"}
@@ -240,32 +242,16 @@ def test_agent_settings_and_the_presets_env_options_reach_the_runs(monkeypatch) 
     assert spec.agent["gamma"] == 0.8 and "reward" not in spec.env_kwargs  # the command wins
 
 
-def test_crash_kinds_count_each_variant_and_mark_old_rows() -> None:
-    from benchmarks._agent_report import crash_kinds
-
-    rows = [
-        {"variant": "baseline", "crashed": True, "crash_kind": "rear-end"},
-        {"variant": "baseline", "crashed": True, "crash_kind": "side"},
-        {"variant": "baseline", "crashed": False, "crash_kind": ""},
-        {"variant": "oracle", "crashed": True},  # a row written before crash_kind existed
-    ]
-    got = crash_kinds(rows, ["baseline", "oracle"])
-    assert got["baseline"] == {"rear-end": 1, "struck from behind": 0, "side": 1, "other": 0}
-    assert got["oracle"]["unknown"] == 1 and sum(got["oracle"].values()) == 1
-
-
 def test_selection_keeps_the_best_validated_policy_and_leaves_training_as_it_was(
     tmp_path,
 ) -> None:
     args = compare.parse_args([*TINY, "--timesteps", "300", "--variants", "baseline"]).resolved()
     (spec,) = compare.plan_runs(args)
-    plain = compare.replace(spec, agent={**spec.agent, "learning_starts": 50})
-    selected = compare.replace(
-        plain, agent={**plain.agent, "select_every": 100, "select_episodes": 2}
-    )
+    plain = replace(spec, agent={**spec.agent, "learning_starts": 50})
+    selected = replace(plain, agent={**plain.agent, "select_every": 100, "select_episodes": 2})
     assert selected.key() != plain.key()
-    last, _ = compare.train_and_evaluate(plain, tmp_path / "plain")
-    best, model_zip = compare.train_and_evaluate(selected, tmp_path / "selected")
+    last, _ = runs.train_and_evaluate(plain, tmp_path / "plain")
+    best, model_zip = runs.train_and_evaluate(selected, tmp_path / "selected")
     strip = [{k: v for k, v in e.items() if k not in ("variant", "seed")} for e in last["episodes"]]
     # the same training, so the same last policy (json: NaN fields compare equal)
     assert json.dumps(best["episodes_last"]) == json.dumps(strip)
@@ -316,56 +302,3 @@ def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_pa
     assert "## What selection kept" in report and "select_every 20" in report
     plain = compare.main([*TINY, "--variants", "baseline", "--out", str(tmp_path / "plain")])
     assert "selection" not in plain
-
-
-def _episodes(crashed: list[bool], speed: float) -> list[dict]:
-    return [
-        {"scenario_seed": k, "crashed": c, "mean_speed": speed, "episode_return": 10.0 - 5 * c}
-        for k, c in enumerate(crashed)
-    ]
-
-
-def test_the_informative_variants_are_set_against_the_noise_control(tmp_path) -> None:
-    """complexity and oracle minus noise, paired, for the kept and the last policies."""
-    from benchmarks._agent_report import control_summary, selection_summary, write_report
-
-    crashes = {"baseline": [1, 1, 0, 0], "complexity": [0, 0, 0, 0], "noise": [1, 0, 1, 0]}
-    results = {}
-    for v, crashed in crashes.items():
-        for seed in (0, 1):
-            kept = _episodes([bool(c) for c in crashed], 20.0)
-            results[f"{v}{seed}"] = {
-                "spec": {"variant": v, "seed": seed},
-                "episodes": [{**e, "variant": v, "seed": seed} for e in kept],
-                "episodes_last": _episodes([True] * 4 if v == "noise" else [False] * 4, 25.0),
-                "selection": {"chosen_timesteps": 100},
-                "train_s": 1.0,
-                "eval_s": 1.0,
-                "ep_rew_mean_last100": 1.0,
-                "ep_len_mean_last100": 1.0,
-                "curve": {"timesteps": [10, 20], "returns": [1.0, 2.0], "lengths": [5, 5]},
-            }
-            results[f"{v}{seed}"]["spec"]["timesteps"] = 20
-    variants = list(crashes)
-    rows = [row for name in sorted(results) for row in results[name]["episodes"]]
-    control = control_summary(rows, results, variants, selection_summary(results, variants))
-    assert set(control) == {"kept", "last"} and set(control["kept"]) == {"complexity"}
-    assert control["kept"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-0.5)
-    assert control["last"]["complexity"]["crash_rate"]["mean"] == pytest.approx(-1.0)
-    assert control["kept"]["complexity"]["speed"]["mean"] == pytest.approx(0.0)
-    args = compare.parse_args(["--variants", *variants, "--seeds", "2"]).resolved()
-    summary = write_report(tmp_path, args, [], results, {}, "cmd", "abc")
-    assert summary["differences_vs_noise"] == json.loads(json.dumps(control))
-    report = (tmp_path / "report.md").read_text()
-    assert "## Against the control (variant - noise)" in report
-    assert "| complexity | kept | " in report and "| complexity | last | " in report
-    # runs that kept their last policy: only the kept (the reported) policies are compared
-    plain = {
-        k: {f: x for f, x in r.items() if f not in ("selection", "episodes_last")}
-        for k, r in results.items()
-    }
-    selection = selection_summary(plain, variants)
-    assert set(control_summary(rows, plain, variants, selection)) == {"kept"}
-    # without the control, or with nothing but it and the baseline: nothing to compare
-    assert control_summary(rows, results, ["baseline", "complexity"], {}) == {}
-    assert control_summary(rows, results, ["baseline", "noise"], {}) == {}

@@ -1,0 +1,186 @@
+"""One training run of the agent study: its spec, its training and evaluation, its files.
+
+- :class:`RunSpec`: a variant and a seed with everything that decides the result; its
+  ``key()`` (a hash of the spec) tells a finished run of the same settings.
+- :func:`train_and_evaluate`: train one agent, keep its best validated policy if asked,
+  play the held-out scenarios.
+- :func:`save_run` / :func:`load_finished`: a run's ``model.zip`` and ``result.json``.
+- :func:`job_settings`: what every run of one ``--out`` folder shares (``job.json``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from envcomplex.io import atomic_write_bytes, atomic_write_json
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: a variant and a seed, with everything that decides its result."""
+
+    variant: str
+    seed: int
+    env: str
+    algo: str
+    timesteps: int
+    eval_episodes: int
+    env_kwargs: dict[str, Any]
+    agent: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        options = ""
+        if "vehicles_observed" in self.env_kwargs:
+            options += f"__observed{self.env_kwargs['vehicles_observed']}"
+        if "reward" in self.env_kwargs:
+            options += f"__reward-{self.env_kwargs['reward']}"
+        if "speeds" in self.env_kwargs:
+            options += f"__speeds-{self.env_kwargs['speeds']}"
+        return f"{self.env}__{self.variant}__{self.algo}{options}__seed{self.seed}"
+
+    def key(self) -> str:
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def train_and_evaluate(
+    spec: RunSpec, run_dir: Path, progress: Any = None
+) -> tuple[dict[str, Any], bytes]:
+    """Train one agent and evaluate it.
+
+    Returns:
+        Its result (rows, curve, timing) and the trained model as SB3's ``model.save`` zip.
+    """
+    import io
+
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+
+    from agents import (
+        AgentConfig,
+        SelectBest,
+        eval_seeds,
+        evaluate,
+        make_agent,
+        make_variant_env,
+    )
+    from envcomplex.seeding import seed_everything
+
+    torch.set_num_threads(1)
+    config = AgentConfig(**{**spec.agent, "net_arch": tuple(spec.agent["net_arch"])})
+    select = None
+    if config.select_every:  # made before seeding: training runs as it would without it
+        val_env = make_variant_env(spec.env, spec.variant, spec.seed + 20_000, spec.env_kwargs)
+        select = SelectBest(val_env, config.select_every, config.select_episodes)
+    seed_everything(spec.seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = Monitor(make_variant_env(spec.env, spec.variant, spec.seed, spec.env_kwargs))
+    model = make_agent(env, config, seed=spec.seed, tensorboard_log=run_dir.parent.parent / "tb")
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            if progress is not None and self.num_timesteps % 100 == 0:
+                progress.put(100)
+            return True
+
+    start = time.perf_counter()
+    callbacks = [Progress()] if select is None else [Progress(), select]
+    model.learn(spec.timesteps, callback=callbacks, tb_log_name=spec.name)
+    train_s = time.perf_counter() - start
+    curve = {
+        "timesteps": [int(t) for t in _cumsum(env.get_episode_lengths())],
+        "returns": [float(r) for r in env.get_episode_rewards()],
+        "lengths": [int(n) for n in env.get_episode_lengths()],
+    }
+    eval_env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.env_kwargs)
+    seeds = eval_seeds(spec.eval_episodes)
+    extra: dict[str, Any] = {}
+    if select is not None:  # the last policy's held-out episodes too: what selection buys
+        extra["episodes_last"] = [e.to_dict() for e in evaluate(model, eval_env, seeds)]
+        select.restore(model)
+        extra["selection"] = select.to_dict()
+        select.val_env.close()
+    episodes = evaluate(model, eval_env, seeds)
+    eval_env.close()
+    env.close()
+    model_zip = io.BytesIO()
+    model.save(model_zip)
+    last = curve["returns"][-100:]
+    result = {
+        "key": spec.key(),
+        "spec": asdict(spec),
+        "train_s": train_s,
+        "eval_s": time.perf_counter() - start - train_s,
+        "ep_rew_mean_last100": sum(last) / len(last) if last else None,
+        "ep_len_mean_last100": (sum(curve["lengths"][-100:]) / len(last) if last else None),
+        "curve": curve,
+        "episodes": [{"variant": spec.variant, "seed": spec.seed, **e.to_dict()} for e in episodes],
+        **extra,
+    }
+    return result, model_zip.getvalue()
+
+
+def _cumsum(values: list[int]) -> list[int]:
+    total, out = 0, []
+    for v in values:
+        total += v
+        out.append(total)
+    return out
+
+
+def train_task(job: tuple[RunSpec, str], progress: Any) -> tuple[dict[str, Any], bytes]:
+    """One run as an executor's task: its result and model come back to be saved."""
+    spec, run_dir = job
+    return train_and_evaluate(spec, Path(run_dir), progress)
+
+
+def save_run(run_dir: Path, result: dict[str, Any], model_zip: bytes) -> None:
+    """Write a finished run: ``model.zip``, then ``result.json`` (which marks it done)."""
+    atomic_write_bytes(run_dir / "model.zip", model_zip)
+    atomic_write_json(run_dir / "result.json", result)
+
+
+def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """The saved result of ``spec`` in ``run_dir``, or None; a result of another spec raises."""
+    path = run_dir / "result.json"
+    if not path.is_file():
+        return None
+    result = json.loads(path.read_text())
+    if result.get("key") != spec.key():
+        raise ValueError(
+            f"{path} holds a run with other settings than this command's {spec.name}; "
+            "use another --out or remove it"
+        )
+    return result
+
+
+def job_settings(specs: list[RunSpec]) -> dict[str, Any]:
+    """What every run of one ``--out`` shares: the spec without its variant and seed (a
+    folder may grow by variants and seeds, as the study's did)."""
+    return {k: v for k, v in asdict(specs[0]).items() if k not in ("variant", "seed")}
+
+
+def recorded_settings(out: Path) -> dict[str, Any] | None:
+    """The shared settings of a folder made before ``job.json``: those of a finished run."""
+    for path in sorted(out.glob("runs/*/result.json")):
+        spec = json.loads(path.read_text()).get("spec")
+        if isinstance(spec, dict):
+            return {k: v for k, v in spec.items() if k not in ("variant", "seed")}
+    return None
+
+
+__all__ = [
+    "RunSpec",
+    "job_settings",
+    "load_finished",
+    "recorded_settings",
+    "save_run",
+    "train_and_evaluate",
+    "train_task",
+]

@@ -1,0 +1,179 @@
+"""The statistics of a comparison: per-variant intervals and paired differences.
+
+Rows are held-out episodes (``variant``, ``seed``, ``scenario_seed`` and the metrics). Each
+variant gets hierarchical-bootstrap intervals over seeds, then scenarios
+(:func:`summarise`); differences are paired by training seed and scenario, with a
+sign-flip p and the smallest difference the seeds would find
+(:func:`paired_difference`), against ``baseline``, against the :data:`CONTROL`
+(:func:`control_summary`), and between the policies a run kept and its last
+(:func:`selection_summary`).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+
+from envcomplex.stats import (
+    bootstrap_ci,
+    detectable_difference,
+    sign_flip_p_value,
+    smallest_sign_flip_p,
+)
+
+METRICS = {  # key in an episode row -> (label, how a row gives the value)
+    "return": ("return", lambda r: r["episode_return"]),
+    "crash_rate": ("crash rate", lambda r: float(r["crashed"])),
+    "speed": ("mean speed [m/s]", lambda r: r["mean_speed"]),
+}
+# the control variant: an input of the complexity's shape that carries nothing
+CONTROL = "noise"
+
+
+def _by_seed(rows: list[dict], variant: str, metric: str) -> dict[int, dict[int, float]]:
+    """{seed: {scenario_seed: value}} of one variant."""
+    pick = METRICS[metric][1]
+    out: dict[int, dict[int, float]] = defaultdict(dict)
+    for r in rows:
+        if r["variant"] == variant:
+            out[r["seed"]][r["scenario_seed"]] = float(pick(r))
+    return out
+
+
+def crash_kinds(rows: list[dict], variants: list[str]) -> dict[str, dict[str, int]]:
+    """Per variant, how many crashed episodes were of each kind (``agents.CRASH_KINDS``);
+    rows of runs older than the field count as ``unknown``."""
+    from agents import CRASH_KINDS
+
+    out = {}
+    for v in variants:
+        crashed = [r for r in rows if r["variant"] == v and r["crashed"]]
+        counts = {k: sum(r.get("crash_kind") == k for r in crashed) for k in CRASH_KINDS}
+        unknown = sum(not r.get("crash_kind") for r in crashed)
+        out[v] = {**counts, **({"unknown": unknown} if unknown else {})}
+    return out
+
+
+def _intervals(rows: list[dict], variant: str) -> dict[str, Any]:
+    """One variant's hierarchical-bootstrap interval of each metric (seeds, then scenarios)."""
+    return {
+        m: bootstrap_ci([list(s.values()) for s in _by_seed(rows, variant, m).values()]).to_dict()
+        for m in METRICS
+    }
+
+
+def summarise(rows: list[dict], variants: list[str]) -> dict[str, Any]:
+    """Per-variant intervals and paired differences against ``baseline``."""
+    summary: dict[str, Any] = {"variants": {}, "differences_vs_baseline": {}}
+    for v in variants:
+        summary["variants"][v] = _intervals(rows, v)
+    summary["crash_kinds"] = crash_kinds(rows, variants)
+    if "baseline" in variants:
+        summary["differences_vs_baseline"] = differences(
+            rows, "baseline", [v for v in variants if v != "baseline"]
+        )
+    return summary
+
+
+def differences(rows: list[dict], reference: str, others: list[str]) -> dict[str, Any]:
+    """Each of ``others`` minus ``reference``, paired by seed and scenario, per metric."""
+    return {
+        v: {
+            m: paired_difference(_by_seed(rows, reference, m), _by_seed(rows, v, m))
+            for m in METRICS
+        }
+        for v in others
+    }
+
+
+def control_summary(
+    rows: list[dict], results: dict[str, dict], variants: list[str], selection: dict[str, Any]
+) -> dict[str, Any]:
+    """The informative variants (``complexity``, ``oracle``) against :data:`CONTROL`, the
+    input of the same shape that carries nothing, paired: for the policies the report
+    ``rows`` are of (``kept``) and, where every run kept its best, their last policies
+    (``last``, from ``results``). Empty when the control or no informative variant ran."""
+    informative = [v for v in variants if v not in ("baseline", CONTROL)]
+    if CONTROL not in variants or not informative:
+        return {}
+    out = {"kept": differences(rows, CONTROL, informative)}
+    if all(v in selection for v in (CONTROL, *informative)):
+        last = [row for _, r in sorted(results.items()) for row in _last_rows(r)]
+        out["last"] = differences(last, CONTROL, informative)
+    return out
+
+
+def _last_rows(result: dict[str, Any]) -> list[dict]:
+    """A run's last policy's held-out episodes, as report rows (variant and seed added)."""
+    spec = result["spec"]
+    return [
+        {**e, "variant": spec["variant"], "seed": spec["seed"]}
+        for e in result.get("episodes_last", [])
+    ]
+
+
+def paired_difference(
+    base: dict[int, dict[int, float]], other: dict[int, dict[int, float]]
+) -> dict[str, Any]:
+    """``other - base`` paired by training seed and scenario (both ``{seed: {scenario:
+    value}}``): its interval, the sign-flip p of the per-seed means, and its power."""
+    per_seed = []
+    for seed in sorted(set(base) & set(other)):
+        shared = sorted(set(base[seed]) & set(other[seed]))
+        per_seed.append([other[seed][k] - base[seed][k] for k in shared])
+    interval = bootstrap_ci(per_seed)
+    seed_means = [float(np.mean(d)) for d in per_seed if d]
+    return {
+        **interval.to_dict(),
+        "p_sign_flip": sign_flip_p_value(seed_means),
+        "smallest_p_sign_flip": smallest_sign_flip_p(max(1, len(seed_means))),
+        "detectable_80": detectable_difference(interval),
+    }
+
+
+def selection_summary(results: dict[str, dict], variants: list[str]) -> dict[str, Any]:
+    """Per variant whose runs kept their best validated policy (``agents.SelectBest``): the
+    last policies' figures and the difference the choice made (kept - last), paired."""
+    out: dict[str, Any] = {}
+    for v in variants:
+        runs = [r for _, r in sorted(results.items()) if r["spec"]["variant"] == v]
+        if not runs or not all("episodes_last" in r for r in runs):
+            continue
+        kept = [row for r in runs for row in r["episodes"]]
+        last = [row for r in runs for row in _last_rows(r)]
+        out[v] = {
+            "last": _intervals(last, v),
+            "kept_minus_last": {
+                m: paired_difference(_by_seed(last, v, m), _by_seed(kept, v, m)) for m in METRICS
+            },
+            "kept_at_timesteps": [r["selection"]["chosen_timesteps"] for r in runs],
+        }
+    return out
+
+
+def missing(value: float | None) -> bool:
+    return value is None or value != value  # None after JSON, NaN before
+
+
+def detectable_crash_rate_range(differences: dict[str, Any]) -> tuple[float, float] | None:
+    """The smallest and largest crash-rate difference against baseline that these seeds
+    find with 80 % power at the 5 % level, over the variants (None: none is known)."""
+    found = [d["crash_rate"].get("detectable_80") for d in differences.values()]
+    found = [f for f in found if not missing(f)]
+    return (min(found), max(found)) if found else None
+
+
+__all__ = [
+    "CONTROL",
+    "METRICS",
+    "control_summary",
+    "crash_kinds",
+    "detectable_crash_rate_range",
+    "differences",
+    "missing",
+    "paired_difference",
+    "selection_summary",
+    "summarise",
+]
