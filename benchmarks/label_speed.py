@@ -178,7 +178,8 @@ def _commit() -> str | None:
     return done.stdout.strip()
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _build_parser():
+    """The benchmark's arguments."""
     p = parser("python -m benchmarks.label_speed", __doc__.splitlines()[0])
     p.add_argument("--data", type=Path, default=DATA, help="folder of the real dashcam clips")
     p.add_argument("--videos", type=at_least(4), default=64, help="one-segment videos to serve")
@@ -191,7 +192,12 @@ def main(argv: list[str] | None = None) -> dict:
         "--volunteers", type=at_least(1), default=10, help="simulated volunteers at once"
     )
     p.add_argument("--screenshot", type=Path, help="save a screenshot of the page here")
-    args = p.parse_args(argv)
+    return p
+
+
+def _ffmpeg(args) -> str:
+    """The ffmpeg that cuts the clips, once the browser, the clip and the settings are
+    checked (each a usage error naming what is missing or wrong)."""
     from envcomplex.labels.browser import missing_browser
 
     reason = missing_browser()
@@ -208,49 +214,53 @@ def main(argv: list[str] | None = None) -> dict:
         raise UsageError(
             "the clips are cut with imageio-ffmpeg: pip install -e '.[test]'"
         ) from None
+    return imageio_ffmpeg.get_ffmpeg_exe()
 
-    with tempfile.TemporaryDirectory() as tmp:
-        videos = Path(tmp) / "videos"
-        _clips(imageio_ffmpeg.get_ffmpeg_exe(), args.data / CLIP, videos, args.videos)
-        out = Path(tmp) / "labels"
-        command = [sys.executable, "-m", "envcomplex.labels", "serve", "--videos", str(videos),
-                   "--out", str(out), "--port", "0", "--shared", "0", "--per-segment", "0",
-                   "--min-watch-s", f"{args.watch_s:g}"]  # fmt: skip
-        server = subprocess.Popen(
-            command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
-        )
-        try:
-            base = re.search(r"open (http://\S+/)", server.stdout.readline()).group(1)
-            idle = _memory_kib(server.pid)
-            cold = _browser_run(base, "cold", args.presses, args.undo_every, None)
-            for k in range(args.videos):  # every strip on disk before the warm run
-                while _get(base, f"api/strip?segment=drive-{k:03d}%400") != 200:
-                    time.sleep(0.2)
-            warm = _browser_run(base, "warm", args.presses, args.undo_every, args.screenshot)
-            after_browser = _memory_kib(server.pid)
-            errors: list[str] = []
-            took: list[float] = []
-            pace = args.watch_s + 0.05  # an answer as soon as the watching time allows
-            threads = [
-                threading.Thread(target=_volunteer, args=(base, f"v{i:02d}", pace, took, errors))
-                for i in range(args.volunteers)
-            ]
-            started = time.perf_counter()
-            peak = 0
-            for t in threads:
-                t.start()
-            while any(t.is_alive() for t in threads):
-                peak = max(peak, _memory_kib(server.pid)["VmRSS"])
-                time.sleep(0.1)
-            crowd_s = time.perf_counter() - started
-            crowd = _memory_kib(server.pid)
-            logs = sorted((out / "logs").glob("v*.jsonl"))
-            answers = sum(len(p.read_text().splitlines()) for p in logs)
-        finally:
-            server.terminate()
-            server.wait(timeout=10)
+
+def _serve(videos: Path, out: Path, watch_s: float) -> subprocess.Popen:
+    """``python -m envcomplex.labels serve`` of ``videos`` into ``out``, on a free port."""
+    command = [sys.executable, "-m", "envcomplex.labels", "serve", "--videos", str(videos),
+               "--out", str(out), "--port", "0", "--shared", "0", "--per-segment", "0",
+               "--min-watch-s", f"{watch_s:g}"]  # fmt: skip
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+
+
+def _wait_for_strips(base: str, n_videos: int) -> None:
+    """Return once every video's keyframe strip is on disk (before the warm run)."""
+    for k in range(n_videos):
+        while _get(base, f"api/strip?segment=drive-{k:03d}%400") != 200:
+            time.sleep(0.2)
+
+
+def _crowd(base: str, pid: int, volunteers: int, watch_s: float) -> dict:
+    """``volunteers`` simulated volunteers at once, the server's (pid ``pid``) memory read
+    every 0.1 s: their answers' round trips, errors, the peak and final memory, the wall
+    time."""
+    errors: list[str] = []
+    took: list[float] = []
+    pace = watch_s + 0.05  # an answer as soon as the watching time allows
+    threads = [
+        threading.Thread(target=_volunteer, args=(base, f"v{i:02d}", pace, took, errors))
+        for i in range(volunteers)
+    ]
+    started = time.perf_counter()
+    peak = 0
+    for t in threads:
+        t.start()
+    while any(t.is_alive() for t in threads):
+        peak = max(peak, _memory_kib(pid)["VmRSS"])
+        time.sleep(0.1)
+    crowd_s = time.perf_counter() - started
+    memory = _memory_kib(pid)
+    return {"errors": errors, "took": took, "peak": peak, "seconds": crowd_s, "memory": memory}
+
+
+def _figures(args, argv, cold: dict, warm: dict, memory: dict, crowd: dict, answers: int):
+    """The figures of the two browser runs, the server's ``memory`` (idle and after the
+    browser runs) and the crowd."""
     cold_s, warm_s = _summary(cold), _summary(warm)
-    figures = {
+    took, after_crowd_kib = crowd["took"], crowd["memory"]["VmRSS"]
+    return {
         "clips": f"{args.videos} one-segment H.264 clips of {CLIP} (1280x720, 25 fps)",
         "watch_s": args.watch_s,
         **{f"cold_{k}": v for k, v in cold_s.items()},
@@ -258,21 +268,45 @@ def main(argv: list[str] | None = None) -> dict:
         "target_median_ms": TARGET_MEDIAN_MS,
         "target_p95_ms": TARGET_P95_MS,
         "target_answer_max_ms": TARGET_ANSWER_MS,
-        "server_rss_idle_mib": idle["VmRSS"] / 1024,
-        "server_rss_after_browser_mib": after_browser["VmRSS"] / 1024,
+        "server_rss_idle_mib": memory["idle"]["VmRSS"] / 1024,
+        "server_rss_after_browser_mib": memory["after_browser"]["VmRSS"] / 1024,
         "volunteers": args.volunteers,
-        "server_rss_peak_with_volunteers_mib": max(peak, crowd["VmRSS"]) / 1024,
-        "server_rss_after_volunteers_mib": crowd["VmRSS"] / 1024,
+        "server_rss_peak_with_volunteers_mib": max(crowd["peak"], after_crowd_kib) / 1024,
+        "server_rss_after_volunteers_mib": after_crowd_kib / 1024,
         "volunteer_answers_logged": answers,
         "volunteer_answers_expected": args.volunteers * args.videos,
         "volunteer_answer_max_ms": 1e3 * max(took) if took else None,
         "volunteer_answer_p95_ms": 1e3 * float(np.percentile(took, 95)) if took else None,
-        "volunteers_wall_s": crowd_s,
-        "volunteer_errors": errors,
+        "volunteers_wall_s": crowd["seconds"],
+        "volunteer_errors": crowd["errors"],
         "command": "python -m benchmarks.label_speed " + " ".join(argv or sys.argv[1:]),
         "date": time.strftime("%Y-%m-%d"),
         "commit": _commit(),
     }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = _build_parser().parse_args(argv)
+    ffmpeg = _ffmpeg(args)
+    with tempfile.TemporaryDirectory() as tmp:
+        videos = Path(tmp) / "videos"
+        _clips(ffmpeg, args.data / CLIP, videos, args.videos)
+        out = Path(tmp) / "labels"
+        server = _serve(videos, out, args.watch_s)
+        try:
+            base = re.search(r"open (http://\S+/)", server.stdout.readline()).group(1)
+            memory = {"idle": _memory_kib(server.pid)}
+            cold = _browser_run(base, "cold", args.presses, args.undo_every, None)
+            _wait_for_strips(base, args.videos)
+            warm = _browser_run(base, "warm", args.presses, args.undo_every, args.screenshot)
+            memory["after_browser"] = _memory_kib(server.pid)
+            crowd = _crowd(base, server.pid, args.volunteers, args.watch_s)
+            logs = sorted((out / "logs").glob("v*.jsonl"))
+            answers = sum(len(p.read_text().splitlines()) for p in logs)
+        finally:
+            server.terminate()
+            server.wait(timeout=10)
+    figures = _figures(args, argv, cold, warm, memory, crowd, answers)
     figures["target_met"] = bool(
         all(figures[f"{r}_shown_median_ms"] <= TARGET_MEDIAN_MS for r in ("cold", "warm"))
         and all(figures[f"{r}_shown_p95_ms"] <= TARGET_P95_MS for r in ("cold", "warm"))
