@@ -64,7 +64,8 @@ def samples_per_s(step, batch: int, number: int, repeat: int, warmup: int = 2) -
     return batch / (time_ms(step, number=number, repeat=repeat) / 1e3)
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _build_parser():
+    """The benchmark's arguments."""
     p = parser("python -m benchmarks.classifier_speed", __doc__.splitlines()[0])
     p.add_argument("--batch", type=at_least(1), default=64, help="training batch size")
     p.add_argument(
@@ -81,33 +82,24 @@ def main(argv: list[str] | None = None) -> dict:
         "(envcomplex/weights/complexity-sim.json: the shipped classifier's sizes); "
         "default: the paper's sizes",
     )
-    args = p.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    overrides = model_overrides(args.model_config) if args.model_config else {}
-    config = ComplexityConfig.from_dict(overrides)
-    model = ComplexityNet(config)
-    figures: dict = {"threads": torch.get_num_threads(), "batch": args.batch}
-    figures["model_config"] = config.to_dict()
-    figures["parameters"] = sum(p.numel() for p in model.parameters())
-    step = train_step_fn(model, args.batch, args.seed)
-    figures["train_samples_per_s"] = samples_per_s(step, args.batch, 3, args.repeat)
-    bf16_step = train_step_fn(model, args.batch, args.seed, bf16=True)
-    figures["train_samples_per_s_bf16"] = samples_per_s(bf16_step, args.batch, 3, args.repeat)
+    return p
 
-    rng = np.random.default_rng(args.seed)
+
+def _inference_figures(model: ComplexityNet, seed: int, repeat: int) -> dict[str, float]:
+    """Latency of ``predict`` on a full window, of one incremental keyframe, and of one
+    policy step of ComplexityHighway-v0 through torch and through numpy."""
+    config = model.config
+    figures = {}
+    rng = np.random.default_rng(seed)
     window = (4 * rng.random((12, *config.heatmap_size))).astype(np.float32)
     dyn = rng.standard_normal((40, 4)).astype(np.float32)
     model.eval()
-    figures["infer_ms_full"] = time_ms(lambda: model.predict(window, dyn), 20, args.repeat)
+    figures["infer_ms_full"] = time_ms(lambda: model.predict(window, dyn), 20, repeat)
     encoder = IncrementalEncoder(model)
     for frame in window:
         encoder.push(frame, dyn)
     frames = iter(np.resize(window, (100_000, *config.heatmap_size)))
-    figures["infer_ms_incremental"] = time_ms(
-        lambda: encoder.push(next(frames), dyn), 50, args.repeat
-    )
+    figures["infer_ms_incremental"] = time_ms(lambda: encoder.push(next(frames), dyn), 50, repeat)
 
     # one policy step of ComplexityHighway-v0: 3 new keyframes encoded, one classification
     new = window[:3]
@@ -127,32 +119,64 @@ def main(argv: list[str] | None = None) -> dict:
             fast.frame_tokens(new)
             return fast.classify(tokens_np, dyn[None])
 
-        figures["online_step_ms_torch"] = time_ms(torch_step, 50, args.repeat)
-        figures["online_step_ms_numpy"] = time_ms(numpy_step, 50, args.repeat)
+        figures["online_step_ms_torch"] = time_ms(torch_step, 50, repeat)
+        figures["online_step_ms_numpy"] = time_ms(numpy_step, 50, repeat)
     figures["online_step_speedup"] = (
         figures["online_step_ms_torch"] / figures["online_step_ms_numpy"]
     )
+    return figures
 
+
+def _direct_samples_per_s(config: ComplexityConfig, batch: int, seed: int, repeat: int):
+    """Training throughput of the direct transcription (the parallel convolutions at full
+    resolution, pooled 4x afterwards), the in-run baseline."""
+    torch.manual_seed(seed)
+    direct = ComplexityNet(replace(config, input_pool=1, output_pool=4, stem_channels=0))
+    return samples_per_s(
+        train_step_fn(direct, batch, seed),
+        batch,
+        1,
+        max(3, repeat // 2),
+        warmup=1,
+    )
+
+
+def _compiled_figures(config: ComplexityConfig, batch: int, seed: int, repeat: int):
+    """How long ``torch.compile`` takes and the compiled network's training throughput."""
+    torch.manual_seed(seed)
+    started = time.perf_counter()
+    compiled = torch.compile(ComplexityNet(config))
+    cstep = train_step_fn(compiled, batch, seed)
+    cstep()
+    compile_s = time.perf_counter() - started
+    return {
+        "compile_s": compile_s,
+        "compiled_train_samples_per_s": samples_per_s(cstep, batch, 3, repeat),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = _build_parser().parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    overrides = model_overrides(args.model_config) if args.model_config else {}
+    config = ComplexityConfig.from_dict(overrides)
+    model = ComplexityNet(config)
+    figures: dict = {"threads": torch.get_num_threads(), "batch": args.batch}
+    figures["model_config"] = config.to_dict()
+    figures["parameters"] = sum(p.numel() for p in model.parameters())
+    step = train_step_fn(model, args.batch, args.seed)
+    figures["train_samples_per_s"] = samples_per_s(step, args.batch, 3, args.repeat)
+    bf16_step = train_step_fn(model, args.batch, args.seed, bf16=True)
+    figures["train_samples_per_s_bf16"] = samples_per_s(bf16_step, args.batch, 3, args.repeat)
+    figures.update(_inference_figures(model, args.seed, args.repeat))
     if not args.skip_direct:
-        torch.manual_seed(args.seed)
-        direct = ComplexityNet(replace(config, input_pool=1, output_pool=4, stem_channels=0))
-        rate = samples_per_s(
-            train_step_fn(direct, args.batch, args.seed),
-            args.batch,
-            1,
-            max(3, args.repeat // 2),
-            warmup=1,
-        )
+        rate = _direct_samples_per_s(config, args.batch, args.seed, args.repeat)
         figures["direct_train_samples_per_s"] = rate
         figures["speedup_vs_direct"] = figures["train_samples_per_s"] / rate
     if args.compile:
-        torch.manual_seed(args.seed)
-        started = time.perf_counter()
-        compiled = torch.compile(ComplexityNet(config))
-        cstep = train_step_fn(compiled, args.batch, args.seed)
-        cstep()
-        figures["compile_s"] = time.perf_counter() - started
-        figures["compiled_train_samples_per_s"] = samples_per_s(cstep, args.batch, 3, args.repeat)
+        figures.update(_compiled_figures(config, args.batch, args.seed, args.repeat))
     figures["targets_met"] = bool(
         max(figures["train_samples_per_s"], figures["train_samples_per_s_bf16"]) >= 350
         and figures["infer_ms_incremental"] <= 3
