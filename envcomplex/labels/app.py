@@ -22,47 +22,32 @@ before the minimum watching time is a 4xx with ``{"error": ...}``, and the log i
 Only the catalogue's videos are served, by their path under the root: ``..``, absolute paths,
 NUL bytes and symlinks leading out of the root are refused. With a token, every request must
 carry it (``?token=`` once, then a cookie, or the ``X-Labels-Token`` header).
+
+Here: :class:`ServeOptions`, the :class:`CampaignState` the routes share, and
+:func:`create_app`; the routes, by concern, are in :mod:`envcomplex.labels.routes`.
 """
 
 from __future__ import annotations
 
-import hmac
 import logging
-import re
-import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from envcomplex.data.tracks import DynamicsTrack, read_track
-from envcomplex.io import json_safe
-from envcomplex.labels.assign import AnswerRefused, Assigner
-from envcomplex.labels.campaign import (
-    CampaignSettings,
-    load_gold,
-    logs_dir,
-    practice_dir,
-    review_log,
-)
-from envcomplex.labels.levels import (
-    GUIDANCE,
-    KEYS,
-    LEVEL_DEFINITIONS,
-    N_LEVELS,
-    NOT_DRIVING,
-    QUESTION,
-)
-from envcomplex.labels.log import VolunteerLog, check_tab, volunteer_name, volunteers
-from envcomplex.labels.merge import disputed_segments
+from envcomplex.labels.assign import Assigner
+from envcomplex.labels.campaign import CampaignSettings, load_gold, logs_dir
+from envcomplex.labels.levels import N_LEVELS
+from envcomplex.labels.log import VolunteerLog, volunteer_name, volunteers
 from envcomplex.labels.segments import Catalogue, Segment
 from envcomplex.labels.strips import StripCache
 
-log = logging.getLogger(__name__)
+log = logging.getLogger(__name__)  # the app's records, the routes' included
 STATIC_DIR = Path(__file__).with_name("static")
 TRACE_HZ = 10.0  # samples per second of the speed/acceleration trace
 AHEAD = 4  # segments of each tab's queue whose strips are rendered ahead
-_STATUS_CACHE_S = 20.0  # the lead's status is recomputed at most this often [s]
 
 
 @lru_cache(maxsize=64)
@@ -117,121 +102,92 @@ class ServeOptions:
     strip_workers: int = 2
 
 
-def create_app(
-    catalogue: Catalogue,
-    labels_dir: str | Path,
-    settings: CampaignSettings,
-    options: ServeOptions | None = None,
-    strips: StripCache | None = None,
-):
-    """The Flask app of one campaign (serve it with a threaded WSGI server)."""
-    from flask import Flask, jsonify, request, send_file
-    from werkzeug.exceptions import HTTPException
+@dataclass
+class CampaignState:
+    """What every route of one campaign's app shares: its segments, logs, assigner, strips.
 
-    options = options or ServeOptions()
-    labels_dir = Path(labels_dir)
-    by_id = catalogue.by_id
-    gold = load_gold(labels_dir)
-    practice = {s: a for s, a in options.practice.items() if s in by_id}
-    ids = [s.id for s in catalogue.segments if s.id not in practice]
-    assigner = Assigner(
-        ids,
-        seed=settings.seed,
-        shared=settings.shared,
-        per_segment=settings.per_segment,
-        gold=sorted(gold),
-        gold_rate=settings.gold_rate,
-        uncertainty=options.uncertainty,
-        min_watch_s=options.min_watch_s,
-    )
-    for name in volunteers(logs_dir(labels_dir)):
-        assigner.update(name, VolunteerLog(logs_dir(labels_dir), name).state())
-    strips = strips or StripCache(labels_dir / "cache" / "strips", options.strip_workers)
-    allowed_videos = {s.video_path.resolve() for s in catalogue.segments}
-    status_cache: dict[str, Any] = {}
-    app = Flask(__name__, static_folder=str(STATIC_DIR), static_url_path="/static")
-    app.config["MAX_CONTENT_LENGTH"] = 16 * 1024  # answers are tiny
-    app.url_map.merge_slashes = False  # "/video//etc/x" reaches the check, not a redirect
-    app.config["campaign"] = {"assigner": assigner, "strips": strips}
+    Attributes:
+        catalogue: the campaign's segments; only its videos are served.
+        by_id: segment id -> segment, over the whole catalogue.
+        labels_dir: LABELS_DIR: the logs, the cache, the campaign's files.
+        options: the serving options.
+        gold: segment id -> ``(level, driving)`` of the lead's known levels.
+        practice: the practice set, less the segments not in the catalogue.
+        ids: the segments to label, in catalogue order (practice ones left out).
+        assigner: picks and leases each tab's next segment.
+        strips: renders and keeps the keyframe strips.
+        allowed_videos: the resolved paths of the catalogue's videos.
+        status_cache: the lead's latest status figures and when they were computed.
+    """
 
-    # -- errors and tokens ---------------------------------------------------------------
+    catalogue: Catalogue
+    by_id: dict[str, Segment]
+    labels_dir: Path
+    options: ServeOptions
+    gold: dict[str, tuple[int, int]]
+    practice: dict[str, tuple[int, int]]
+    ids: list[str]
+    assigner: Assigner
+    strips: StripCache
+    allowed_videos: set[Path]
+    status_cache: dict[str, Any] = field(default_factory=dict)
 
-    @app.errorhandler(BadRequest)
-    def _bad(e: BadRequest):
-        body = {"error": str(e)}
-        if e.progress is not None:
-            body["progress"] = e.progress
-        return jsonify(body), e.status
-
-    @app.errorhandler(HTTPException)
-    def _http(e: HTTPException):
-        return jsonify(error=e.description), e.code
-
-    @app.errorhandler(Exception)
-    def _internal(e: Exception):  # a bug: logged here, never a traceback to the page
-        log.exception("internal error on %s", request.path)
-        return jsonify(error=f"internal error ({type(e).__name__}); the server logged it"), 500
-
-    def _given(name: str) -> str:
-        return (
-            request.args.get(name)
-            or request.headers.get(f"X-Labels-{name.title()}")
-            or request.cookies.get(f"labels_{name}")
-            or ""
+    @classmethod
+    def open(
+        cls,
+        catalogue: Catalogue,
+        labels_dir: Path,
+        settings: CampaignSettings,
+        options: ServeOptions,
+        strips: StripCache | None,
+    ) -> CampaignState:
+        """The state of a campaign, its assigner brought up to date with every log."""
+        by_id = dict(catalogue.by_id)
+        gold = load_gold(labels_dir)
+        practice = {s: a for s, a in options.practice.items() if s in by_id}
+        ids = [s.id for s in catalogue.segments if s.id not in practice]
+        assigner = Assigner(
+            ids,
+            seed=settings.seed,
+            shared=settings.shared,
+            per_segment=settings.per_segment,
+            gold=sorted(gold),
+            gold_rate=settings.gold_rate,
+            uncertainty=options.uncertainty,
+            min_watch_s=options.min_watch_s,
+        )
+        for name in volunteers(logs_dir(labels_dir)):
+            assigner.update(name, VolunteerLog(logs_dir(labels_dir), name).state())
+        return cls(
+            catalogue=catalogue,
+            by_id=by_id,
+            labels_dir=labels_dir,
+            options=options,
+            gold=gold,
+            practice=practice,
+            ids=ids,
+            assigner=assigner,
+            strips=strips or StripCache(labels_dir / "cache" / "strips", options.strip_workers),
+            allowed_videos={s.video_path.resolve() for s in catalogue.segments},
         )
 
-    def _matches(given: str, expected: str | None) -> bool:
-        return expected is not None and hmac.compare_digest(given.encode(), expected.encode())
-
-    lead_paths = ("/status", "/review", "/api/status", "/api/review")
-
-    @app.before_request
-    def _check_tokens():
-        if request.path.startswith(lead_paths):
-            if not _matches(_given("lead"), options.lead_token):
-                raise BadRequest(403, "the lead's token is required (open the URL serve printed)")
-        elif options.token is not None and not _matches(_given("token"), options.token):
-            raise BadRequest(403, "a valid token is required (open the URL serve printed)")
-
-    @app.after_request
-    def _remember_tokens(response):
-        for name, value in (("token", options.token), ("lead", options.lead_token)):
-            if value is not None and request.args.get(name) == value:
-                response.set_cookie(f"labels_{name}", value, httponly=True, samesite="Strict")
-        response.headers["X-Content-Type-Options"] = "nosniff"
-        return response
-
-    # -- pieces --------------------------------------------------------------------------
-
-    def _body() -> dict[str, Any]:
-        try:
-            body = request.get_json(silent=True)
-        except RecursionError:  # JSON nested thousands deep
-            raise BadRequest(400, "the body is nested too deep") from None
-        if not isinstance(body, dict):
-            raise BadRequest(400, "the body must be a JSON object")
-        return body
-
-    def _who(value: object) -> tuple[VolunteerLog, str]:
+    def volunteer(self, value: object) -> tuple[VolunteerLog, str]:
+        """The log of the volunteer named ``value``, and the name; a 400 for a bad name."""
         try:
             name = volunteer_name(value)
         except ValueError as e:
             raise BadRequest(400, str(e)) from None
-        return VolunteerLog(logs_dir(labels_dir), name), name
+        return VolunteerLog(logs_dir(self.labels_dir), name), name
 
-    def _tab(value: object) -> str | None:
-        try:
-            return check_tab(value)
-        except ValueError as e:
-            raise BadRequest(400, str(e)) from None
-
-    def _segment(value: object, known: dict) -> Segment:
+    def segment(self, value: object, known: Mapping[str, object]) -> Segment:
+        """The segment ``value`` names, if it is one of ``known``; a 404 otherwise."""
         if not isinstance(value, str) or value not in known:
             raise BadRequest(404, f"unknown segment {value!r}")
-        return by_id[value]
+        return self.by_id[value]
 
-    def _payload(segment: Segment) -> dict[str, Any]:
-        relative = segment.video_path.relative_to(catalogue.root).as_posix()
+    def payload(self, segment: Segment) -> dict[str, Any]:
+        """What a page needs to show a segment (never its predicted level, nor if it is gold)."""
+        relative = segment.video_path.relative_to(self.catalogue.root).as_posix()
         return {
             "id": segment.id,
             "video": segment.video,
@@ -241,14 +197,16 @@ def create_app(
             "has_trace": segment.dynamics_path is not None,
         }
 
-    def _progress(volunteer: VolunteerLog, tab: str | None, prefer: str | None = None) -> dict:
-        state = volunteer.state()
-        queue = assigner.queue(volunteer.volunteer, state, tab)
+    def progress(self, volunteer: VolunteerLog, tab: str | None, prefer: str | None = None) -> dict:
+        """The volunteer's counts and next segment in ``tab`` (``prefer`` first if unlabelled),
+        leasing it to the tab and rendering the strips of the next :data:`AHEAD` ahead."""
+        by_id, state = self.by_id, volunteer.state()
+        queue = self.assigner.queue(volunteer.volunteer, state, tab)
         if prefer is not None and prefer not in state.labels:
             queue = [prefer] + [s for s in queue if s != prefer]
         head = queue[0] if queue else None
-        assigner.lease(volunteer.volunteer, tab, head)
-        strips.request([by_id[s] for s in queue[:AHEAD]])
+        self.assigner.lease(volunteer.volunteer, tab, head)
+        self.strips.request([by_id[s] for s in queue[:AHEAD]])
         counts = [0] * N_LEVELS
         for level, _ in state.labels.values():
             counts[level] += 1
@@ -261,197 +219,39 @@ def create_app(
             "total": len(state.labels) + len(queue),
             "counts": counts,
             "can_undo": state.latest(tab) is not None,
-            "next": _payload(by_id[head]) if head else None,
-            "upcoming_segment": _payload(by_id[queue[1]]) if len(queue) > 1 else None,
-            "min_watch_s": options.min_watch_s,
+            "next": self.payload(by_id[head]) if head else None,
+            "upcoming_segment": self.payload(by_id[queue[1]]) if len(queue) > 1 else None,
+            "min_watch_s": self.options.min_watch_s,
         }
 
-    def _digits(name: str, low: int, high: int) -> int:
-        text = request.args.get(name, "")
-        if not re.fullmatch(r"[0-9]{1,4}", text) or not low <= int(text) <= high:
-            raise BadRequest(400, f"{name} must be {low}..{high}, got {text!r}")
-        return int(text)
 
-    # -- the volunteers' page ------------------------------------------------------------
+def create_app(
+    catalogue: Catalogue,
+    labels_dir: str | Path,
+    settings: CampaignSettings,
+    options: ServeOptions | None = None,
+    strips: StripCache | None = None,
+):
+    """The Flask app of one campaign (serve it with a threaded WSGI server)."""
+    from flask import Flask
 
-    @app.get("/")
-    def index():
-        return send_file(STATIC_DIR / "index.html", max_age=0)
+    from envcomplex.labels import routes
 
-    @app.get("/favicon.ico")
-    def favicon():
-        return "", 204
-
-    @app.get("/api/levels")
-    def levels():
-        return jsonify(
-            definitions=list(LEVEL_DEFINITIONS),
-            segments=len(ids),
-            question=QUESTION,
-            guidance=GUIDANCE,
-            not_driving=NOT_DRIVING,
-            keys=[list(k) for k in KEYS],
-            min_watch_s=options.min_watch_s,
-            practice=len(practice),
-        )
-
-    @app.post("/api/session")
-    def session():
-        body = _body()
-        volunteer, _ = _who(body.get("volunteer"))
-        tab = _tab(body.get("tab"))
-        progress = _progress(volunteer, tab)
-        done = VolunteerLog(practice_dir(labels_dir), volunteer.volunteer).state()
-        progress["new"] = progress["labelled"] == 0 and progress["skipped"] == 0
-        progress["practice"] = {
-            "total": len(practice),
-            "done": len(set(done.labels) & set(practice)),
-        }
-        return jsonify(progress)
-
-    @app.post("/api/answer")
-    def answer():
-        body = _body()
-        volunteer, name = _who(body.get("volunteer"))
-        tab = _tab(body.get("tab"))
-        event, undone = body.get("event"), None
-        if event in ("label", "skip"):
-            _segment(body.get("segment"), by_id)
-            if body["segment"] in practice:
-                raise BadRequest(400, f"{body['segment']} is a practice segment")
-        state = volunteer.state()
-        if event == "undo":
-            latest = state.latest(tab)
-            if latest is None:
-                raise BadRequest(409, "nothing to undo in this tab", _progress(volunteer, tab))
-            undone = latest["segment"]
-        try:
-            assigner.check_answer(name, state, body)
-            volunteer.append({**body, "tab": tab})
-        except AnswerRefused as e:
-            raise BadRequest(e.status, str(e), _progress(volunteer, tab)) from None
-        except ValueError as e:
-            raise BadRequest(400, str(e)) from None
-        assigner.update(name, volunteer.state())
-        return jsonify(_progress(volunteer, tab, prefer=undone))
-
-    @app.get("/api/answers")
-    def answers():
-        volunteer, _ = _who(request.args.get("volunteer"))
-        state = volunteer.state()
-        when = {e["segment"]: e.get("t") for e in state.history if e["event"] == "label"}
-        rows = [
-            {**_payload(by_id[s]), "level": level, "driving": driving, "t": when.get(s)}
-            for s, (level, driving) in state.labels.items()
-            if s in by_id
-        ]
-        rows.sort(key=lambda r: -(r["t"] or 0))
-        return jsonify(answers=rows)
-
-    @app.post("/api/practice")
-    def practice_answer():
-        body = _body()
-        volunteer, _ = _who(body.get("volunteer"))
-        tab = _tab(body.get("tab"))
-        log_ = VolunteerLog(practice_dir(labels_dir), volunteer.volunteer)
-        reply: dict[str, Any] = {}
-        if body.get("segment") is not None:
-            segment = _segment(body.get("segment"), practice)
-            try:
-                log_.append({**body, "event": "label", "tab": tab})
-            except ValueError as e:
-                raise BadRequest(400, str(e)) from None
-            known, known_driving = practice[segment.id]
-            reply.update(segment=segment.id, given=body["level"], known=known,
-                         known_driving=known_driving)  # fmt: skip
-        done = log_.state().labels
-        todo = [s for s in practice if s not in done]
-        reply.update(total=len(practice), done=len(practice) - len(todo),
-                     next=_payload(by_id[todo[0]]) if todo else None)  # fmt: skip
-        return jsonify(reply)
-
-    @app.get("/api/strip")
-    def strip():
-        sid = request.args.get("segment", "")
-        segment = _segment(sid, by_id)
-        found = strips.get(segment)
-        if found is None:
-            return jsonify(pending=True, retry_ms=250), 202
-        if isinstance(found, str):
-            raise BadRequest(404, found)
-        response = app.response_class(found, mimetype="image/jpeg")
-        response.headers["Cache-Control"] = "private, max-age=3600"
-        return response
-
-    @app.get("/api/trace")
-    def trace_of():
-        return jsonify(trace=trace(_segment(request.args.get("segment", ""), by_id)))
-
-    @app.get("/video/<path:relative>")
-    def video(relative: str):
-        parts = relative.split("/")
-        bad = relative.startswith("/") or "\\" in relative or "\x00" in relative
-        if bad or any(p in ("", ".", "..") for p in parts):
-            raise BadRequest(404, "no such video")
-        path = (catalogue.root / relative).resolve()
-        if not path.is_relative_to(catalogue.root) or path not in allowed_videos:
-            raise BadRequest(404, "no such video")
-        return send_file(path, mimetype="video/mp4", conditional=True, max_age=3600)
-
-    # -- the lead's pages ----------------------------------------------------------------
-
-    @app.get("/status")
-    def status_page():
-        return send_file(STATIC_DIR / "status.html", max_age=0)
-
-    @app.get("/review")
-    def review_page():
-        return send_file(STATIC_DIR / "review.html", max_age=0)
-
-    @app.get("/api/status")
-    def status():
-        from envcomplex.labels.status import campaign_status
-
-        if time.monotonic() - status_cache.get("at", -1e9) > _STATUS_CACHE_S:
-            status_cache["figures"] = json_safe(campaign_status(labels_dir, assigner, gold))
-            status_cache["at"] = time.monotonic()
-        return jsonify(status_cache["figures"])
-
-    @app.get("/api/review")
-    def review_list():
-        folder = logs_dir(labels_dir)
-        answers_ = {n: dict(VolunteerLog(folder, n).state().labels) for n in volunteers(folder)}
-        reviews = review_log(labels_dir).state().labels
-        rows = [
-            {
-                **_payload(by_id[d["segment"]]),
-                "levels": d["levels"],
-                "final": reviews.get(d["segment"], (None, None))[0],
-            }  # fmt: skip
-            for d in disputed_segments(answers_)
-            if d["segment"] in by_id
-        ]
-        return jsonify(segments=rows, reviewed=sum(r["final"] is not None for r in rows))
-
-    @app.post("/api/review")
-    def review_answer():
-        body = _body()
-        segment = _segment(body.get("segment"), by_id)
-        try:
-            review_log(labels_dir).append(
-                {
-                    "event": "label",
-                    "segment": segment.id,
-                    "level": body.get("level"),
-                    "driving": body.get("driving", 1),
-                    "change": True,
-                }  # fmt: skip
-            )
-        except ValueError as e:
-            raise BadRequest(400, str(e)) from None
-        return jsonify(segment=segment.id, final=body["level"])
-
+    labels_dir = Path(labels_dir)
+    campaign = CampaignState.open(
+        catalogue, labels_dir, settings, options or ServeOptions(), strips
+    )
+    app = Flask(__name__, static_folder=str(STATIC_DIR), static_url_path="/static")
+    app.config["MAX_CONTENT_LENGTH"] = 16 * 1024  # answers are tiny
+    app.url_map.merge_slashes = False  # "/video//etc/x" reaches the check, not a redirect
+    app.config["campaign"] = {"assigner": campaign.assigner, "strips": campaign.strips}
+    routes.register_guards(app, campaign.options)
+    routes.register_volunteer_pages(app, campaign)
+    routes.register_labelling(app, campaign)
+    routes.register_practice(app, campaign)
+    routes.register_media(app, campaign)
+    routes.register_lead(app, campaign)
     return app
 
 
-__all__ = ["AHEAD", "BadRequest", "ServeOptions", "create_app", "trace"]
+__all__ = ["AHEAD", "BadRequest", "CampaignState", "ServeOptions", "create_app", "trace"]
