@@ -132,36 +132,55 @@ def _imu_times(rng: np.random.Generator, duration_s: float, model: PhoneModel) -
     return np.sort(t[(t >= 0) & (t < duration_s)])
 
 
-def phone_info(
-    track: Track,
-    duration_s: float,
-    rng: np.random.Generator,
-    name: str,
-    start_ms: int,
-    model: PhoneModel | None = None,
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The BDD100K info dict of ``track``'s first ``duration_s``, and what was drawn.
+@dataclass(frozen=True)
+class _Sensors:
+    """What one video's phone drew: its mounting and its IMU's noise and biases."""
 
-    Returns:
-        ``(info, truth)``: the info file's content, and the mount and noise levels drawn
-        (``mount`` as nested lists, ``accel_noise_g``, ``gyro_noise_rad_s``, biases).
-    """
-    model = model or PhoneModel()
-    if not 0 < duration_s <= track.t_s[-1] + 1e-9:
-        raise ValueError(f"duration_s {duration_s} is outside the track (0..{track.t_s[-1]:.2f} s)")
-    mount = random_mount(rng, model)
-    accel_noise = rng.uniform(*model.accel_noise_g)
-    gyro_noise = rng.uniform(*model.gyro_noise_rad_s)
-    accel_bias = rng.normal(0, model.accel_bias_g, 3)
-    gyro_bias = rng.normal(0, model.gyro_bias_rad_s, 3)
+    mount: np.ndarray  # (3, 3) phone-from-vehicle rotation
+    accel_noise_g: float
+    gyro_noise_rad_s: float
+    accel_bias_g: np.ndarray  # (3,)
+    gyro_bias_rad_s: np.ndarray  # (3,)
 
-    t_imu = _imu_times(rng, duration_s, model)
+    @classmethod
+    def draw(cls, rng: np.random.Generator, model: PhoneModel) -> _Sensors:
+        mount = random_mount(rng, model)
+        accel_noise = rng.uniform(*model.accel_noise_g)
+        gyro_noise = rng.uniform(*model.gyro_noise_rad_s)
+        accel_bias = rng.normal(0, model.accel_bias_g, 3)
+        gyro_bias = rng.normal(0, model.gyro_bias_rad_s, 3)
+        return cls(mount, accel_noise, gyro_noise, accel_bias, gyro_bias)
+
+
+def _imu_readings(
+    track: Track, t_imu: np.ndarray, sensors: _Sensors, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, 3)`` accelerometer [g, BDD's sign] and gyro [rad/s] readings at ``t_imu``, in
+    the phone's axes, with the sensors' biases and noise."""
+    mount = sensors.mount
     step = track.dynamics[_step_index(track, t_imu)]  # (N, 4) right-positive
     force = np.column_stack([step[:, 0], -step[:, 2], np.full(len(t_imu), G_MPS2)])  # ISO
-    accel = -(force @ mount.T) / G_MPS2 + accel_bias + rng.normal(0, accel_noise, force.shape)
+    noise = rng.normal(0, sensors.accel_noise_g, force.shape)
+    accel = -(force @ mount.T) / G_MPS2 + sensors.accel_bias_g + noise
     rate = np.column_stack([np.zeros(len(t_imu)), np.zeros(len(t_imu)), -step[:, 3]])
-    gyro = rate @ mount.T + gyro_bias + rng.normal(0, gyro_noise, rate.shape)
+    gyro = (
+        rate @ mount.T
+        + sensors.gyro_bias_rad_s
+        + rng.normal(0, sensors.gyro_noise_rad_s, rate.shape)
+    )
+    return accel, gyro
 
+
+def _stamps(t: np.ndarray, start_ms: int) -> np.ndarray:
+    """Times ``t`` [s from the start] as ms since the epoch."""
+    return start_ms + np.round(t * 1000.0).astype(np.int64)
+
+
+def _gps_locations(
+    track: Track, duration_s: float, rng: np.random.Generator, model: PhoneModel, start_ms: int
+) -> tuple[list[dict[str, Any]], float]:
+    """The info file's ``locations`` (1 Hz fixes, the first ``offset_s`` from the start)
+    and ``offset_s``."""
     offset_s = rng.uniform(-0.9, 1.2)
     t_gps = offset_s + np.arange(0.0, duration_s + 1.0, 1.0)
     t_gps = t_gps[t_gps <= duration_s + 0.5]
@@ -182,10 +201,7 @@ def phone_info(
         90.0 - np.degrees(heading_iso) + rng.normal(0, model.gps_course_noise_deg, len(t_gps))
     ) % 360
     invalid = rng.random(len(t_gps)) < model.gps_invalid_share
-
-    def stamp(t: np.ndarray) -> np.ndarray:
-        return start_ms + np.round(t * 1000.0).astype(np.int64)
-
+    stamps = _stamps(t_gps, start_ms)
     locations = [
         {
             "timestamp": int(ts),
@@ -195,16 +211,41 @@ def phone_info(
             "course": -1.0 if bad else round(float(c), 3),
             "accuracy": model.accuracy_m,
         }
-        for ts, la, lo, v, c, bad in zip(stamp(t_gps), latitude, longitude, speed, course, invalid)
+        for ts, la, lo, v, c, bad in zip(stamps, latitude, longitude, speed, course, invalid)
+    ]
+    return locations, offset_s
+
+
+def _imu_records(t: np.ndarray, xyz: np.ndarray, decimals: int, start_ms: int) -> list[dict]:
+    """The info file's ``accelerometer`` or ``gyro`` list: readings rounded to ``decimals``."""
+    xyz = np.round(xyz, decimals)
+    return [
+        {"timestamp": int(ts), "x": float(x), "y": float(y), "z": float(z)}
+        for ts, (x, y, z) in zip(_stamps(t, start_ms), xyz)
     ]
 
-    def imu(t: np.ndarray, xyz: np.ndarray, decimals: int) -> list[dict[str, Any]]:
-        xyz = np.round(xyz, decimals)
-        return [
-            {"timestamp": int(ts), "x": float(x), "y": float(y), "z": float(z)}
-            for ts, (x, y, z) in zip(stamp(t), xyz)
-        ]
 
+def phone_info(
+    track: Track,
+    duration_s: float,
+    rng: np.random.Generator,
+    name: str,
+    start_ms: int,
+    model: PhoneModel | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The BDD100K info dict of ``track``'s first ``duration_s``, and what was drawn.
+
+    Returns:
+        ``(info, truth)``: the info file's content, and the mount and noise levels drawn
+        (``mount`` as nested lists, ``accel_noise_g``, ``gyro_noise_rad_s``, biases).
+    """
+    model = model or PhoneModel()
+    if not 0 < duration_s <= track.t_s[-1] + 1e-9:
+        raise ValueError(f"duration_s {duration_s} is outside the track (0..{track.t_s[-1]:.2f} s)")
+    sensors = _Sensors.draw(rng, model)
+    t_imu = _imu_times(rng, duration_s, model)
+    accel, gyro = _imu_readings(track, t_imu, sensors, rng)
+    locations, offset_s = _gps_locations(track, duration_s, rng, model, start_ms)
     info = {
         "startTime": int(start_ms),
         "endTime": int(start_ms + round(duration_s * 1000)),
@@ -212,15 +253,15 @@ def phone_info(
         "filename": f"{name}.mov",
         "timelapse": False,
         "locations": locations,
-        "accelerometer": imu(t_imu, accel, 3),
-        "gyro": imu(t_imu, gyro, 4),
+        "accelerometer": _imu_records(t_imu, accel, 3, start_ms),
+        "gyro": _imu_records(t_imu, gyro, 4, start_ms),
     }
     truth = {
-        "mount": mount.round(6).tolist(),
-        "accel_noise_g": accel_noise,
-        "gyro_noise_rad_s": gyro_noise,
-        "accel_bias_g": accel_bias.tolist(),
-        "gyro_bias_rad_s": gyro_bias.tolist(),
+        "mount": sensors.mount.round(6).tolist(),
+        "accel_noise_g": sensors.accel_noise_g,
+        "gyro_noise_rad_s": sensors.gyro_noise_rad_s,
+        "accel_bias_g": sensors.accel_bias_g.tolist(),
+        "gyro_bias_rad_s": sensors.gyro_bias_rad_s.tolist(),
         "gps_offset_s": offset_s,
     }
     return info, truth
