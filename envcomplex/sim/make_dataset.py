@@ -214,29 +214,21 @@ def _truncate_video(path: Path, n_frames: int, fps: int, size: tuple[int, int]) 
 _ENVS: dict[tuple[str, int, float], Any] = {}  # one env per id in each process, reused
 
 
-def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | None = None) -> dict:
-    """Drive, draw and write video ``k`` under ``out``; returns its score record.
+def _temp_video(folder: Path, name: str) -> Path:
+    """A new empty ``.mov`` file for video ``name`` in ``folder`` (made if needed)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f"{name}.", suffix=".mov", dir=folder)
+    os.close(fd)
+    return Path(tmp_name)
 
-    Raises:
-        DriveError: the drive gave no whole segment.
-    """
+
+def _drive_into(writer, plan, config: DatasetConfig, env: Any, size: tuple[int, int]):
+    """Drive ``plan`` on ``env``, writing the dashcam frame of each state to ``writer`` as
+    often as the video's frame rate repeats it (up to ``config.seconds``); returns the
+    drive's result and the box labels of every frame written."""
     from envcomplex.sim.dashcam import DashcamRenderer
 
-    name = video_name(config.seed, k)
-    plan = video_plan(config, k)
-    key = (plan.env_id, config.sim_hz, config.seconds)
-    if key not in _ENVS:
-        _ENVS[key] = make_env(*key)
-    tmp_dir = out / ".tmp"
-    tmp_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f"{name}.", suffix=".mov", dir=tmp_dir)
-    os.close(fd)
-    tmp_video = Path(tmp_name)
-    size = (config.width, config.height)
     max_frames = int(round(config.seconds * config.fps))
-    writer = cv2.VideoWriter(str(tmp_video), cv2.VideoWriter_fourcc(*"mp4v"), config.fps, size)
-    if not writer.isOpened():
-        raise OSError(f"OpenCV cannot write {tmp_video} with the 'mp4v' codec")
     boxes: list[list[dict[str, Any]]] = []
     renderer: list[DashcamRenderer] = []
 
@@ -253,9 +245,28 @@ def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | Non
             writer.write(frame)
             boxes.append(labels)
 
+    return drive(plan, on_state, env=env), boxes
+
+
+def make_video(config: DatasetConfig, k: int, out: Path, phone: PhoneModel | None = None) -> dict:
+    """Drive, draw and write video ``k`` under ``out``; returns its score record.
+
+    Raises:
+        DriveError: the drive gave no whole segment.
+    """
+    name = video_name(config.seed, k)
+    plan = video_plan(config, k)
+    key = (plan.env_id, config.sim_hz, config.seconds)
+    if key not in _ENVS:
+        _ENVS[key] = make_env(*key)
+    tmp_video = _temp_video(out / ".tmp", name)
+    size = (config.width, config.height)
+    writer = cv2.VideoWriter(str(tmp_video), cv2.VideoWriter_fourcc(*"mp4v"), config.fps, size)
+    if not writer.isOpened():
+        raise OSError(f"OpenCV cannot write {tmp_video} with the 'mp4v' codec")
     tick = time.perf_counter()
     try:
-        result = drive(plan, on_state, env=_ENVS[key])
+        result, boxes = _drive_into(writer, plan, config, _ENVS[key], size)
     except BaseException:
         writer.release()
         tmp_video.unlink(missing_ok=True)
