@@ -137,10 +137,8 @@ class Recorder:
         return mosaic
 
 
-def main(argv: list[str] | None = None) -> Path:
-    import gymnasium as gym
-    import highway_env  # noqa: F401  (registers the ids)
-
+def _build_parser() -> ArgumentParser:
+    """The ``record`` command's arguments."""
     p = ArgumentParser(prog="python -m envcomplex.sim.record", description=__doc__.splitlines()[0])
     p.add_argument("--env", default="highway-fast-v0", help="highway-env id")
     p.add_argument("--seconds", type=positive, default=20.0, help="simulated time to record [s]")
@@ -164,6 +162,37 @@ def main(argv: list[str] | None = None) -> Path:
     p.add_argument("--width", type=at_least(16), default=640, help="dashcam width [px]")
     p.add_argument("--height", type=at_least(16), default=360, help="dashcam height [px]")
     p.add_argument("--scale", type=float, default=1.0, help="scale of the written mosaic")
+    return p
+
+
+def _write_png(out: Path, frame: np.ndarray) -> None:
+    """``frame`` as a PNG at ``out``, written atomically."""
+    ok, buf = cv2.imencode(".png", frame, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:
+        raise RuntimeError("OpenCV could not encode the PNG")
+    atomic_write_bytes(out, buf.tobytes())
+
+
+def _write_mp4(out: Path, frames: list[np.ndarray], fps: float) -> None:
+    """``frames`` as an mp4v video at ``fps`` at ``out``, written in a temporary folder
+    beside it and moved into place."""
+    h, w = frames[0].shape[:2]
+    with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
+        tmp_path = Path(tmp) / out.name
+        writer = cv2.VideoWriter(str(tmp_path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+        if not writer.isOpened():
+            raise RuntimeError(f"OpenCV could not open a video writer for {tmp_path}")
+        for f in tqdm(frames, desc="writing video", unit="frame"):
+            writer.write(f)
+        writer.release()
+        tmp_path.replace(out)
+
+
+def main(argv: list[str] | None = None) -> Path:
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the ids)
+
+    p = _build_parser()
     args = p.parse_args(argv)
     if not 0.1 <= args.scale <= 4:
         p.error(f"--scale must be in [0.1, 4], got {args.scale}")
@@ -197,24 +226,10 @@ def main(argv: list[str] | None = None) -> Path:
     make_out_dir(args.out.parent)
     if args.png:
         out = args.out.with_suffix(".png")
-        ok, buf = cv2.imencode(".png", rec.frame(), [cv2.IMWRITE_PNG_COMPRESSION, 9])
-        if not ok:
-            raise RuntimeError("OpenCV could not encode the PNG")
-        atomic_write_bytes(out, buf.tobytes())
+        _write_png(out, rec.frame())
     else:
         out = args.out.with_suffix(".mp4")
-        h, w = frames[0].shape[:2]
-        with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
-            tmp_path = Path(tmp) / out.name
-            writer = cv2.VideoWriter(
-                str(tmp_path), cv2.VideoWriter_fourcc(*"mp4v"), args.sim_hz, (w, h)
-            )
-            if not writer.isOpened():
-                raise RuntimeError(f"OpenCV could not open a video writer for {tmp_path}")
-            for f in tqdm(frames, desc="writing video", unit="frame"):
-                writer.write(f)
-            writer.release()
-            tmp_path.replace(out)
+        _write_mp4(out, frames, args.sim_hz)
     env.close()
     print(f"wrote {out}")
     return out
