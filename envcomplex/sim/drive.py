@@ -239,6 +239,49 @@ def make_idm_ego(env: gym.Env) -> Any:
     return ego
 
 
+def _step_watcher(
+    config: DriveConfig,
+    states: list[tuple[float, ...]],
+    status: dict[str, Any],
+    script: _Driver | None,
+    on_state: Callable[[gym.Env, int], None] | None,
+    env: gym.Env,
+) -> Callable[[Any, float], None]:
+    """What runs after every simulation step: the ego's state appended to ``states``, the
+    script told, ``status`` updated (a crash ends the clip after the aftermath, rounded up
+    to whole segments; leaving the road stops it at the last whole segment) and
+    ``on_state`` called for a state inside the clip."""
+    dt = 1.0 / config.sim_hz
+
+    def after_step(sim_env: Any, step_dt: float) -> None:
+        k = len(states)
+        t = k * dt
+        v = sim_env.vehicle
+        states.append((t, *map(float, v.position), float(v.heading), float(v.speed)))
+        if script is not None:
+            script.after_step(t, v)
+        if v.crashed and status["crash_s"] is None:
+            status["crash_s"], status["reason"] = t, "crash"
+            seg = config.segment_s
+            cut = seg * math.ceil((t + config.crash_aftermath_s) / seg - 1e-9)
+            status["end_s"] = min(status["end_s"], cut)
+        if not v.on_road and not status["stop"]:
+            status["reason"], status["stop"] = "off road", True
+            status["end_s"] = min(
+                status["end_s"], config.segment_s * math.floor(t / config.segment_s)
+            )
+        if on_state is not None and t < status["end_s"] - 1e-9 and not status["stop"]:
+            on_state(env, k)
+
+    return after_step
+
+
+def _track(states: list[tuple[float, ...]], dynamics: np.ndarray) -> Track:
+    """The :class:`Track` of ``(t, x, y, heading, speed)`` states and each step's dynamics."""
+    arr = np.array(states)
+    return Track(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], dynamics)
+
+
 def drive(
     config: DriveConfig,
     on_state: Callable[[gym.Env, int], None] | None = None,
@@ -265,27 +308,7 @@ def drive(
         ego = base.vehicle
         states = [(0.0, *map(float, ego.position), float(ego.heading), float(ego.speed))]
         status = {"end_s": config.seconds, "reason": "complete", "crash_s": None, "stop": False}
-
-        def after_step(sim_env: Any, step_dt: float) -> None:
-            k = len(states)
-            t = k * dt
-            v = sim_env.vehicle
-            states.append((t, *map(float, v.position), float(v.heading), float(v.speed)))
-            if script is not None:
-                script.after_step(t, v)
-            if v.crashed and status["crash_s"] is None:
-                status["crash_s"], status["reason"] = t, "crash"
-                seg = config.segment_s
-                cut = seg * math.ceil((t + config.crash_aftermath_s) / seg - 1e-9)
-                status["end_s"] = min(status["end_s"], cut)
-            if not v.on_road and not status["stop"]:
-                status["reason"], status["stop"] = "off road", True
-                status["end_s"] = min(
-                    status["end_s"], config.segment_s * math.floor(t / config.segment_s)
-                )
-            if on_state is not None and t < status["end_s"] - 1e-9 and not status["stop"]:
-                on_state(env, k)
-
+        after_step = _step_watcher(config, states, status, script, on_state, env)
         hook = SimulationStepHook(env, after_step)
         if on_state is not None:
             on_state(env, 0)
@@ -304,10 +327,7 @@ def drive(
                 f"{config.segment_s:g} s segment"
             )
         k_end = int(round(duration_s * config.sim_hz))
-        arr = np.array(states[: k_end + 1])
-        track = Track(
-            arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], recorder.samples[:k_end]
-        )
+        track = _track(states[: k_end + 1], recorder.samples[:k_end])
         return Drive(
             config=config,
             scenario=dict(info["scenario"]),
