@@ -23,7 +23,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True)
     add_commands(sub)
-    s = sub.add_parser("serve", help="the labelling web app")
+    _add_serve(sub.add_parser("serve", help="the labelling web app"))
+    _add_export(sub.add_parser("export", help="each volunteer's Table III CSV"))
+    _add_agree(sub.add_parser("agree", help="agreement between volunteers"))
+    _add_merge(sub.add_parser("merge", help="one label per segment"))
+    return p
+
+
+def _add_serve(s: argparse.ArgumentParser) -> None:
+    """``serve``: the videos, LABELS_DIR, where to listen, the campaign's settings."""
     where = s.add_mutually_exclusive_group(required=True)
     where.add_argument("--bdd-root", type=Path, help="BDD100K root (videos/, info/)")
     where.add_argument("--videos", type=Path, help="a plain folder of .mp4/.mov videos")
@@ -78,11 +86,17 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="predict's --out folder (<video>/segments.csv): most uncertain segments first",
     )
-    e = sub.add_parser("export", help="each volunteer's Table III CSV")
+
+
+def _add_export(e: argparse.ArgumentParser) -> None:
+    """``export``: LABELS_DIR, which volunteers, the output folder."""
     e.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     e.add_argument("--volunteer", action="append", help="only this volunteer (repeatable)")
     e.add_argument("--out", type=Path, help="folder for <volunteer>.csv (LABELS_DIR/export)")
-    a = sub.add_parser("agree", help="agreement between volunteers")
+
+
+def _add_agree(a: argparse.ArgumentParser) -> None:
+    """``agree``: LABELS_DIR, the bootstrap, the gold kappa threshold."""
     a.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     a.add_argument("--bootstrap", type=int, default=1000, help="bootstrap draws for alpha")
     a.add_argument("--seed", type=int, default=0, help="bootstrap seed")
@@ -92,10 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.6,
         help="flag volunteers whose quadratic kappa against the gold levels is below this",
     )
-    m = sub.add_parser("merge", help="one label per segment")
+
+
+def _add_merge(m: argparse.ArgumentParser) -> None:
+    """``merge``: LABELS_DIR and the merged CSV."""
     m.add_argument("labels_dir", type=Path, metavar="LABELS_DIR")
     m.add_argument("--out", type=Path, help="the merged CSV (LABELS_DIR/merged.csv)")
-    return p
 
 
 def _server(app, host: str, port: int):
