@@ -12,13 +12,17 @@ Every variant's observation is a Dict with ``"kinematics"`` and, except ``baseli
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from envcomplex.data.labels import N_LEVELS
 from envcomplex.wrappers import COMPLEXITY_SPACE
+
+if TYPE_CHECKING:
+    from envs.options import EnvOptions
 
 VARIANTS = ("baseline", "complexity", "oracle", "noise")
 
@@ -97,22 +101,28 @@ class VariantObservation(gym.Wrapper):
 
 
 def make_variant_env(
-    env_id: str, variant: str, seed: int = 0, env_kwargs: dict[str, Any] | None = None
+    env_id: str, variant: str, seed: int = 0, options: EnvOptions | None = None
 ) -> gym.Env:
-    """``gym.make(env_id, **env_kwargs)`` wrapped for ``variant``.
+    """``gym.make(env_id, **options.to_kwargs())`` wrapped for ``variant``.
 
     ``envs`` is imported first so that the ``Complexity*`` ids are registered. On those,
     every variant but ``complexity`` runs without perception (``classifier=None``): the
     rubric's truth, which ``oracle`` needs, comes without it, and the others need neither.
+    Other envs take no ``options``.
     """
     import highway_env  # noqa: F401  (registers highway-env's ids)
 
     import envs  # noqa: F401  (registers ours)
+    from envs.options import EnvOptions
 
-    kwargs = dict(env_kwargs or {})
-    if env_id in envs.ENV_IDS and variant != "complexity":
-        kwargs["classifier"] = None  # only the complexity agent needs perception
-    env = gym.make(env_id, **kwargs)
+    if env_id not in envs.ENV_IDS:
+        if options is not None:
+            raise ValueError(f"env options apply to the Complexity* envs, not {env_id!r}")
+        return VariantObservation(gym.make(env_id), variant, seed=seed)
+    options = options or EnvOptions()
+    if variant != "complexity":
+        options = replace(options, classifier=None)  # only the complexity agent perceives
+    env = gym.make(env_id, **options.to_kwargs())
     return VariantObservation(env, variant, seed=seed)
 
 

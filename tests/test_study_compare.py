@@ -212,14 +212,14 @@ def test_vehicles_observed_and_reward_reach_the_env_and_name_the_runs() -> None:
     assert spec.env_kwargs["vehicles_observed"] == 2 and spec.env_kwargs["reward"] == "crash-averse"
     assert spec.name == "ComplexityHighway-v0__baseline__dqn__observed2__reward-crash-averse__seed0"
     assert spec.key() != default[0].key()
-    env = make_variant_env(spec.env, spec.variant, 0, spec.env_kwargs)
+    env = make_variant_env(spec.env, spec.variant, 0, spec.options)
     obs, _ = env.reset(seed=0)
     assert np.asarray(obs["kinematics"]).shape[0] == 2  # the env's default is 5
     env.close()
     spec = compare.plan_runs(compare.parse_args(["--speeds", "full-range"]).resolved())[0]
     assert spec.env_kwargs["speeds"] == "full-range"
     assert spec.name == "ComplexityHighway-v0__baseline__dqn__speeds-full-range__seed0"
-    env = make_variant_env(spec.env, spec.variant, 0, spec.env_kwargs)
+    env = make_variant_env(spec.env, spec.variant, 0, spec.options)
     env.reset(seed=0)
     assert min(env.unwrapped.vehicle.target_speeds) == 0
     env.close()

@@ -27,20 +27,18 @@ import numpy as np
 from envcomplex.cli import ArgumentParser, UsageError, run
 from envcomplex.io import atomic_write_json, atomic_write_text
 from envcomplex.plotting import pyplot, save_png
-from envcomplex.study.report import DEFAULT_VEHICLES_OBSERVED, format_interval, git_commit
+from envcomplex.study.report import format_interval, git_commit
 from envcomplex.study.summary import detectable_crash_rate_range
 
 METRICS = {"crash_rate": "crash rate", "speed": "mean speed [m/s]"}
 
 
 def setting_label(summary: dict[str, Any]) -> str:
-    """What sets one folder's runs apart: the vehicles in the agent's observation, and the
-    reward where it is not highway-env's."""
-    settings = summary["settings"]
-    observed = settings.get("vehicles_observed")
-    label = f"vehicles observed {DEFAULT_VEHICLES_OBSERVED if observed is None else observed}"
-    reward = settings.get("reward", "highway")
-    return label if reward == "highway" else f"{label}, reward {reward}"
+    """What sets one folder's runs apart (:meth:`envs.options.EnvOptions.label`): the
+    vehicles in the agent's observation, and the reward where it is not highway-env's."""
+    from envs.options import EnvOptions
+
+    return EnvOptions.from_settings(summary["settings"]).label()
 
 
 def load_setting(folder: Path) -> dict[str, Any]:

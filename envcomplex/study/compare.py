@@ -30,7 +30,7 @@ import shlex
 import sys
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from envcomplex.cli import ArgumentParser, UsageError, check_env_id, run
 from envcomplex.io import atomic_write_json
@@ -44,6 +44,9 @@ from envcomplex.study.runs import (
     save_run,
     train_task,
 )
+
+if TYPE_CHECKING:
+    from envs.options import EnvOptions
 
 PRESETS: dict[str, dict[str, Any]] = {
     "quick": {"seeds": 2, "timesteps": 3000, "eval_episodes": 10},
@@ -104,14 +107,14 @@ class Args:
     reward: str | None = field(
         default=None,
         metadata={
-            "help": "Complexity* envs: a named reward of envs.factory.REWARDS "
+            "help": "Complexity* envs: a named reward of envs.options.REWARDS "
             "(None: the preset's, else highway)"
         },
     )
     speeds: str | None = field(
         default=None,
         metadata={
-            "help": "Complexity* envs: the ego's target speeds, a name of envs.factory.SPEEDS "
+            "help": "Complexity* envs: the ego's target speeds, a name of envs.options.SPEEDS "
             "(highway: 20-30 m/s; full-range: 0-30 m/s; None: the preset's, else highway)"
         },
     )
@@ -177,7 +180,7 @@ class Args:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
         self.executor()  # checks --workers, --backend and --ray-address
         _check_env_id(self.env)
-        _check_env_options(self.env, self.vehicles_observed, filled["reward"], filled["speeds"])
+        _check_env_options(self.env, replace(self, **filled).env_options())
         try:
             agent = {**preset.get("agent", {}), **AgentConfig.parse_overrides(self.agent)}
             config = AgentConfig.for_algo(self.algo, **agent)
@@ -191,6 +194,22 @@ class Args:
         filled["agent"] = tuple(f"{k}={_text(v)}" for k, v in sorted(agent.items()))
         out = self.out or Path("runs") / f"compare-{dt.datetime.now():%Y%m%d-%H%M%S}"
         return replace(self, **filled, out=Path(out))
+
+    def env_options(self) -> EnvOptions:
+        """The env options of every run, built from the command line once (``self``
+        resolved: its reward and speeds filled); a bad one raises naming its flag."""
+        from envs.options import EnvOptionError, EnvOptions
+
+        try:
+            return EnvOptions(
+                detector=self.detector,
+                classifier=self.classifier,
+                vehicles_observed=self.vehicles_observed,
+                reward=self.reward,
+                speeds=self.speeds,
+            )
+        except EnvOptionError as e:
+            raise ValueError(f"--{e.option.replace('_', '-')} {e.reason}") from None
 
     def agent_config(self) -> Any:
         """The :class:`agents.AgentConfig` of every run."""
@@ -213,24 +232,18 @@ def _check_env_id(env_id: str) -> None:
     check_env_id(env_id)
 
 
-def _check_env_options(
-    env_id: str, vehicles_observed: int | None, reward: str, speeds: str = "highway"
-) -> None:
-    from envs.factory import REWARDS, SPEEDS
-
-    if vehicles_observed is None and reward == "highway" and speeds == "highway":
-        return
-    if not env_id.startswith("Complexity"):
+def _check_env_options(env_id: str, options: EnvOptions) -> None:
+    """The options of the observation and reward are the Complexity* envs' only."""
+    own = (options.vehicles_observed, options.reward, options.speeds) == (
+        None,
+        "highway",
+        "highway",
+    )
+    if not own and not env_id.startswith("Complexity"):
         raise ValueError(
             "--vehicles-observed, --reward and --speeds apply to the Complexity* envs, "
             f"not {env_id!r}"
         )
-    if vehicles_observed is not None and vehicles_observed < 1:
-        raise ValueError(f"--vehicles-observed must be >= 1, got {vehicles_observed}")
-    if reward not in REWARDS:
-        raise ValueError(f"--reward must be one of {sorted(REWARDS)}, got {reward!r}")
-    if speeds not in SPEEDS:
-        raise ValueError(f"--speeds must be one of {sorted(SPEEDS)}, got {speeds!r}")
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -251,16 +264,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 def plan_runs(args: Args) -> list[RunSpec]:
     """Every (variant, seed) run of ``args`` (resolved)."""
-    env_kwargs: dict[str, Any] = {}
-    if args.env.startswith("Complexity"):
-        env_kwargs = {"detector": args.detector, "classifier": args.classifier}
-        # only when set, so that the runs (and keys) of the defaults stay as they were
-        if args.vehicles_observed is not None:
-            env_kwargs["vehicles_observed"] = args.vehicles_observed
-        if args.reward != "highway":
-            env_kwargs["reward"] = args.reward
-        if args.speeds != "highway":
-            env_kwargs["speeds"] = args.speeds
+    env_kwargs = args.env_options().to_kwargs() if args.env.startswith("Complexity") else {}
     agent = args.agent_config().to_dict()
     return [
         RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)

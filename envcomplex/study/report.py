@@ -27,8 +27,6 @@ from envcomplex.study.summary import (
     summarise,
 )
 
-# the vehicles (ego included) in the kinematics observation unless --vehicles-observed
-DEFAULT_VEHICLES_OBSERVED = 5
 PACKAGES = ("envcomplex", "torch", "stable-baselines3", "gymnasium", "highway-env", "numpy")
 
 
@@ -158,11 +156,9 @@ def _kind_order(kind: str) -> int:
 def _settings_line(args: Any, specs: list[Any]) -> str:
     """The env options and agent hyper-parameters every run shares, in one line (``args``
     resolved: its reward and speeds are filled)."""
-    observed = args.vehicles_observed or f"the env's ({DEFAULT_VEHICLES_OBSERVED})"
-    env = f"vehicles observed {observed}, reward {args.reward}, speeds {args.speeds}"
     agent = specs[0].agent if specs else {}
     hyper = ", ".join(f"{k} {v}" for k, v in agent.items() if k != "algo")
-    return f"Env options: {env}. Agent: {hyper}."
+    return f"Env options: {args.env_options().description()}. Agent: {hyper}."
 
 
 def write_report(
@@ -343,7 +339,6 @@ def write_report(
 
 
 __all__ = [
-    "DEFAULT_VEHICLES_OBSERVED",
     "format_interval",
     "git_commit",
     "plot_bars",

@@ -180,14 +180,17 @@ def make_env(
 ) -> Any:
     """``env_id`` with the oracle detector and ``classifier``, the named scenario ranges and
     episodes of ``duration_s`` (``env_kwargs``: a trained agent's own, e.g. its reward)."""
+    from dataclasses import replace
+
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the Complexity* ids)
+    from envs.options import EnvOptions
 
-    kwargs = dict(env_kwargs or {})
-    kwargs["config"] = {**kwargs.get("config", {}), "duration": duration_s}
-    kwargs["scenario"] = {**kwargs.get("scenario", {}), **SCENARIOS[scenario]}
-    return gym.make(env_id, **{**kwargs, "classifier": classifier, "detector": "oracle"})
+    options = EnvOptions.from_kwargs(env_kwargs or {})
+    options = replace(options, classifier=classifier, detector="oracle")
+    config, ranges = {"duration": duration_s}, dict(SCENARIOS[scenario])
+    return gym.make(env_id, config=config, scenario=ranges, **options.to_kwargs())
 
 
 def load_agent(path: Path, algo: str | None) -> tuple[Any, dict[str, Any]]:

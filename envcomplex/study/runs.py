@@ -15,9 +15,12 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from envcomplex.io import atomic_write_bytes, atomic_write_json
+
+if TYPE_CHECKING:
+    from envs.options import EnvOptions
 
 
 @dataclass(frozen=True)
@@ -34,14 +37,15 @@ class RunSpec:
     agent: dict[str, Any]
 
     @property
+    def options(self) -> EnvOptions | None:
+        """The env options of a Complexity* env's run (None: another env's, which has none)."""
+        from envs.options import EnvOptions
+
+        return EnvOptions.from_kwargs(self.env_kwargs) if self.env_kwargs else None
+
+    @property
     def name(self) -> str:
-        options = ""
-        if "vehicles_observed" in self.env_kwargs:
-            options += f"__observed{self.env_kwargs['vehicles_observed']}"
-        if "reward" in self.env_kwargs:
-            options += f"__reward-{self.env_kwargs['reward']}"
-        if "speeds" in self.env_kwargs:
-            options += f"__speeds-{self.env_kwargs['speeds']}"
+        options = "" if self.options is None else self.options.run_name()
         return f"{self.env}__{self.variant}__{self.algo}{options}__seed{self.seed}"
 
     def key(self) -> str:
@@ -76,11 +80,11 @@ def train_and_evaluate(
     config = AgentConfig(**{**spec.agent, "net_arch": tuple(spec.agent["net_arch"])})
     select = None
     if config.select_every:  # made before seeding: training runs as it would without it
-        val_env = make_variant_env(spec.env, spec.variant, spec.seed + 20_000, spec.env_kwargs)
+        val_env = make_variant_env(spec.env, spec.variant, spec.seed + 20_000, spec.options)
         select = SelectBest(val_env, config.select_every, config.select_episodes)
     seed_everything(spec.seed)
     run_dir.mkdir(parents=True, exist_ok=True)
-    env = Monitor(make_variant_env(spec.env, spec.variant, spec.seed, spec.env_kwargs))
+    env = Monitor(make_variant_env(spec.env, spec.variant, spec.seed, spec.options))
     model = make_agent(env, config, seed=spec.seed, tensorboard_log=run_dir.parent.parent / "tb")
 
     class Progress(BaseCallback):
@@ -98,7 +102,7 @@ def train_and_evaluate(
         "returns": [float(r) for r in env.get_episode_rewards()],
         "lengths": [int(n) for n in env.get_episode_lengths()],
     }
-    eval_env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.env_kwargs)
+    eval_env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.options)
     seeds = eval_seeds(spec.eval_episodes)
     extra: dict[str, Any] = {}
     if select is not None:  # the last policy's held-out episodes too: what selection buys
