@@ -6,14 +6,16 @@
 - :func:`register_practice`: the practice set, whose answers go to a log apart.
 - :func:`register_media`: keyframe strips, dynamics traces and videos.
 - :func:`register_lead`: the lead's status and review pages and their API.
+- :func:`register_routes`: all of the above, as :func:`~envcomplex.labels.app.create_app` does.
 
-Every function but the first takes the app and the :class:`~envcomplex.labels.app.CampaignState`
-its routes share.
+Every function but the first takes the app and the
+:class:`~envcomplex.labels.state.CampaignState` its routes share.
 """
 
 from __future__ import annotations
 
 import hmac
+import logging
 import time
 from typing import Any
 
@@ -21,13 +23,14 @@ from flask import Flask, jsonify, request, send_file
 from werkzeug.exceptions import HTTPException
 
 from envcomplex.io import json_safe
-from envcomplex.labels.app import STATIC_DIR, BadRequest, CampaignState, ServeOptions, log, trace
 from envcomplex.labels.assign import AnswerRefused
 from envcomplex.labels.campaign import logs_dir, practice_dir, review_log
 from envcomplex.labels.levels import GUIDANCE, KEYS, LEVEL_DEFINITIONS, NOT_DRIVING, QUESTION
 from envcomplex.labels.log import VolunteerLog, check_tab, volunteers
 from envcomplex.labels.merge import disputed_segments
+from envcomplex.labels.state import STATIC_DIR, BadRequest, CampaignState, ServeOptions, trace
 
+log = logging.getLogger("envcomplex.labels.app")  # the app's records keep the app's name
 _STATUS_CACHE_S = 20.0  # the lead's status is recomputed at most this often [s]
 _LEAD_PATHS = ("/status", "/review", "/api/status", "/api/review")
 
@@ -305,11 +308,22 @@ def register_lead(app: Flask, campaign: CampaignState) -> None:
         return jsonify(segment=segment.id, final=body["level"])
 
 
+def register_routes(app: Flask, campaign: CampaignState) -> None:
+    """Every route, handler and check of the labelling app, in the order above."""
+    register_guards(app, campaign.options)
+    register_volunteer_pages(app, campaign)
+    register_labelling(app, campaign)
+    register_practice(app, campaign)
+    register_media(app, campaign)
+    register_lead(app, campaign)
+
+
 __all__ = [
     "register_guards",
     "register_labelling",
     "register_lead",
     "register_media",
     "register_practice",
+    "register_routes",
     "register_volunteer_pages",
 ]
