@@ -210,3 +210,13 @@ def test_every_string_import_of_the_project_can_be_followed():
 @pytest.mark.parametrize("module", sorted(project_modules()))
 def test_every_module_imports(module):
     importlib.import_module(module)
+
+
+def test_the_agent_study_sits_above_agents_and_envs():
+    """envcomplex.study imports agents and envs; only itself and benchmarks import it."""
+    graph = import_graph()
+    study = {m for m in graph if m == "envcomplex.study" or m.startswith("envcomplex.study.")}
+    importers = {m for m, targets in graph.items() if targets & study} - study
+    assert importers and all(m.startswith("benchmarks.") for m in importers), importers
+    reached = set().union(*(graph[m] for m in study))
+    assert "agents" in reached and "envs.options" in reached
