@@ -302,3 +302,36 @@ def test_the_report_sets_what_selection_kept_beside_each_runs_last_policy(tmp_pa
     assert "## What selection kept" in report and "select_every 20" in report
     plain = compare.main([*TINY, "--variants", "baseline", "--out", str(tmp_path / "plain")])
     assert "selection" not in plain
+
+
+KILL_IN_SECOND_RUN = """
+import os, signal, sys
+import envcomplex.study.runs as runs
+from envcomplex.study.compare import cli
+real, started = runs.train_and_evaluate, []
+def train(spec, run_dir, progress=None):
+    started.append(spec)
+    if len(started) == 2:
+        os.kill(os.getpid(), signal.SIGKILL)  # the process dies inside the second run
+    return real(spec, run_dir, progress)
+runs.train_and_evaluate = train
+sys.exit(cli(sys.argv[1:]))
+"""
+
+
+def test_a_kill_mid_run_resumes_to_the_rows_of_one_run(tmp_path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    argv = [*TINY, "--variants", "baseline", "noise"]
+    killed = tmp_path / "killed"
+    run = subprocess.run(
+        [sys.executable, "-c", KILL_IN_SECOND_RUN, *argv, "--out", str(killed)], env=os.environ
+    )
+    assert run.returncode == -9
+    assert len(list(killed.glob("runs/*/result.json"))) == 1  # the first run is kept
+    assert compare.cli([*argv, "--out", str(killed)]) == 0
+    assert compare.cli([*argv, "--out", str(tmp_path / "whole")]) == 0
+    rows = [json.loads((d / "results.json").read_text()) for d in (killed, tmp_path / "whole")]
+    assert rows[0] == rows[1]
