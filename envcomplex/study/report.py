@@ -176,6 +176,34 @@ def write_report(
     ]
     rows = [row for name in sorted(results) for row in results[name]["episodes"]]
     atomic_write_json(out / "results.json", rows)
+    summary = _summary(rows, variants, args, specs, results, failures, command, commit)
+    atomic_write_json(out / "summary.json", summary)
+    lines = _header_lines(summary, args, specs, results, command)
+    lines += _variant_lines(summary, variants)
+    lines += _difference_lines(summary["differences_vs_baseline"])
+    lines += _control_lines(summary.get("differences_vs_noise"))
+    lines += _selection_lines(summary.get("selection"))
+    lines += _crash_lines(summary["crash_kinds"])
+    lines += _training_lines(summary["training"])
+    if results:
+        plot_learning_curves(results, variants, out / "learning_curves.png")
+        plot_bars(summary, variants, out / "evaluation.png")
+        lines += [
+            "",
+            "![learning curves](learning_curves.png)",
+            "",
+            "![evaluation](evaluation.png)",
+        ]
+    if failures:
+        lines += ["", "## Failed runs", ""]
+        for name, error in sorted(failures.items()):
+            lines += [f"### {name}", "", "```", error.strip()[-2000:], "```", ""]
+    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    return summary
+
+
+def _summary(rows, variants, args, specs, results, failures, command, commit) -> dict[str, Any]:
+    """summary.json: the statistics of the rows, then what made them."""
     summary = summarise(rows, variants)
     selection = selection_summary(results, variants)
     control = control_summary(rows, results, variants, selection)
@@ -205,8 +233,11 @@ def write_report(
             ),
         }
     )
-    atomic_write_json(out / "summary.json", summary)
-    lines = [
+    return summary
+
+
+def _header_lines(summary, args, specs, results, command) -> list[str]:
+    return [
         "# Agents with and without complexity",
         "",
         f"Command: `{command}`  ",
@@ -222,6 +253,11 @@ def write_report(
         "",
         f"Compute: the finished runs took {summary['run_seconds_total'] / 3600:.2f} h of "
         "training and evaluation, one CPU each (divide by the workers for wall time).",
+    ]
+
+
+def _variant_lines(summary, variants) -> list[str]:
+    lines = [
         "",
         "## Per variant (mean [95 % hierarchical bootstrap interval])",
         "",
@@ -234,108 +270,114 @@ def write_report(
             f"| {v} | {format_interval(s['return'])} | {format_interval(s['crash_rate'])} | {format_interval(s['speed'], 2)} "
             f"| {s['return']['n_seeds']} |"
         )
-    if summary["differences_vs_baseline"]:
-        lines += [
-            "",
-            "## Paired differences against baseline (variant - baseline)",
-            "",
-            "Paired by training seed and evaluation scenario; p from a sign-flip test on the "
-            "per-seed mean differences (with few seeds, no p-value can be small: 2 seeds give "
-            "p >= 0.5).",
-            "",
-            "| variant | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        lines += [
-            f"| {v} | {_difference_cells(d)} |"
-            for v, d in summary["differences_vs_baseline"].items()
-        ]
-        lines += ["", _power_sentence(summary["differences_vs_baseline"])]
-    if control:
-        lines += [
-            "",
-            f"## Against the control (variant - {CONTROL})",
-            "",
-            f"`{CONTROL}` adds an input of the same shape that carries nothing, so a gain over "
-            "baseline that it shows too is the extra input's, not the information's. Paired "
-            "as above"
-            + (
-                ", for the policies kept and the same runs' last policies."
-                if "last" in control
-                else "."
-            ),
-            "",
-            "| variant | policies | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        lines += [
+    return lines
+
+
+def _difference_lines(differences: dict) -> list[str]:
+    if not differences:
+        return []
+    return [
+        "",
+        "## Paired differences against baseline (variant - baseline)",
+        "",
+        "Paired by training seed and evaluation scenario; p from a sign-flip test on the "
+        "per-seed mean differences (with few seeds, no p-value can be small: 2 seeds give "
+        "p >= 0.5).",
+        "",
+        "| variant | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
+        "|---|---|---|---|---|---|---|",
+        *(f"| {v} | {_difference_cells(d)} |" for v, d in differences.items()),
+        "",
+        _power_sentence(differences),
+    ]
+
+
+def _control_lines(control: dict | None) -> list[str]:
+    if not control:
+        return []
+    return [
+        "",
+        f"## Against the control (variant - {CONTROL})",
+        "",
+        f"`{CONTROL}` adds an input of the same shape that carries nothing, so a gain over "
+        "baseline that it shows too is the extra input's, not the information's. Paired "
+        "as above"
+        + (
+            ", for the policies kept and the same runs' last policies."
+            if "last" in control
+            else "."
+        ),
+        "",
+        "| variant | policies | Δ return | p | Δ crash rate | p | Δ speed [m/s] | p |",
+        "|---|---|---|---|---|---|---|---|",
+        *(
             f"| {v} | {which} | {_difference_cells(d)} |"
             for which, diffs in control.items()
             for v, d in diffs.items()
-        ]
-    if selection:
-        lines += [
-            "",
-            "## What selection kept (each run's best policy on validation scenarios)",
-            "",
-            "Every few thousand steps the run played its policy on validation scenarios, "
-            "neither training nor held-out ones, and kept the one with the best mean return "
-            "(`agents.SelectBest`). The rows above are of the policies kept; here is each "
-            "run's last policy beside them, and the difference, paired by seed and scenario.",
-            "",
-            "| variant | crash rate, last | Δ crash rate (kept - last) | mean speed, last "
-            "| Δ speed (kept - last) | kept at step |",
-            "|---|---|---|---|---|---|",
-        ]
-        for v, sel in selection.items():
-            last, diff = sel["last"], sel["kept_minus_last"]
-            steps = ", ".join(str(t) for t in sel["kept_at_timesteps"])
-            lines.append(
-                f"| {v} | {format_interval(last['crash_rate'])} | {format_interval(diff['crash_rate'])} "
-                f"| {format_interval(last['speed'], 2)} | {format_interval(diff['speed'], 2)} | {steps} |"
-            )
-    if any(sum(c.values()) for c in summary["crash_kinds"].values()):
-        kinds = sorted({k for c in summary["crash_kinds"].values() for k in c}, key=_kind_order)
-        lines += [
-            "",
-            "## How the agents crashed (crashed episodes of each kind)",
-            "",
-            "`rear-end`: the ego ran into the vehicle ahead in its lane; `struck from behind`; "
-            "`side`: the two were in different lanes (a lane change); `other`: an object or "
-            "the road's edge.",
-            "",
-            "| variant | " + " | ".join(kinds) + " |",
-            "|---|" + "---|" * len(kinds),
-        ]
-        for v, c in summary["crash_kinds"].items():
-            lines.append(f"| {v} | " + " | ".join(str(c.get(k, 0)) for k in kinds) + " |")
-    lines += [
+        ),
+    ]
+
+
+def _selection_lines(selection: dict | None) -> list[str]:
+    if not selection:
+        return []
+    lines = [
+        "",
+        "## What selection kept (each run's best policy on validation scenarios)",
+        "",
+        "Every few thousand steps the run played its policy on validation scenarios, "
+        "neither training nor held-out ones, and kept the one with the best mean return "
+        "(`agents.SelectBest`). The rows above are of the policies kept; here is each "
+        "run's last policy beside them, and the difference, paired by seed and scenario.",
+        "",
+        "| variant | crash rate, last | Δ crash rate (kept - last) | mean speed, last "
+        "| Δ speed (kept - last) | kept at step |",
+        "|---|---|---|---|---|---|",
+    ]
+    for v, sel in selection.items():
+        last, diff = sel["last"], sel["kept_minus_last"]
+        steps = ", ".join(str(t) for t in sel["kept_at_timesteps"])
+        lines.append(
+            f"| {v} | {format_interval(last['crash_rate'])} | {format_interval(diff['crash_rate'])} "
+            f"| {format_interval(last['speed'], 2)} | {format_interval(diff['speed'], 2)} | {steps} |"
+        )
+    return lines
+
+
+def _crash_lines(crash_kinds: dict) -> list[str]:
+    if not any(sum(c.values()) for c in crash_kinds.values()):
+        return []
+    kinds = sorted({k for c in crash_kinds.values() for k in c}, key=_kind_order)
+    lines = [
+        "",
+        "## How the agents crashed (crashed episodes of each kind)",
+        "",
+        "`rear-end`: the ego ran into the vehicle ahead in its lane; `struck from behind`; "
+        "`side`: the two were in different lanes (a lane change); `other`: an object or "
+        "the road's edge.",
+        "",
+        "| variant | " + " | ".join(kinds) + " |",
+        "|---|" + "---|" * len(kinds),
+    ]
+    for v, c in crash_kinds.items():
+        lines.append(f"| {v} | " + " | ".join(str(c.get(k, 0)) for k in kinds) + " |")
+    return lines
+
+
+def _training_lines(training: dict) -> list[str]:
+    lines = [
         "",
         "## Training",
         "",
         "| run | ep_rew_mean (last 100) | ep_len_mean | train s | eval s |",
         "|---|---|---|---|---|",
     ]
-    for name, t in summary["training"].items():
+    for name, t in training.items():
         rew = "–" if t["ep_rew_mean_last100"] is None else f"{t['ep_rew_mean_last100']:.2f}"
         length = "–" if t["ep_len_mean_last100"] is None else f"{t['ep_len_mean_last100']:.1f}"
         evals = "–" if t["eval_s"] is None else f"{t['eval_s']:.0f}"
         lines.append(f"| {name} | {rew} | {length} | {t['train_s']:.0f} | {evals} |")
-    if results:
-        plot_learning_curves(results, variants, out / "learning_curves.png")
-        plot_bars(summary, variants, out / "evaluation.png")
-        lines += [
-            "",
-            "![learning curves](learning_curves.png)",
-            "",
-            "![evaluation](evaluation.png)",
-        ]
-    if failures:
-        lines += ["", "## Failed runs", ""]
-        for name, error in sorted(failures.items()):
-            lines += [f"### {name}", "", "```", error.strip()[-2000:], "```", ""]
-    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
-    return summary
+    return lines
 
 
 __all__ = [
