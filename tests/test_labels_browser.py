@@ -172,17 +172,20 @@ def test_label_by_keys_undo_reload_resume_and_export(driver, real_dashcam_dir, t
 
 
 def test_a_held_key_and_quick_presses_label_one_segment(driver, many, tmp_path) -> None:
-    with _serve(many, tmp_path, min_watch_s=2.0) as url:
+    # a watching time the four quick presses stay inside even on a loaded machine
+    with _serve(many, tmp_path, min_watch_s=5.0) as url:
         page = Page(driver, url)
         page.sign_in("ann")
-        time.sleep(2.1)
+        time.sleep(5.1)
         first = page.shown()["id"]
         page.hold("2", repeats=12)  # 1 press and 12 auto-repeats
         page.wait.until(lambda d: page.status().startswith("1 labelled"))
         assert page.status().startswith("1 labelled")
+        shown = time.monotonic()
         for _ in range(4):  # fresh presses 150 ms apart: the next segment is not watched yet
             page.key("3")
             time.sleep(0.15)
+        assert time.monotonic() - shown < 5.0, "the presses took longer than the watching time"
         assert page.status().startswith("1 labelled") and "watch the whole segment" in page.js(
             "return $('error').textContent"
         )
