@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import shutil
 import statistics
 import sys
 import time
@@ -38,7 +37,7 @@ from envcomplex.cli import ArgumentParser, at_least, run
 from envcomplex.data.samples import SampleStore, SampleStoreError
 from envcomplex.folds import grouped_stratified_folds
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.jobs import Job
+from envcomplex.jobs import Job, start_over
 from envcomplex.metrics import ClassificationReport, classification_report, plot_confusion
 from envcomplex.model import ComplexityConfig
 from envcomplex.parallel import Backend, add_backend_arguments, run_tasks
@@ -311,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fresh",
         action="store_true",
-        help="start --out over: its folds' runs are deleted and trained again (without it, "
+        help="start over: delete what --out holds and train every fold again (without it, "
         "a rerun resumes them, and other settings are refused)",
     )
     p.add_argument("--resume", action="store_true", help=argparse.SUPPRESS)  # the default
@@ -343,13 +342,12 @@ def _main(argv: list[str] | None) -> int:
         store.verify()
     except SampleStoreError as e:
         p.error(str(e))
+    if args.fresh:  # start over: the folds' runs and the report go
+        start_over(args.out, "report.json")
     job = Job(
         args.out, "envcomplex.evaluate", recorded, fresh=args.fresh,
         remedy="use another --out, or --fresh to train every fold again",
     )  # fmt: skip
-    if args.fresh:
-        for folder in sorted(args.out.glob("fold-*")):
-            shutil.rmtree(folder)
     print(f"dynamics: {store.describe_dynamics()}")
     report = evaluate(store, args, job)
     if report is None:

@@ -34,6 +34,7 @@ import hashlib
 import io
 import json
 import os
+import shutil
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -168,6 +169,24 @@ def _part_key(part: str) -> tuple[float, str]:
         return float("-inf"), part
 
 
+def start_over(out: str | os.PathLike[str], *made_by: str) -> None:
+    """Delete ``out`` for a fresh start (``--fresh``): only a folder a job made, one that
+    holds ``job.json`` or one of ``made_by`` (the files an older version of the command
+    wrote); a missing folder is left missing.
+
+    Raises:
+        UsageError: ``out`` holds other files, which ``--fresh`` must not delete.
+    """
+    out = Path(out)
+    if not out.exists():
+        return
+    if not out.is_dir() or not any((out / name).exists() for name in (Job.RECORD, *made_by)):
+        raise UsageError(
+            f"{out} is not a folder this command made (no {Job.RECORD}); --fresh deletes only those"
+        )
+    shutil.rmtree(out)
+
+
 class Job:
     """A long command's run in one output folder: its settings, plan, failures and exit code.
 
@@ -293,5 +312,6 @@ __all__ = [
     "file_sha256",
     "read_skipped",
     "settings_record",
+    "start_over",
     "write_skipped",
 ]

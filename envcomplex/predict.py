@@ -50,7 +50,7 @@ from envcomplex.data.tracks import DynamicsError, DynamicsTrack, dynamics_beside
 from envcomplex.detection import Detector, SceneDetector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.jobs import Job, settings_record
+from envcomplex.jobs import Job, settings_record, start_over
 from envcomplex.pipeline import detect_segments
 from envcomplex.prediction import SegmentPrediction, VideoPrediction, segments_csv
 from envcomplex.reach import heat_stats
@@ -344,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fresh",
         action="store_true",
-        help="start over: predict every video again, even in a --out made with other settings",
+        help="start over: delete what --out holds and predict every video again (without it, "
+        "a rerun skips the videos done, and other settings are refused)",
     )
     p.add_argument("--no-video", action="store_true", help="do not write annotated.mp4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -488,6 +489,8 @@ def _predict_one(run_: _Run, video: Path, dynamics: Path | None, folder: Path, a
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     run_ = _setup(args)
+    if args.fresh:  # start over: what --out held goes
+        start_over(args.out, "predict.json")
     job = Job(
         args.out, "envcomplex.predict", run_.settings, fresh=args.fresh,
         remedy="use another --out, or --fresh to predict every video again",

@@ -79,7 +79,14 @@ from envcomplex.detection import Detection, Detector, make_detector
 from envcomplex.detection.classes import canonical_class
 from envcomplex.heatmap import render_overlay
 from envcomplex.io import atomic_write_bytes, atomic_write_json
-from envcomplex.jobs import Job, Skipped, file_sha256, settings_record, write_skipped
+from envcomplex.jobs import (
+    Job,
+    Skipped,
+    file_sha256,
+    settings_record,
+    start_over,
+    write_skipped,
+)
 from envcomplex.pipeline import DetectedSegment, detect_segments
 
 log = logging.getLogger(__name__)
@@ -412,6 +419,12 @@ def _parser() -> argparse.ArgumentParser:
         default=5,
         help="write STORE/previews/<video>.png (keyframes, boxes, heat) for this many videos",
     )
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="delete the store --out holds and make it again (without it, a rerun resumes it, "
+        "and other settings are refused)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -458,6 +471,8 @@ def _open_store(
     """The job and the store it writes, its settings checked against a store it resumes
     (a store made before ``job.json``: against the settings its manifest holds)."""
     root = args.bdd_root or args.videos
+    if args.fresh:  # start over: the store made before goes
+        start_over(args.out, "manifest.json")
     try:
         old = SampleStore(args.out).attrs if (args.out / "manifest.json").is_file() else None
         if old is None:  # a new store (or a folder that is not one: refused here)

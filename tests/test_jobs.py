@@ -100,3 +100,21 @@ def test_bad_rows_and_foreign_files_are_named(tmp_path) -> None:
     (tmp_path / "skipped.csv").write_text("video,start_s,end_s,reason,detail\n")
     with pytest.raises(UsageError, match="skipped.csv: not a skipped.csv of this version"):
         read_skipped(tmp_path / "skipped.csv")
+
+
+def test_start_over_deletes_only_a_folder_a_job_made(tmp_path) -> None:
+    from envcomplex.jobs import Job, start_over
+
+    start_over(tmp_path / "missing")  # nothing to delete
+    Job(tmp_path / "run", "envcomplex.example", {"seed": 0})
+    start_over(tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "dataset.json").write_text("{}")
+    start_over(tmp_path / "old", "dataset.json")  # an older version's own file marks it
+    assert not (tmp_path / "old").exists()
+    (tmp_path / "home").mkdir()
+    (tmp_path / "home" / "thesis.tex").write_text("years of work")
+    with pytest.raises(UsageError, match="home is not a folder this command made"):
+        start_over(tmp_path / "home", "dataset.json")
+    assert (tmp_path / "home" / "thesis.tex").is_file()

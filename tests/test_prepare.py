@@ -174,6 +174,25 @@ def test_a_resume_with_other_settings_is_refused(
     assert (out / "manifest.json").read_text() == before  # nothing written
 
 
+def test_fresh_makes_the_store_again_and_deletes_only_a_store(
+    bdd: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "store"
+    assert _run(bdd, out) == SOME_FAILED
+    assert _run(bdd, out, "--accel-sign", "1") == 2  # refused without --fresh
+    assert _run(bdd, out, "--accel-sign", "1", "--fresh") == SOME_FAILED
+    assert SampleStore(out).attrs["settings"]["accel_sign"] == 1.0
+    assert json.loads((out / "job.json").read_text())["settings"]["accel_sign"] == 1.0
+    assert len(SampleStore(out)) == 5  # made again, not added to
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    capsys.readouterr()
+    assert _run(bdd, mine, "--fresh") == 2
+    assert "is not a folder this command made" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "keep me"
+
+
 def test_edited_labels_are_another_setting(bdd: Path, tmp_path: Path, capsys) -> None:
     root = tmp_path / "bdd"
     shutil.copytree(bdd, root)

@@ -183,6 +183,16 @@ def test_changed_settings_are_refused(tiny: Path, capsys: pytest.CaptureFixture)
     assert {p: p.stat().st_mtime_ns for p in tiny.rglob("*") if p.is_file()} == before
 
 
+def test_fresh_makes_the_dataset_again(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    argv = ["--videos", "1", "--seconds", "4", "--size", "64x36", "--no-progress"]
+    assert md.main([*argv, "--out", str(out)]) == 0
+    assert md.main([*argv, "--fps", "10", "--out", str(out)]) == 2
+    assert md.main([*argv, "--fps", "10", "--fresh", "--out", str(out)]) == 0
+    video = probe_video(out / "videos" / "train" / f"{md.video_name(0, 0)}.mov")
+    assert video.fps == 10.0 and json.loads((out / "job.json").read_text())["settings"]["fps"] == 10
+
+
 def test_a_dataset_without_a_job_record_is_still_checked(tiny: Path) -> None:
     """A dataset made before ``job.json`` is resumed against its ``dataset.json``."""
     record = json.loads((tiny / "job.json").read_text())

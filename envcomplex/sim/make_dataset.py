@@ -61,7 +61,7 @@ from envcomplex.data.keyframes import keyframe_indices
 from envcomplex.detection.base import Detection
 from envcomplex.detection.labels import read_box_file
 from envcomplex.io import atomic_write_json, atomic_write_text
-from envcomplex.jobs import Job
+from envcomplex.jobs import Job, start_over
 from envcomplex.parallel import Backend, add_backend_arguments, read_folder, run_tasks, write_folder
 from envcomplex.plotting import pyplot, save_png
 from envcomplex.sim.camera import parse_frame_size
@@ -484,6 +484,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default=d.split, help="the BDD split folder to write")
     p.add_argument("--workers", type=at_least(1), default=1, help="processes making videos")
     add_backend_arguments(p)
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="delete the dataset --out holds and make it again (without it, a rerun resumes "
+        "it, and other settings are refused)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -527,6 +533,8 @@ def _main(argv: list[str] | None) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     config, out = _config(args), args.out
+    if args.fresh:  # start over: the dataset made before goes
+        start_over(out, "dataset.json")
     job = Job(out, "envcomplex.sim.make_dataset", asdict(config), recorded=_recorded(out))
     for sub in (out / "videos" / config.split, out / "info" / config.split, out / "boxes"):
         make_out_dir(sub)
