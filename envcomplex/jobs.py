@@ -223,16 +223,15 @@ class Job:
         self.command = command
         self.settings = settings_record(settings)
         self.fresh = fresh
-        before = self.recorded() or recorded
+        own = self.recorded()
         if not fresh:
-            check_resume(before, self.settings, self.out, remedy)
+            check_resume(own or recorded, self.settings, self.out, remedy)
         make_out_dir(self.out, option)
-        if fresh or before is None or self.recorded() is None:
+        if fresh or own is None:  # written once: again only for a fresh start
             atomic_write_json(
                 self.out / self.RECORD, {"command": command, "settings": self.settings}
             )
         self.rows: list[Skipped] = [] if fresh else read_skipped(self.out / self.SKIPPED)
-        self._redone: set[str] = set()
 
     def recorded(self) -> dict[str, Any] | None:
         """The settings ``job.json`` holds, or None when there is none."""
@@ -256,8 +255,8 @@ class Job:
         """The items still to do, in order (all of them with ``fresh``); the rows an earlier
         run listed for them are dropped, to be listed anew."""
         pending = [item for item in items if self.fresh or not done(item)]
-        self._redone = {key(item) for item in pending}
-        self.rows = [row for row in self.rows if row.item not in self._redone]
+        redone = {key(item) for item in pending}
+        self.rows = [row for row in self.rows if row.item not in redone]
         return pending
 
     def fail(self, item: str, reason: str, detail: str = "", part: str = "") -> None:
