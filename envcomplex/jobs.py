@@ -172,13 +172,13 @@ def _part_key(part: str) -> tuple[float, str]:
 def start_over(out: str | os.PathLike[str], *made_by: str) -> None:
     """Delete ``out`` for a fresh start (``--fresh``): only a folder a job made, one that
     holds ``job.json`` or one of ``made_by`` (the files an older version of the command
-    wrote); a missing folder is left missing.
+    wrote); a missing or empty folder is left as it is (nothing in it to lose).
 
     Raises:
         UsageError: ``out`` holds other files, which ``--fresh`` must not delete.
     """
     out = Path(out)
-    if not out.exists():
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
         return
     if not out.is_dir() or not any((out / name).exists() for name in (Job.RECORD, *made_by)):
         raise UsageError(

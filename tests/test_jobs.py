@@ -106,6 +106,9 @@ def test_start_over_deletes_only_a_folder_a_job_made(tmp_path) -> None:
     from envcomplex.jobs import Job, start_over
 
     start_over(tmp_path / "missing")  # nothing to delete
+    (tmp_path / "empty").mkdir()
+    start_over(tmp_path / "empty")  # nothing to lose: kept, not refused
+    assert (tmp_path / "empty").is_dir()
     Job(tmp_path / "run", "envcomplex.example", {"seed": 0})
     start_over(tmp_path / "run")
     assert not (tmp_path / "run").exists()

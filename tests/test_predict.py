@@ -327,6 +327,8 @@ def test_a_rerun_with_other_settings_is_refused_unless_fresh(video_variants, tmp
     index = json.loads((tmp_path / "predict.json").read_text())
     assert index["settings"]["stride_s"] == 2.0 and index["videos"]["short"]["status"] == "done"
     assert main([*base, "--stride-s", "2"]) == 0  # the same settings resume
+    fresh_out = [*base[:2], str(tmp_path / "new"), *base[3:]]
+    assert main([*fresh_out, "--fresh"]) == 0  # --fresh on a new --out: nothing to delete
     index = json.loads((tmp_path / "predict.json").read_text())
     assert index["videos"]["short"]["status"] == "done earlier"
 
