@@ -24,7 +24,6 @@ keyframe is repeated. Why these choices: docs/env.md.
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -39,7 +38,7 @@ from envcomplex.sim.dashcam import DashcamRenderer
 from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.dynamics import DynamicsRecorder
 from envcomplex.sim.hooks import SimulationStepHook
-from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, keyframe_view, score_to_level, window_score
+from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, RubricWindow, score_to_level
 
 FEATURES = ("probs", "level")
 DEFAULT_IMAGE_SIZE = (640, 360)
@@ -128,8 +127,8 @@ class ComplexityObservation(gym.Wrapper):
 
         # the rubric's keyframe measurements; the oracle's boxes are its ground truth, in the
         # 640x360 frame the dataset was labelled in whatever the dashcam's size
-        self._views: deque = deque(maxlen=self.n_keyframes)
         self._truth_size = DEFAULT_IMAGE_SIZE
+        self._window = RubricWindow(self.n_keyframes, self._truth_size)
         self._truth_oracle = self._truth_oracle_for()
         self._detector_is_truth = self.perceives and self._truth_oracle is self.detector
         self._pending: list[Any] = []  # this policy step's keyframes: frames or detections
@@ -235,7 +234,7 @@ class ComplexityObservation(gym.Wrapper):
         truth, self._pending_truth = self._pending_truth, []
         if self._truth_oracle is not None:
             truth = self._truth_oracle.detect_snapshots(truth)
-        self._views.extend(keyframe_view(t.boxes, self._truth_size) for t in truth)
+        self._window.extend(t.boxes for t in truth)
         if not self.perceives:
             return
         pending, self._pending = self._pending, []
@@ -270,9 +269,7 @@ class ComplexityObservation(gym.Wrapper):
 
     def _observation(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
         self._finish_keyframes()
-        views = list(self._views)
-        views = [views[0]] * (self.n_keyframes - len(views)) + views  # as the classifier pads
-        score = window_score(views, crashed=bool(self.env.unwrapped.vehicle.crashed))
+        score = self._window.score(crashed=bool(self.env.unwrapped.vehicle.crashed))
         info["complexity_true"] = score_to_level(score, self.rubric_thresholds)
         info["complexity_true_score"] = score
         out = {"kinematics": obs}
@@ -287,7 +284,7 @@ class ComplexityObservation(gym.Wrapper):
             self.encoder.reset()
         self._pending.clear()
         self._pending_truth.clear()
-        self._views.clear()
+        self._window.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0
         obs, info = self.env.reset(seed=seed, options=options)
         if self._renderer is not None:

@@ -6,6 +6,7 @@ import json
 import re
 from dataclasses import replace
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -124,6 +125,24 @@ def test_other_settings_in_the_same_folder_are_refused(tmp_path, capsys) -> None
     assert not (out / "job.json").exists()
 
 
+def test_fresh_trains_again_in_a_folder_it_made_and_refuses_another(tmp_path, capsys) -> None:
+    out = tmp_path / "cmp"
+    compare.main([*TINY, "--variants", "baseline", "--out", str(out)])
+    argv = [*TINY, "--eval-episodes", "3", "--variants", "baseline", "--out", str(out)]
+    assert compare.cli([*argv, "--fresh", "--report-only"]) == 2
+    assert "--fresh and --report-only" in capsys.readouterr().err
+    assert compare.cli([*argv, "--fresh"]) == 0
+    assert json.loads((out / "job.json").read_text())["settings"]["eval_episodes"] == 3
+    (result,) = out.glob("runs/*/result.json")
+    assert json.loads(result.read_text())["spec"]["eval_episodes"] == 3
+    mine = tmp_path / "mine"
+    (mine / "runs").mkdir(parents=True)
+    (mine / "notes.txt").write_text("keep")
+    assert compare.cli([*argv[:-1], str(mine), "--fresh"]) == 2
+    assert "not a folder this command made" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "keep"
+
+
 def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
     out = tmp_path / "cmp"
     # highway-fast-v0 predicts no complexity: the oracle run fails, baseline still runs.
@@ -154,6 +173,9 @@ def test_a_failed_run_is_reported_and_the_others_go_on(tmp_path) -> None:
         (["--agent", "gamma"], "--agent: agent setting 'gamma' is not K=V"),
         (["--agent", "select_every=5000"], "select_every=5000 is more than --timesteps 3000"),
         (["--env", "highway-fast-v0", "--speeds", "full-range"], "apply to the Complexity"),
+        (["--env", "highway-fast-v0", "--feature", "level"], "apply to the Complexity"),
+        (["--feature", "argmax"], "--feature must be one of"),
+        (["--conditions", "0.5", "0.5", "0.5"], "--conditions must be 3 probabilities"),
     ],
 )
 def test_bad_arguments(argv, message) -> None:
@@ -222,6 +244,16 @@ def test_vehicles_observed_and_reward_reach_the_env_and_name_the_runs() -> None:
     env = make_variant_env(spec.env, spec.variant, 0, spec.options)
     env.reset(seed=0)
     assert min(env.unwrapped.vehicle.target_speeds) == 0
+    env.close()
+    argv = ["--feature", "level", "--conditions", "0", "1", "0", "--variants", "complexity"]
+    spec = compare.plan_runs(compare.parse_args(argv).resolved())[0]
+    assert spec.env_kwargs["feature"] == "level" and spec.env_kwargs["conditions"] == [0, 1, 0]
+    assert spec.name == (
+        "ComplexityHighway-v0__complexity__dqn__feature-level__conditions-0-1-0__seed0"
+    )
+    env = gym.make(spec.env, **spec.env_kwargs)
+    env.reset(seed=0)
+    assert env.get_wrapper_attr("condition") == "night"
     env.close()
 
 

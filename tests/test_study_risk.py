@@ -76,6 +76,9 @@ def test_a_tiny_run_adds_up_resumes_and_refuses_other_settings(tmp_path, capsys)
         main([*argv[:-2], "--out", str(out), "--duration", "9"])
     assert exit_info.value.code == 2
     assert "error:" in capsys.readouterr().err
+    fresh = main([*argv, "--duration", "9", "--fresh"])  # start over: driven again
+    assert fresh["policies"]["idm"]["driven_now_steps"] == 2 * 9
+    assert json.loads((out / "idm" / "job.json").read_text())["settings"]["duration_s"] == 9
 
 
 @pytest.mark.parametrize(

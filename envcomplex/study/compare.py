@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 from envcomplex.cli import ArgumentParser, UsageError, check_env_id, run
 from envcomplex.io import atomic_write_json
-from envcomplex.jobs import Job, check_resume
+from envcomplex.jobs import Job, check_resume, start_over
 from envcomplex.parallel import Backend, run_tasks
 from envcomplex.study.runs import (
     RunSpec,
@@ -118,6 +118,22 @@ class Args:
             "(highway: 20-30 m/s; full-range: 0-30 m/s; None: the preset's, else highway)"
         },
     )
+    feature: str = field(
+        default="probs",
+        metadata={
+            "help": "Complexity* envs: what the complexity variant gets of the prediction, "
+            "probs (the 5 class probabilities) or level (their arg-max as a one-hot)"
+        },
+    )
+    conditions: tuple[float, float, float] | None = field(
+        default=None,
+        metadata={
+            "help": "Complexity* envs: the probabilities of day, night and rain (three "
+            "numbers summing to 1; None: the scenario's)",
+            "type": float,
+            "nargs": 3,
+        },
+    )
     agent: tuple[str, ...] = field(
         default=(),
         metadata={
@@ -153,6 +169,14 @@ class Args:
         metadata={
             "help": "train nothing: write the report of the runs finished so far (a study "
             "in progress)",
+            "action": "store_true",
+        },
+    )
+    fresh: bool = field(
+        default=False,
+        metadata={
+            "help": "start over: delete the runs --out holds (a folder this command made) "
+            "and train every run again",
             "action": "store_true",
         },
     )
@@ -207,6 +231,8 @@ class Args:
                 vehicles_observed=self.vehicles_observed,
                 reward=self.reward,
                 speeds=self.speeds,
+                feature=self.feature,
+                conditions=self.conditions,
             )
         except EnvOptionError as e:
             raise ValueError(f"--{e.option.replace('_', '-')} {e.reason}") from None
@@ -233,16 +259,16 @@ def _check_env_id(env_id: str) -> None:
 
 
 def _check_env_options(env_id: str, options: EnvOptions) -> None:
-    """The options of the observation and reward are the Complexity* envs' only."""
-    own = (options.vehicles_observed, options.reward, options.speeds) == (
-        None,
-        "highway",
-        "highway",
-    )
-    if not own and not env_id.startswith("Complexity"):
+    """The options of the observation, reward and scenario are the Complexity* envs' only."""
+    from envs.options import EnvOptions
+
+    if env_id.startswith("Complexity"):
+        return
+    own = EnvOptions(detector=options.detector, classifier=options.classifier)
+    if options != own:
         raise ValueError(
-            "--vehicles-observed, --reward and --speeds apply to the Complexity* envs, "
-            f"not {env_id!r}"
+            "--vehicles-observed, --reward, --speeds, --feature and --conditions apply to the "
+            f"Complexity* envs, not {env_id!r}"
         )
 
 
@@ -259,6 +285,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ns = vars(p.parse_args(argv))
     ns["variants"] = tuple(ns["variants"])
     ns["agent"] = tuple(ns["agent"])
+    if ns["conditions"] is not None:
+        ns["conditions"] = tuple(ns["conditions"])
     return Args(**ns)
 
 
@@ -285,7 +313,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     commit = git_commit()  # at the start: the code that trains is the code reported
     out: Path = args.out  # type: ignore[assignment]
     specs = plan_runs(args)
-    remedy = "use another --out"
+    remedy = "use another --out, or --fresh to train every run again"
+    if args.fresh and args.report_only:
+        raise UsageError("--fresh and --report-only: one trains everything again, one nothing")
+    if args.fresh:  # start over: the runs and the report made before go
+        start_over(out)
     if args.report_only:  # reads only: checked, nothing written
         recorded = Job.read_record(out) or recorded_settings(out)
         check_resume(recorded, job_settings(specs), out, remedy)

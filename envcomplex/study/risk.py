@@ -36,7 +36,7 @@ import numpy as np
 
 from envcomplex.cli import ArgumentParser
 from envcomplex.io import atomic_write_json
-from envcomplex.jobs import Job
+from envcomplex.jobs import Job, start_over
 from envcomplex.plotting import pyplot, save_png
 from envcomplex.study.roc import MIN_CRASH_EPISODES, bootstrap_aucs, label_windows, roc_auc
 
@@ -460,6 +460,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--boot", type=int, default=2000, help="bootstrap replicates")
     p.add_argument("--out", type=Path, default=Path("runs/complexity_risk"), help="episode files")
     p.add_argument("--plot", type=Path, default=None, help="write a PNG of the ROC curves")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="start over: delete the episodes --out holds for these policies and drive them again",
+    )
     args = p.parse_args(argv)
     try:
         return _run(args, eval_seeds)
@@ -503,6 +508,9 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
     for h in args.horizons:
         horizon_steps(h, policy_hz)
     by_policy, figures = {}, {}
+    if args.fresh:  # start over: each policy's episodes driven before go
+        for name, *_ in runs:
+            start_over(args.out / name, "settings.json")
     jobs = {name: _job(args.out / name, {**common, **extra}) for name, _, _, extra in runs}
     for name, policy, env_maker, _ in runs:  # every folder checked before any driving
         episodes, spent_s, steps, failed = _episodes(jobs[name], env_maker, policy, seeds)

@@ -26,7 +26,8 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections import deque
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,6 +109,37 @@ def window_score(views: Sequence[KeyframeView], crashed: bool) -> float:
     return features_score(window_features(views, crashed))
 
 
+class RubricWindow:
+    """The rubric's last ``n_keyframes`` keyframes of driving, scored as the classifier
+    sees its window: one not yet full repeats its first keyframe, as the classifier pads.
+
+    Example:
+        >>> window = RubricWindow(12, (640, 360))
+        >>> window.extend([np.array([[200, 150, 400, 250]])])
+        >>> window.score(crashed=False) == window_score([window.views[0]] * 12, crashed=False)
+        True
+    """
+
+    def __init__(self, n_keyframes: int, image_size: tuple[int, int]) -> None:
+        self.image_size = image_size
+        self.views: deque[KeyframeView] = deque(maxlen=n_keyframes)
+
+    def clear(self) -> None:
+        self.views.clear()
+
+    def extend(self, boxes: Iterable[np.ndarray]) -> None:
+        """Add the keyframes of ``boxes`` (each an ``(N, 4)`` array in ``image_size``)."""
+        self.views.extend(keyframe_view(b, self.image_size) for b in boxes)
+
+    def score(self, crashed: bool) -> float:
+        """The rubric's score of the window that ends at the last keyframe added."""
+        views = list(self.views)
+        if not views:
+            raise ValueError("a window of no keyframes has no score: extend it first")
+        views = [views[0]] * (self.views.maxlen - len(views)) + views  # type: ignore[operator]
+        return window_score(views, crashed=crashed)
+
+
 def score_to_level(score: float, thresholds: Sequence[float] = DEFAULT_THRESHOLDS) -> int:
     """Level 0..4: the number of thresholds the score reaches."""
     t = np.asarray(thresholds, dtype=float)
@@ -143,6 +175,7 @@ __all__ = [
     "FEATURE_NAMES",
     "TABLE_II_FREQUENCIES",
     "KeyframeView",
+    "RubricWindow",
     "calibrate_thresholds",
     "features_score",
     "keyframe_view",

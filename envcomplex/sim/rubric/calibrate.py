@@ -10,7 +10,6 @@ level shares. It imports nothing above the simulator.
 
 from __future__ import annotations
 
-from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -19,12 +18,7 @@ import numpy as np
 from envcomplex.cli import ArgumentParser, at_least, check_env_id
 from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.hooks import SimulationStepHook
-from envcomplex.sim.rubric import (
-    calibrate_thresholds,
-    keyframe_view,
-    score_to_level,
-    window_score,
-)
+from envcomplex.sim.rubric import RubricWindow, calibrate_thresholds, score_to_level
 
 TRUTH_SIZE = (640, 360)  # [px] the frame the rubric's boxes are measured in
 IDLE_POLICY = {"LANE_LEFT": 0.03, "IDLE": 0.85, "LANE_RIGHT": 0.03, "FASTER": 0.06, "SLOWER": 0.03}
@@ -43,7 +37,7 @@ class _WindowRubric:
         self.env = env
         self.keyframe_hz = float(keyframe_hz)
         self._oracle = OracleDetector(*TRUTH_SIZE)
-        self._views: deque = deque(maxlen=int(round(self.keyframe_hz * float(window_s))))
+        self._window = RubricWindow(int(round(self.keyframe_hz * float(window_s))), TRUTH_SIZE)
         self._pending: list[Any] = []  # the oracle's snapshots not yet measured
         self._t_s = self._next_keyframe_s = 0.0
         self._hook = SimulationStepHook(env, self._after_simulation_step)
@@ -59,7 +53,7 @@ class _WindowRubric:
 
     def reset(self, seed: int) -> None:
         """Reset ``env`` with ``seed`` and take the first keyframe."""
-        self._views.clear()
+        self._window.clear()
         self._pending.clear()
         self._t_s, self._next_keyframe_s = 0.0, 0.0
         self.env.reset(seed=seed)
@@ -68,11 +62,8 @@ class _WindowRubric:
     def score(self) -> float:
         """The rubric's score of the window that ends now."""
         snapshots, self._pending = self._pending, []
-        detections = self._oracle.detect_snapshots(snapshots)
-        self._views.extend(keyframe_view(d.boxes, TRUTH_SIZE) for d in detections)
-        views = list(self._views)
-        views = [views[0]] * (self._views.maxlen - len(views)) + views
-        return window_score(views, crashed=bool(self.env.unwrapped.vehicle.crashed))
+        self._window.extend(d.boxes for d in self._oracle.detect_snapshots(snapshots))
+        return self._window.score(crashed=bool(self.env.unwrapped.vehicle.crashed))
 
     def close(self) -> None:
         self._hook.remove()
