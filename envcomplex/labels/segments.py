@@ -144,9 +144,20 @@ def entropy_by_segment(predict_dir: str | os.PathLike[str]) -> dict[str, float]:
                     p = np.array([float(row[f"p{k}"]) for k in range(5)])
                 except (TypeError, ValueError):
                     raise ValueError(f"{path}:{reader.line_num}: not a number") from None
-                p = np.clip(p, 1e-12, 1.0)
-                scores[segment_id(path.parent.name, start_s)] = float(-(p * np.log(p)).sum())
+                scores[segment_id(path.parent.name, start_s)] = float(entropy(p))
     return scores
+
+
+def entropy(probs: np.ndarray) -> np.ndarray:
+    """The entropy [nats] of class probabilities over the last axis: what most-uncertain-first
+    orders rank by (0 for a sure prediction, ln 5 for a uniform one).
+
+    Example:
+        >>> np.round(entropy([np.full(5, 0.2), np.eye(5)[0]]), 4).tolist()
+        [1.6094, 0.0]
+    """
+    p = np.clip(np.asarray(probs, dtype=np.float64), 1e-12, 1.0)
+    return -(p * np.log(p)).sum(axis=-1)
 
 
 def volunteer_order(
@@ -175,6 +186,7 @@ def volunteer_order(
 __all__ = [
     "Catalogue",
     "Segment",
+    "entropy",
     "entropy_by_segment",
     "seeded_rng",
     "segment_id",

@@ -40,7 +40,7 @@ import math
 import os
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -364,14 +364,9 @@ def rescore(out: Path, record: dict[str, Any], config: DatasetConfig) -> dict[st
     return record
 
 
-def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
-    scores = np.array(
-        [s["score"] for r in records for s in r["segments"]],
-        dtype=float,
-    )
-    calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
-    thresholds = calibrate_thresholds(scores) if calibrated else DEFAULT_THRESHOLDS
+def labels_csv(records: list[dict[str, Any]], thresholds: Sequence[float]) -> tuple[str, list[int]]:
+    """The labels CSV of ``records``' segments (``video,start_s,end_s,complexity,driving``)
+    with the rubric cut at ``thresholds``, and the levels in its row order."""
     buffer = io.StringIO()
     w = csv.writer(buffer, lineterminator="\n")
     w.writerow(("video", "start_s", "end_s", "complexity", "driving"))
@@ -381,7 +376,19 @@ def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
             level = score_to_level(s["score"], thresholds)
             levels.append(level)
             w.writerow((r["video"], f"{s['start_s']:g}", f"{s['end_s']:g}", level, s["driving"]))
-    atomic_write_text(out / "labels.csv", buffer.getvalue())
+    return buffer.getvalue(), levels
+
+
+def write_labels(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Calibrate the rubric on ``records``; write ``labels.csv`` and ``rubric.json``."""
+    scores = np.array(
+        [s["score"] for r in records for s in r["segments"]],
+        dtype=float,
+    )
+    calibrated = len(scores) >= MIN_CALIBRATION_SEGMENTS
+    thresholds = calibrate_thresholds(scores) if calibrated else DEFAULT_THRESHOLDS
+    text, levels = labels_csv(records, thresholds)
+    atomic_write_text(out / "labels.csv", text)
     counts = np.bincount(levels, minlength=5) if levels else np.zeros(5, int)
     stats = {}
     if len(scores):

@@ -1,0 +1,631 @@
+"""How many labelled segments a classifier of one's own takes: ``benchmarks.label_efficiency``.
+
+    python -m benchmarks.label_efficiency --json docs/results/label_efficiency.json \\
+        --plot docs/label_efficiency.png
+
+Answered in the simulator, where labels are free, under a domain shift like a user's: a
+*target domain* the shipped ``complexity-sim`` weights never saw, on three counts:
+
+- **scenes**: merge and roundabout drives (``merge-v1``, ``roundabout-v1``), not the highway;
+- **detector**: the compact simulator YOLO (``yolo``) on the videos' pixels, which misses far
+  and small objects and sees some that are not there, not the oracle's boxes;
+- **labeller**: a second labeller, the rubric at :data:`LABELLER_SCALE` times the shipped
+  thresholds, who calls a scene complex sooner, so that its level shares differ from the
+  shipped calibration's (Table II) as another group of people would read the scale.
+
+Its steps, each a job of its own that a rerun resumes (:mod:`envcomplex.jobs`):
+
+1. ``make_dataset`` drives a *pool* of target videos (what a campaign would label) and a
+   held-out *test* set of other videos (seeds apart), both under ``OUT/work``;
+2. the second labeller labels both (``labels-second.csv``); ``prepare`` makes their stores;
+3. the shipped classifier predicts the pool, and the labelling app's order
+   (:func:`envcomplex.labels.segments.volunteer_order`, the entropy that ``labels serve
+   --predict`` uses) ranks its segments most uncertain first;
+4. one training per (method, N, seed): the first N segments of the method's order, trained
+   by :data:`RECIPES` (``from scratch`` or ``--init complexity-sim``) and scored on the test
+   set; each is a task of ``--backend`` (``--workers`` at a time) and a file
+   ``OUT/results/<key>.json`` when done; a killed training resumes from its checkpoint;
+5. the curves (macro recall, accuracy, QWK against N, intervals over seeds and test videos),
+   the headline counts (segments to 90 % and 95 % of the all-labels score, and as labelling
+   time) and the goal, in ``--json`` and ``--plot``.
+
+N = 0 is the shipped classifier as it is. What it is not: a real campaign. The simulated
+labeller is consistent, a person is not; docs/own-classifier.md says how to measure the curve
+on one's own first few hundred labels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import shutil
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from envcomplex.cli import ArgumentParser, UsageError, at_least, run
+from envcomplex.io import atomic_write_json, atomic_write_text
+from envcomplex.jobs import Job, start_over
+from envcomplex.parallel import Backend, add_backend_arguments, run_tasks
+
+# The second labeller: the rubric's shipped thresholds times this (< 1: complex sooner).
+LABELLER_SCALE = 0.8
+METHODS = ("scratch", "init", "init-uncertainty")  # what each curve is
+METRICS = ("macro_recall", "accuracy", "quadratic_weighted_kappa")
+SECONDS_PER_SEGMENT = 10.0  # one person: a 4 s segment watched, a level keyed, the next loaded
+FRACTIONS = (0.9, 0.95)  # of the all-labels score
+SHIPPED = "complexity-sim"
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How one training goes: ``epochs`` of a cosine schedule over the labelled segments
+    (no validation split: a campaign's few labels all train), each segment shown
+    ``repeats_for(n)`` times an epoch, so that a few segments still get ``min_steps``
+    optimiser steps (and 24 checkpoints, not hundreds), each mirrored at random."""
+
+    lr: float
+    epochs: int = 24
+    min_steps: int = 300
+    batch_size: int = 64
+    ema: float = 0.995
+    mirror: float = 0.5
+
+    def repeats_for(self, n: int) -> int:
+        return max(1, -(-self.min_steps * self.batch_size // (self.epochs * n)))
+
+
+# From scratch: the shipped classifier's recipe (weights.md). From its weights: a smaller
+# rate and half the epochs, since the network starts trained.
+RECIPES = {"scratch": Recipe(lr=1e-3), "init": Recipe(lr=3e-4, epochs=12, min_steps=150)}
+
+
+@dataclass(frozen=True)
+class Preset:
+    """The target domain and the grid of one run of the benchmark."""
+
+    pool_videos: int
+    test_videos: int
+    sizes: tuple[int, ...]  # N labelled segments, besides 0 and all
+    seeds: int
+    detector: str = "yolo"
+    envs: str = "merge-v1,roundabout-v1"
+    pool_seed: int = 2_000_000
+    test_seed: int = 3_000_000
+    seconds: float = 40.0
+    min_test_segments: int = 1000
+    recipes: tuple[tuple[str, Recipe], ...] = tuple(RECIPES.items())
+
+
+PRESETS = {
+    "default": Preset(
+        pool_videos=360, test_videos=190, sizes=(50, 100, 200, 400, 800, 1600), seeds=3
+    ),
+    # a few minutes: the same steps on a handful of videos, for a look and for the tests
+    "quick": Preset(
+        pool_videos=4,
+        test_videos=3,
+        sizes=(8, 16),
+        seeds=2,
+        detector="labels",
+        seconds=20.0,
+        min_test_segments=1,
+        recipes=(
+            ("scratch", Recipe(lr=1e-3, epochs=1, min_steps=2)),
+            ("init", Recipe(lr=3e-4, epochs=1, min_steps=2)),
+        ),
+    ),  # fmt: skip
+}
+
+
+class Point(NamedTuple):
+    """One training: a task of the backend (it pickles)."""
+
+    key: str  # its name, and the name of its result file
+    method: str
+    n: int  # labelled segments; the pool's size for "all"
+    seed: int
+    subset: tuple[int, ...]  # pool store indices, sorted
+    subset_sha: str  # of the segment ids, so that a result of another pool is refused
+    pool: str  # the stores
+    test: str
+    folder: str  # the training's checkpoint folder
+    recipe: Recipe
+    init: str | None
+
+
+# -- the target data ---------------------------------------------------------------------------
+
+
+def second_labeller_thresholds() -> tuple[float, ...]:
+    from envcomplex.sim.rubric import DEFAULT_THRESHOLDS
+
+    return tuple(LABELLER_SCALE * t for t in DEFAULT_THRESHOLDS)
+
+
+def make_target(work: Path, preset: Preset, workers: int, backend: str) -> dict[str, Path]:
+    """The pool's and the test set's datasets, second labels and stores under ``work``
+    (each step resumes what it finds); returns the two stores."""
+    from envcomplex import prepare
+    from envcomplex.sim import make_dataset
+
+    stores = {}
+    for part, videos, seed in (
+        ("test", preset.test_videos, preset.test_seed),
+        ("pool", preset.pool_videos, preset.pool_seed),
+    ):
+        data, store = work / f"target-{part}", work / f"store-{part}"
+        print(f"target {part}: {videos} videos of {preset.envs} (seed {seed} on) in {data}")
+        argv = ["--videos", str(videos), "--out", str(data), "--envs", preset.envs,
+                "--seed", str(seed), "--seconds", f"{preset.seconds:g}", "--workers",
+                str(workers), "--backend", backend]  # fmt: skip
+        make_dataset._main(argv)  # its bad input: its own UsageError, one line
+        labels = write_second_labels(data)
+        argv = ["--bdd-root", str(data), "--labels", str(labels), "--detector",
+                preset.detector, "--out", str(store), "--workers", str(workers)]  # fmt: skip
+        prepare._main(argv)
+        stores[part] = store
+    return stores
+
+
+def write_second_labels(data: Path) -> Path:
+    """``data/labels-second.csv``: the second labeller's level of every segment that
+    ``make_dataset`` scored (the same rows as its ``labels.csv``)."""
+    from envcomplex.sim.make_dataset import labels_csv
+
+    records = [json.loads(p.read_text()) for p in sorted((data / "scores").glob("*.json"))]
+    text, _ = labels_csv(records, second_labeller_thresholds())
+    return atomic_write_text(data / "labels-second.csv", text)
+
+
+# -- the orders --------------------------------------------------------------------------------
+
+
+def segment_ids(store: Any) -> list[str]:
+    from envcomplex.labels.segments import segment_id
+
+    metas = (store.meta(k) for k in range(len(store)))
+    return [segment_id(m["video"], m["start_s"]) for m in metas]
+
+
+def order(method: str, ids: Sequence[str], seed: int, entropy: Mapping[str, float]) -> list[str]:
+    """The segments in the order a campaign labels them: the app's order for one lead
+    (``volunteer_order`` with no shared segments), most uncertain first for
+    ``init-uncertainty``, else its random order."""
+    from envcomplex.labels.segments import volunteer_order
+
+    uncertainty = entropy if method.endswith("uncertainty") else None
+    return volunteer_order(list(ids), "lead", seed, 0.0, uncertainty)
+
+
+def shipped_entropy(pool: Any, ids: Sequence[str]) -> dict[str, float]:
+    """The entropy of the shipped classifier's prediction of each pool segment, the score
+    ``labels serve --predict`` orders by."""
+    import torch
+
+    from envcomplex.labels.segments import entropy
+    from envcomplex.model import ComplexityNet
+    from envcomplex.train import predict_indices
+
+    torch.set_num_threads(1)
+    probs = predict_indices(ComplexityNet.from_pretrained(SHIPPED), pool, np.arange(len(pool)))
+    return dict(zip(ids, entropy(probs).tolist()))
+
+
+def plan_points(preset: Preset, stores: Mapping[str, Path], work: Path) -> list[Point]:
+    """Every training of the grid; the all-labels trainings are one per (recipe, seed),
+    whatever the order (the same segments)."""
+    from envcomplex.data.samples import SampleStore
+
+    pool = SampleStore(stores["pool"])
+    ids = segment_ids(pool)
+    entropy = shipped_entropy(pool, ids)
+    index = {sid: k for k, sid in enumerate(ids)}
+    recipes = dict(preset.recipes)
+    sizes = [n for n in preset.sizes if n < len(ids)] + [len(ids)]
+    points = []
+    for seed in range(preset.seeds):
+        for method in METHODS:
+            ranked = order(method, ids, seed, entropy)
+            kind = "scratch" if method == "scratch" else "init"
+            for n in sizes:
+                every = n == len(ids)
+                if every and method == "init-uncertainty":
+                    continue  # the same segments, so the same training, as init's
+                key = f"{kind}-all-seed{seed}" if every else f"{method}-n{n}-seed{seed}"
+                chosen = ranked[:n]
+                sha = hashlib.sha256("\n".join(sorted(chosen)).encode()).hexdigest()[:16]
+                points.append(
+                    Point(key, method, n, seed, tuple(sorted(index[s] for s in chosen)), sha,
+                          str(stores["pool"]), str(stores["test"]),
+                          str(work / "trainings" / key), recipes[kind],
+                          None if kind == "scratch" else SHIPPED)
+                )  # fmt: skip
+    return points
+
+
+# -- one training ------------------------------------------------------------------------------
+
+
+def train_point(point: Point) -> dict[str, Any]:
+    """Train ``point`` and score it on the test store: its figures and test predictions."""
+    import torch
+
+    from envcomplex.data.samples import SampleStore
+    from envcomplex.model import pretrained_path
+    from envcomplex.train import (
+        TrainConfig,
+        fit,
+        init_config,
+        model_config_for,
+        model_overrides,
+        predict_indices,
+    )
+
+    torch.set_num_threads(1)
+    pool, test = SampleStore(point.pool), SampleStore(point.test)
+    r = point.recipe
+    config = TrainConfig(
+        epochs=r.epochs, batch_size=r.batch_size, lr=r.lr, val_fraction=0.0,
+        schedule="cosine", ema=r.ema, mirror=r.mirror, seed=point.seed,
+    )  # fmt: skip
+    if point.init is None:
+        shipped_config = pretrained_path(SHIPPED).with_suffix(".json")
+        model_config = model_config_for(pool, **model_overrides(shipped_config))
+    else:
+        model_config = init_config(point.init, pool)
+    start = time.perf_counter()
+    shown = np.repeat(np.array(point.subset, np.int64), r.repeats_for(point.n))
+    result = fit(pool, shown, np.zeros(0, np.int64), model_config, config,
+                 point.folder, resume=True, progress=False, init=point.init)  # fmt: skip
+    train_s = time.perf_counter() - start
+    predicted = predict_indices(result.model, test, np.arange(len(test))).argmax(1)
+    return {
+        **score(test.labels, predicted),
+        "key": point.key,
+        "method": point.method,
+        "n": point.n,
+        "seed": point.seed,
+        "subset_sha": point.subset_sha,
+        "levels": np.bincount(pool.labels[list(point.subset)], minlength=5).tolist(),
+        "train_config": asdict(config),
+        "repeats": r.repeats_for(point.n),
+        "train_s": train_s,
+        "predicted": predicted.tolist(),
+    }
+
+
+def score(labels: np.ndarray, predicted: np.ndarray) -> dict[str, float]:
+    from envcomplex.metrics import classification_report
+
+    report = classification_report(labels, predicted)
+    return {m: float(getattr(report, m)) for m in METRICS}
+
+
+# -- the figures -------------------------------------------------------------------------------
+
+
+def interval(
+    predictions: Sequence[np.ndarray], labels: np.ndarray, groups: np.ndarray, metric: str,
+    n_boot: int = 1000, seed: int = 0,
+) -> dict[str, float]:  # fmt: skip
+    """The mean over seeds of ``metric`` and its 95 % interval, from a bootstrap that
+    resamples the seeds and the test videos (a video's segments together)."""
+    from envcomplex.metrics import classification_report
+
+    def value(pred: np.ndarray, rows: np.ndarray) -> float:
+        return float(getattr(classification_report(labels[rows], pred[rows]), metric))
+
+    every = np.arange(len(labels))
+    mean = float(np.mean([value(p, every) for p in predictions]))
+    videos = np.unique(groups)
+    rows_of = [np.flatnonzero(groups == v) for v in videos]
+    rng = np.random.default_rng(seed)
+    draws = np.empty(n_boot)
+    for b in range(n_boot):
+        rows = np.concatenate([rows_of[k] for k in rng.integers(0, len(videos), len(videos))])
+        picked = rng.integers(0, len(predictions), len(predictions))
+        draws[b] = np.mean([value(predictions[k], rows) for k in picked])
+    low, high = np.quantile(draws, [0.025, 0.975])
+    return {"mean": mean, "ci_low": float(low), "ci_high": float(high), "n_seeds": len(predictions)}
+
+
+def curves(
+    results: Sequence[Mapping[str, Any]], shipped: np.ndarray, labels: np.ndarray,
+    groups: np.ndarray, pool_size: int, n_boot: int,
+) -> dict[str, Any]:  # fmt: skip
+    """``{method: {metric: [{n, mean, ci_low, ci_high, n_seeds}, ...]}}``, N = 0 (the
+    shipped classifier) first and the all-labels point last."""
+    out: dict[str, Any] = {}
+    for method in METHODS:
+        kind = "scratch" if method == "scratch" else "init"
+        by_n: dict[int, list[np.ndarray]] = {0: [shipped]}
+        for r in results:
+            if r["method"] == method or (r["n"] == pool_size and r["key"].startswith(kind)):
+                by_n.setdefault(r["n"], []).append(np.asarray(r["predicted"]))
+        out[method] = {
+            m: [{"n": n, **interval(p, labels, groups, m, n_boot)} for n, p in sorted(by_n.items())]
+            for m in METRICS
+        }
+    return out
+
+
+def needed(points: Sequence[Mapping[str, Any]], target: float) -> dict[str, Any]:
+    """The fewest segments of the grid whose mean reaches ``target``, and a log-linear
+    reading between the grid's points (None: not reached)."""
+    for k, p in enumerate(points):
+        if p["mean"] >= target:
+            if k == 0 or p["n"] == 0 or points[k - 1]["n"] == 0:
+                return {"grid": p["n"], "interpolated": float(p["n"])}
+            a, b = points[k - 1], p
+            t = (target - a["mean"]) / (b["mean"] - a["mean"])
+            log_n = math.log(a["n"]) + t * (math.log(b["n"]) - math.log(a["n"]))
+            return {"grid": p["n"], "interpolated": math.exp(log_n)}
+    return {"grid": None, "interpolated": None}
+
+
+def headline(by_method: Mapping[str, Any], seconds_per_segment: float) -> dict[str, Any]:
+    """For each metric: the all-labels score (the best method's mean with every pool
+    label), and the segments and labelling hours each method needs to reach each fraction
+    of it; and the goal."""
+    out: dict[str, Any] = {}
+    for metric in METRICS:
+        best = max(by_method[m][metric][-1]["mean"] for m in METHODS)
+        rows = {}
+        for method in METHODS:
+            points = by_method[method][metric]
+            if method == "scratch":  # N = 0 is the shipped classifier, not one from scratch
+                points = [q for q in points if q["n"] > 0]
+            rows[method] = {}
+            for f in FRACTIONS:
+                need = needed(points, f * best)
+                hours = None if need["grid"] is None else need["grid"] * seconds_per_segment / 3600
+                rows[method][f"{f:g}"] = {**need, "labelling_hours": hours}
+        out[metric] = {"all_labels": best, "methods": rows}
+    recall = out["macro_recall"]["methods"]
+    ours, scratch = recall["init-uncertainty"]["0.9"]["grid"], recall["scratch"]["0.9"]["grid"]
+    out["goal"] = {
+        "text": "init-uncertainty reaches 90 % of the all-labels macro recall from at most 400 "
+        "segments, with at most a fifth of the segments random order from scratch needs",
+        "segments": ours,
+        "scratch_segments": scratch,
+        "met": ours is not None and ours <= 400 and (scratch is None or 5 * ours <= scratch),
+    }
+    return out
+
+
+def plot(by_method: Mapping[str, Any], pool_size: int, path: Path) -> Path:
+    """The three curves of each metric against N (log axis, N = 0 at the left), with their
+    intervals."""
+    from envcomplex.plotting import pyplot, save_png
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.6 * len(METRICS), 3.6), dpi=110)
+    names = {"scratch": "from scratch, random order", "init": "--init, random order",
+             "init-uncertainty": "--init, uncertainty order"}  # fmt: skip
+    for ax, metric in zip(axes, METRICS):
+        for method in METHODS:
+            points = by_method[method][metric]
+            x = [max(p["n"], 25) for p in points]  # N = 0 drawn at 25 on the log axis
+            y = [p["mean"] for p in points]
+            low = [p["mean"] - p["ci_low"] for p in points]
+            high = [p["ci_high"] - p["mean"] for p in points]
+            ax.errorbar(x, y, yerr=[low, high], capsize=3, marker="o", ms=3, label=names[method])
+        ax.set_xscale("log")
+        ticks = [25, *sorted({p["n"] for p in by_method["scratch"][metric] if p["n"]})]
+        ax.set_xticks(ticks, ["0", *[str(t) if t != pool_size else f"all\n{t}" for t in ticks[1:]]])
+        ax.tick_params(axis="x", labelsize=7)
+        ax.set_title(metric.replace("_", " "))
+        ax.set_xlabel("labelled target segments")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Target domain: merge and roundabout, YOLO boxes, a second labeller "
+                 "(3 seeds, 95 % intervals over seeds and test videos)", fontsize=9)  # fmt: skip
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+# -- the command -------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(
+        prog="python -m benchmarks.label_efficiency", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--preset", default="default", help=f"one of {', '.join(PRESETS)}")
+    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds (unset: the preset's)")
+    p.add_argument("--out", type=Path, default=Path("runs/label_efficiency"),
+                   help="folder of the job: results/ (small), work/ (data, stores, trainings)")  # fmt: skip
+    p.add_argument("--json", type=Path, default=None, help="write the figures here")
+    p.add_argument("--plot", type=Path, default=None, help="write the curves as a PNG here")
+    p.add_argument("--boot", type=at_least(100), default=1000, help="bootstrap replicates")
+    p.add_argument("--workers", type=at_least(1), default=2, help="trainings at a time")
+    add_backend_arguments(p)
+    p.add_argument("--fresh", action="store_true", help="start over: delete --out (made by this)")
+    p.add_argument("--report-only", action="store_true",
+                   help="train nothing: the figures of the trainings finished so far")  # fmt: skip
+    return p
+
+
+def _load_result(path: Path, point: Point) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    result = json.loads(path.read_text())
+    if result.get("subset_sha") != point.subset_sha:
+        raise UsageError(
+            f"{path} was trained on other segments than this pool's first {point.n}; "
+            "use another --out, or --fresh"
+        )
+    return result
+
+
+def _train(job: Job, points: list[Point], backend: Backend, out: Path) -> dict[str, Any]:
+    """Every point not done before, ``backend.workers`` at a time; each result saved as it
+    comes; the results of all."""
+    results = {}
+    for p in points:
+        done = _load_result(out / "results" / f"{p.key}.json", p)
+        if done is not None:
+            results[p.key] = done
+    todo = job.plan(points, key=lambda p: p.key, done=lambda p: p.key in results)
+    print(f"{len(points)} trainings: {len(points) - len(todo)} done before, {len(todo)} to do")
+    bar = job.progress(len(todo), "training", "run", disable=not todo)
+    for point, result, error in run_tasks(train_point, todo, backend):
+        bar.update(1)
+        if error is not None:
+            job.fail(point.key, "error", error.strip().splitlines()[-1])
+            bar.write(f"{point.key} failed: {error.strip().splitlines()[-1]}")
+            continue
+        atomic_write_json(out / "results" / f"{point.key}.json", result)
+        shutil.rmtree(Path(point.folder) / "checkpoint", ignore_errors=True)
+        results[point.key] = result
+    bar.close()
+    return results
+
+
+def _main(argv: list[str] | None) -> int:
+    from envcomplex.data.samples import SampleStore
+
+    args = _parser().parse_args(argv)
+    if args.preset not in PRESETS:
+        raise UsageError(f"--preset must be one of {sorted(PRESETS)}, got {args.preset!r}")
+    preset = PRESETS[args.preset]
+    preset = replace(preset, seeds=args.seeds or preset.seeds)
+    try:
+        backend = Backend(args.backend, args.workers, 1, args.ray_address)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if args.fresh and args.report_only:
+        raise UsageError("--fresh and --report-only: one trains everything again, one nothing")
+    if args.fresh:
+        start_over(args.out)
+    settings = {k: v for k, v in asdict(preset).items() if k != "seeds"}
+    settings["labeller_thresholds"] = list(second_labeller_thresholds())
+    job = Job(args.out, "benchmarks.label_efficiency", json.loads(json.dumps(settings)),
+              remedy="use another --out, or --fresh")  # fmt: skip
+    start = time.perf_counter()
+    stores = make_target(args.out / "work", preset, args.workers, args.backend)
+    test = SampleStore(stores["test"])
+    if len(test) < preset.min_test_segments:
+        raise UsageError(f"the test set holds {len(test)} segments, fewer than "
+                         f"{preset.min_test_segments}: more --test videos")  # fmt: skip
+    points = plan_points(preset, stores, args.out / "work")
+    if args.report_only:
+        results = {p.key: r for p in points
+                   if (r := _load_result(args.out / "results" / f"{p.key}.json", p))}  # fmt: skip
+    else:
+        results = _train(job, points, backend, args.out)
+    figures = summarise(preset, stores, list(results.values()), len(points), args.boot)
+    figures["wall_s"] = time.perf_counter() - start
+    figures["command"] = "python -m benchmarks.label_efficiency " + " ".join(
+        sys.argv[1:] if argv is None else argv
+    )
+    print_figures(figures)
+    if args.json is not None:
+        atomic_write_json(args.json, figures)
+        print(f"wrote {args.json}")
+    if args.plot is not None and "curves" in figures:
+        print(f"wrote {plot(figures['curves'], figures['pool_segments'], args.plot)}")
+    return job.finish()
+
+
+def summarise(
+    preset: Preset, stores: Mapping[str, Path], results: list[dict[str, Any]], planned: int,
+    n_boot: int,
+) -> dict[str, Any]:  # fmt: skip
+    """The figures: the target data, the curves, the headline, the cost."""
+    import torch
+
+    from envcomplex.data.samples import SampleStore
+    from envcomplex.model import ComplexityNet
+    from envcomplex.train import predict_indices
+
+    torch.set_num_threads(1)
+    pool, test = SampleStore(stores["pool"]), SampleStore(stores["test"])
+    shipped = predict_indices(ComplexityNet.from_pretrained(SHIPPED), test, np.arange(len(test)))
+    figures: dict[str, Any] = {
+        "preset": {k: v for k, v in asdict(preset).items() if k != "recipes"},
+        "recipes": {k: asdict(v) for k, v in preset.recipes},
+        "labeller_scale": LABELLER_SCALE,
+        "labeller_thresholds": list(second_labeller_thresholds()),
+        "pool_segments": len(pool),
+        "pool_videos": len(set(pool.groups.tolist())),
+        "pool_levels": np.bincount(pool.labels, minlength=5).tolist(),
+        "test_segments": len(test),
+        "test_videos": len(set(test.groups.tolist())),
+        "test_levels": np.bincount(test.labels, minlength=5).tolist(),
+        "seconds_per_segment": SECONDS_PER_SEGMENT,
+        "trainings_planned": planned,
+        "trainings_done": len(results),
+        "complete": len(results) == planned,
+        "train_cpu_hours": sum(r["train_s"] for r in results) / 3600,
+        "results": [{k: v for k, v in r.items() if k != "predicted"} for r in results],
+    }
+    if results:  # the points trained so far (each with its seeds)
+        by_method = curves(results, shipped.argmax(1), test.labels, test.groups, len(pool), n_boot)
+        figures["curves"] = by_method
+        if all(by_method[m]["accuracy"][-1]["n"] == len(pool) for m in METHODS):
+            figures["headline"] = headline(by_method, SECONDS_PER_SEGMENT)
+    return figures
+
+
+def print_figures(figures: Mapping[str, Any]) -> None:
+    print(f"pool {figures['pool_segments']} segments ({figures['pool_videos']} videos), levels "
+          f"{figures['pool_levels']}; test {figures['test_segments']} segments "
+          f"({figures['test_videos']} videos), levels {figures['test_levels']}")  # fmt: skip
+    print(f"trainings {figures['trainings_done']} of {figures['trainings_planned']}, "
+          f"{figures['train_cpu_hours']:.2f} CPU-hours")  # fmt: skip
+    if not figures["complete"]:
+        print("not every training is done: the figures are of those done (rerun to resume)")
+    if "headline" not in figures:
+        return
+    for metric in METRICS:
+        head = figures["headline"][metric]
+        print(f"\n{metric}: all labels {head['all_labels']:.3f}")
+        for method in METHODS:
+            cells = [f"{p['n']}: {p['mean']:.3f} [{p['ci_low']:.3f}, {p['ci_high']:.3f}]"
+                     for p in figures["curves"][method][metric]]  # fmt: skip
+            print(f"  {method:<17} " + "  ".join(cells))
+        for method, need in head["methods"].items():
+            reached = [f"{f}: {v['grid']}" for f, v in need.items()]
+            print(f"  {method:<17} segments to reach " + ", ".join(reached))
+    goal = figures["headline"]["goal"]
+    print(f"\ngoal ({goal['text']}): {'met' if goal['met'] else 'not met'} "
+          f"({goal['segments']} vs {goal['scratch_segments']} from scratch)")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command: 0 when every training is done, 1 when some failed (``skipped.csv``), 2
+    after one ``error:`` line for bad input."""
+    return run(_main, argv)
+
+
+__all__ = [
+    "FRACTIONS",
+    "LABELLER_SCALE",
+    "METHODS",
+    "METRICS",
+    "PRESETS",
+    "RECIPES",
+    "Point",
+    "Preset",
+    "Recipe",
+    "curves",
+    "headline",
+    "interval",
+    "main",
+    "make_target",
+    "needed",
+    "order",
+    "plan_points",
+    "second_labeller_thresholds",
+    "train_point",
+    "write_second_labels",
+]
