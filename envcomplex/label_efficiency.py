@@ -22,7 +22,7 @@ Its steps, each a job of its own that a rerun resumes (:mod:`envcomplex.jobs`):
    (:func:`envcomplex.labels.segments.volunteer_order`, the entropy that ``labels serve
    --predict`` uses) ranks its segments most uncertain first;
 4. one training per (method, N, seed): the first N segments of the method's order, trained
-   by :data:`RECIPES` (``from scratch`` or ``--init complexity-sim``) and scored on the test
+   by :func:`recipes` (from scratch, or as ``train --init complexity-sim``) and scored on the test
    set; each is a task of ``--backend`` (``--workers`` at a time) and a file
    ``OUT/results/<key>.json`` when done; a killed training resumes from its checkpoint;
 5. the curves (macro recall, accuracy, QWK against N, intervals over seeds and test videos),
@@ -64,27 +64,17 @@ FRACTIONS = (0.9, 0.95)  # of the all-labels score
 SHIPPED = "complexity-sim"
 
 
-@dataclass(frozen=True)
-class Recipe:
-    """How one training goes: ``epochs`` of a cosine schedule over the labelled segments
-    (no validation split: a campaign's few labels all train), each segment shown
-    ``repeats_for(n)`` times an epoch, so that a few segments still get ``min_steps``
-    optimiser steps (and 24 checkpoints, not hundreds), each mirrored at random."""
+def recipes() -> dict[str, Any]:
+    """How each kind of training goes (:class:`envcomplex.train.TrainConfig`, its seed set
+    per training). From scratch: the shipped classifier's recipe (weights.md), at least 300
+    steps however few the segments. From its weights: what ``train --init`` does where its
+    flags are left unset (:data:`envcomplex.train.FINE_TUNE`), so that the benchmark measures
+    the command a campaign runs."""
+    from envcomplex.train import FINE_TUNE, TrainConfig
 
-    lr: float
-    epochs: int = 24
-    min_steps: int = 300
-    batch_size: int = 64
-    ema: float = 0.995
-    mirror: float = 0.5
-
-    def repeats_for(self, n: int) -> int:
-        return max(1, -(-self.min_steps * self.batch_size // (self.epochs * n)))
-
-
-# From scratch: the shipped classifier's recipe (weights.md). From its weights: a smaller
-# rate and half the epochs, since the network starts trained.
-RECIPES = {"scratch": Recipe(lr=1e-3), "init": Recipe(lr=3e-4, epochs=12, min_steps=150)}
+    scratch = TrainConfig(epochs=24, schedule="cosine", val_fraction=0.0, ema=0.995,
+                          mirror=0.5, min_steps=300)  # fmt: skip
+    return {"scratch": scratch, "init": TrainConfig(**FINE_TUNE)}
 
 
 @dataclass(frozen=True)
@@ -101,14 +91,22 @@ class Preset:
     test_seed: int = 3_000_000
     seconds: float = 40.0
     min_test_segments: int = 1000
-    recipes: tuple[tuple[str, Recipe], ...] = tuple(RECIPES.items())
+    # TrainConfig overrides of each kind of training (tests' tiny runs)
+    recipe_overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+
+    def recipes(self) -> dict[str, Any]:
+        """Each kind's TrainConfig: :func:`recipes` with this preset's overrides."""
+        out = recipes()
+        for kind, overrides in self.recipe_overrides:
+            out[kind] = replace(out[kind], **dict(overrides))
+        return out
 
 
 PRESETS = {
     "default": Preset(
         pool_videos=360, test_videos=190, sizes=(50, 100, 200, 400, 800, 1600), seeds=3
     ),
-    # a few minutes: the same steps on a handful of videos, for a look and for the tests
+    # a few minutes: the same steps on a handful of videos and the oracle's boxes, for a look
     "quick": Preset(
         pool_videos=4,
         test_videos=3,
@@ -117,9 +115,9 @@ PRESETS = {
         detector="labels",
         seconds=20.0,
         min_test_segments=1,
-        recipes=(
-            ("scratch", Recipe(lr=1e-3, epochs=1, min_steps=2)),
-            ("init", Recipe(lr=3e-4, epochs=1, min_steps=2)),
+        recipe_overrides=(
+            ("scratch", (("epochs", 2), ("min_steps", 4))),
+            ("init", (("epochs", 2), ("min_steps", 4))),
         ),
     ),  # fmt: skip
 }
@@ -137,7 +135,7 @@ class Point(NamedTuple):
     pool: str  # the stores
     test: str
     folder: str  # the training's checkpoint folder
-    recipe: Recipe
+    config: Any  # its TrainConfig
     init: str | None
 
 
@@ -228,7 +226,7 @@ def plan_points(preset: Preset, stores: Mapping[str, Path], work: Path) -> list[
     ids = segment_ids(pool)
     entropy = shipped_entropy(pool, ids)
     index = {sid: k for k, sid in enumerate(ids)}
-    recipes = dict(preset.recipes)
+    configs = preset.recipes()
     sizes = [n for n in preset.sizes if n < len(ids)] + [len(ids)]
     points = []
     for seed in range(preset.seeds):
@@ -245,7 +243,7 @@ def plan_points(preset: Preset, stores: Mapping[str, Path], work: Path) -> list[
                 points.append(
                     Point(key, method, n, seed, tuple(sorted(index[s] for s in chosen)), sha,
                           str(stores["pool"]), str(stores["test"]),
-                          str(work / "trainings" / key), recipes[kind],
+                          str(work / "trainings" / key), replace(configs[kind], seed=seed),
                           None if kind == "scratch" else SHIPPED)
                 )  # fmt: skip
     return points
@@ -261,7 +259,6 @@ def train_point(point: Point) -> dict[str, Any]:
     from envcomplex.data.samples import SampleStore
     from envcomplex.model import pretrained_path
     from envcomplex.train import (
-        TrainConfig,
         fit,
         init_config,
         model_config_for,
@@ -271,20 +268,14 @@ def train_point(point: Point) -> dict[str, Any]:
 
     torch.set_num_threads(1)
     pool, test = SampleStore(point.pool), SampleStore(point.test)
-    r = point.recipe
-    config = TrainConfig(
-        epochs=r.epochs, batch_size=r.batch_size, lr=r.lr, val_fraction=0.0,
-        schedule="cosine", ema=r.ema, mirror=r.mirror, seed=point.seed,
-    )  # fmt: skip
     if point.init is None:
         shipped_config = pretrained_path(SHIPPED).with_suffix(".json")
         model_config = model_config_for(pool, **model_overrides(shipped_config))
     else:
         model_config = init_config(point.init, pool)
     start = time.perf_counter()
-    shown = np.repeat(np.array(point.subset, np.int64), r.repeats_for(point.n))
-    result = fit(pool, shown, np.zeros(0, np.int64), model_config, config,
-                 point.folder, resume=True, progress=False, init=point.init)  # fmt: skip
+    result = fit(pool, np.array(point.subset), np.zeros(0, np.int64), model_config,
+                 point.config, point.folder, resume=True, progress=False, init=point.init)  # fmt: skip
     train_s = time.perf_counter() - start
     predicted = predict_indices(result.model, test, np.arange(len(test))).argmax(1)
     return {
@@ -295,8 +286,8 @@ def train_point(point: Point) -> dict[str, Any]:
         "seed": point.seed,
         "subset_sha": point.subset_sha,
         "levels": np.bincount(pool.labels[list(point.subset)], minlength=5).tolist(),
-        "train_config": asdict(config),
-        "repeats": r.repeats_for(point.n),
+        "train_config": asdict(point.config),
+        "repeats": point.config.repeats_for(point.n),
         "train_s": train_s,
         "predicted": predicted.tolist(),
     }
@@ -506,7 +497,8 @@ def _main(argv: list[str] | None) -> int:
         raise UsageError("--fresh and --report-only: one trains everything again, one nothing")
     if args.fresh:
         start_over(args.out)
-    settings = {k: v for k, v in asdict(preset).items() if k != "seeds"}
+    settings = {k: v for k, v in asdict(preset).items() if k not in ("seeds", "recipe_overrides")}
+    settings["recipes"] = {k: asdict(v) for k, v in preset.recipes().items()}
     settings["labeller_thresholds"] = list(second_labeller_thresholds())
     job = Job(args.out, "benchmarks.label_efficiency", json.loads(json.dumps(settings)),
               remedy="use another --out, or --fresh")  # fmt: skip
@@ -551,8 +543,8 @@ def summarise(
     pool, test = SampleStore(stores["pool"]), SampleStore(stores["test"])
     shipped = predict_indices(ComplexityNet.from_pretrained(SHIPPED), test, np.arange(len(test)))
     figures: dict[str, Any] = {
-        "preset": {k: v for k, v in asdict(preset).items() if k != "recipes"},
-        "recipes": {k: asdict(v) for k, v in preset.recipes},
+        "preset": {k: v for k, v in asdict(preset).items() if k != "recipe_overrides"},
+        "recipes": {k: asdict(v) for k, v in preset.recipes().items()},
         "labeller_scale": LABELLER_SCALE,
         "labeller_thresholds": list(second_labeller_thresholds()),
         "pool_segments": len(pool),
@@ -613,10 +605,9 @@ __all__ = [
     "METHODS",
     "METRICS",
     "PRESETS",
-    "RECIPES",
     "Point",
     "Preset",
-    "Recipe",
+    "recipes",
     "curves",
     "headline",
     "interval",

@@ -112,6 +112,14 @@ class TrainConfig:
             "flipped, a_y and yaw rate negated)"
         },
     )
+    min_steps: int = field(
+        default=0,
+        metadata={
+            "help": "at least this many optimiser steps however few the samples: each epoch "
+            "shows every sample repeats_for(n) times (0: once), so a few hundred labels "
+            "still train (and checkpoint once an epoch, not hundreds of times)"
+        },
+    )
     withhold_dynamics: float = field(
         default=0.0,
         metadata={
@@ -125,6 +133,9 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"TrainConfig.{name} must be an int >= 1, got {value!r}")
+        n = self.min_steps
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"TrainConfig.min_steps must be an int >= 0, got {n!r}")
         if not 0.0 < self.lr_decay <= 1.0:
             raise ValueError(f"TrainConfig.lr_decay must be in (0, 1], got {self.lr_decay}")
         if self.lr <= 0 or self.weight_decay < 0 or self.grad_clip < 0:
@@ -157,6 +168,11 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig.withhold_dynamics must be in [0, 1], got {self.withhold_dynamics}"
             )
+
+    def repeats_for(self, n: int) -> int:
+        """How often an epoch shows each of ``n`` samples: once, or as often as it takes
+        to reach ``min_steps`` steps in ``epochs`` epochs."""
+        return max(1, -(-self.min_steps * self.batch_size // (self.epochs * max(n, 1))))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
@@ -737,7 +753,7 @@ def fit(
                     group["lr"] = tc.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / tc.epochs))
             torch.manual_seed(tc.seed * 100_003 + epoch)  # this epoch's dropout, replayable
             rng = np.random.default_rng([tc.seed, epoch])
-            order = rng.permutation(train_idx)
+            order = rng.permutation(np.repeat(train_idx, tc.repeats_for(len(train_idx))))
             batches = _epoch_batches(store, order, tc, fallback, epoch, progress)
             row = {
                 "epoch": epoch,
@@ -767,25 +783,39 @@ def fit(
 # Command line
 
 
+# What ``--init`` trains with where these flags are left unset: fine-tuning a trained
+# network on a campaign's few labels. All labels train (no validation split), a cosine
+# schedule at a third of the rate from scratch, 12 epochs of at least 150 steps in all, the
+# weights averaged and half the samples mirrored, as the shipped classifier was trained.
+# benchmarks.label_efficiency measures it (docs/own-classifier.md, "How many labels").
+FINE_TUNE: dict[str, Any] = {
+    "lr": 3e-4,
+    "epochs": 12,
+    "min_steps": 150,
+    "schedule": "cosine",
+    "val_fraction": 0.0,
+    "ema": 0.995,
+    "mirror": 0.5,
+}
+
+
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add one flag per TrainConfig field, plus --branches, --model-config and --threads."""
+    """Add one flag per TrainConfig field, plus --branches, --model-config and --threads;
+    the flags of :data:`FINE_TUNE` default to None, filled by :func:`train_config_from_args`."""
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
+        default = None if f.name in FINE_TUNE else f.default
+        help_ = f.metadata["help"]
+        if f.name in FINE_TUNE:
+            help_ += f" (default: {f.default}; with --init: {FINE_TUNE[f.name]})"
         if f.type == "bool":
             parser.add_argument(
-                flag,
-                action=argparse.BooleanOptionalAction,
-                default=f.default,
-                help=f.metadata["help"],
+                flag, action=argparse.BooleanOptionalAction, default=default, help=help_
             )
             continue
         kind = {"int": int, "float": float, "str": str}[str(f.type)]
         parser.add_argument(
-            flag,
-            type=kind,
-            default=f.default,
-            choices=f.metadata.get("choices"),
-            help=f.metadata["help"],
+            flag, type=kind, default=default, choices=f.metadata.get("choices"), help=help_
         )
     parser.add_argument(
         "--branches",
@@ -814,8 +844,16 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The TrainConfig that the flags of :func:`add_train_arguments` describe."""
-    return TrainConfig.from_dict({f.name: getattr(args, f.name) for f in fields(TrainConfig)})
+    """The TrainConfig that the flags of :func:`add_train_arguments` describe; a flag of
+    :data:`FINE_TUNE` left unset is its value with ``--init``, else TrainConfig's default."""
+    fine_tune = bool(getattr(args, "init", None))
+    values = {}
+    for f in fields(TrainConfig):
+        value = getattr(args, f.name, None)
+        if value is None:
+            value = FINE_TUNE[f.name] if fine_tune and f.name in FINE_TUNE else f.default
+        values[f.name] = value
+    return TrainConfig.from_dict(values)
 
 
 def configs_from_args(
@@ -966,6 +1004,7 @@ if __name__ == "__main__":
     raise SystemExit(run(main))
 
 __all__ = [
+    "FINE_TUNE",
     "FitResult",
     "TrainConfig",
     "WeightAverage",

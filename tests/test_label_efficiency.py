@@ -19,17 +19,18 @@ from envcomplex.jobs import read_skipped
 from envcomplex.labels.segments import entropy, volunteer_order
 from envcomplex.sim.rubric import DEFAULT_THRESHOLDS, score_to_level
 
-# a run of seconds: 3 + 2 short drives, one size, one seed, two epochs a training
+# a run of seconds: 3 + 2 short highway drives, one size, one seed, two epochs a training
 TINY = le.Preset(
     pool_videos=3,
     test_videos=2,
     sizes=(3,),
     seeds=1,
     detector="labels",
+    envs="highway-fast-v0",  # the machinery, not the scenes: the fastest env
     seconds=12.0,
     min_test_segments=1,
-    recipes=(("scratch", le.Recipe(lr=1e-3, epochs=2, min_steps=2)),
-             ("init", le.Recipe(lr=3e-4, epochs=2, min_steps=2))),
+    recipe_overrides=(("scratch", (("epochs", 2), ("min_steps", 2))),
+                      ("init", (("epochs", 2), ("min_steps", 2)))),
 )  # fmt: skip
 
 
@@ -145,7 +146,10 @@ def test_a_tiny_run_gives_every_curve_and_resumes_with_nothing_to_do(tiny_run, c
     assert not list(tiny_run.glob("work/trainings/*/checkpoint"))  # removed once saved
     le.PRESETS["tiny"] = TINY
     try:
-        assert le.main(["--preset", "tiny", "--out", str(tiny_run), "--workers", "1"]) == 0
+        assert (
+            le.main(["--preset", "tiny", "--out", str(tiny_run), "--workers", "1", "--boot", "100"])
+            == 0
+        )
     finally:
         del le.PRESETS["tiny"]
     assert "5 trainings: 5 done before, 0 to do" in capsys.readouterr().out
@@ -156,7 +160,10 @@ def test_other_settings_are_refused_naming_them(tiny_run, tmp_path, capsys) -> N
     out = tiny_run
     le.PRESETS["tiny2"] = replace(TINY, pool_seed=7)
     try:
-        assert le.main(["--preset", "tiny2", "--out", str(out), "--workers", "1"]) == 2
+        assert (
+            le.main(["--preset", "tiny2", "--out", str(out), "--workers", "1", "--boot", "100"])
+            == 2
+        )
     finally:
         del le.PRESETS["tiny"], le.PRESETS["tiny2"]
     (line,) = capsys.readouterr().err.strip().splitlines()
@@ -174,13 +181,13 @@ def test_a_failed_training_is_listed_and_the_others_go_on(tiny_run, tmp_path, mo
 
     monkeypatch.setattr(le, "train_point", broken)
     monkeypatch.setitem(le.PRESETS, "tiny", TINY)
-    assert le.main(["--preset", "tiny", "--out", str(out), "--workers", "1"]) == 1
+    assert le.main(["--preset", "tiny", "--out", str(out), "--workers", "1", "--boot", "100"]) == 1
     (row,) = read_skipped(out / "skipped.csv")
     assert (row.item, row.outcome, row.reason) == ("init-n3-seed0", "failed", "error")
     assert "out of memory (a test)" in row.detail
     assert len(list((out / "results").glob("*.json"))) == 4
     monkeypatch.setattr(le, "train_point", real)
-    assert le.main(["--preset", "tiny", "--out", str(out), "--workers", "1"]) == 0
+    assert le.main(["--preset", "tiny", "--out", str(out), "--workers", "1", "--boot", "100"]) == 0
     assert read_skipped(out / "skipped.csv") == []
 
 
@@ -207,7 +214,7 @@ def test_a_kill_mid_training_resumes_to_the_same_results(tiny_run, tmp_path) -> 
     reference = tmp_path / "reference"
     shutil.copytree(tiny_run / "results", reference)
     out = _untrained(tiny_run)
-    argv = ["--preset", "tiny", "--out", str(out), "--workers", "1"]
+    argv = ["--preset", "tiny", "--out", str(out), "--workers", "1", "--boot", "100"]
     env = {**os.environ, "TESTS": os.path.dirname(__file__)}
     killed = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_TRAINING, *argv], env=env)
     assert killed.returncode == -9

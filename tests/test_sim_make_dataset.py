@@ -15,6 +15,7 @@ from envcomplex.data import bdd
 from envcomplex.data.keyframes import probe_video
 from envcomplex.data.labels import read_labels
 from envcomplex.data.samples import SampleStore
+from envcomplex.jobs import read_skipped
 from envcomplex.sim import make_dataset as md
 from envcomplex.sim.detectors.oracle import OracleDetector
 from envcomplex.sim.drive import drive
@@ -368,7 +369,10 @@ def test_a_drive_too_short_is_listed_and_leaves_nothing(
 ) -> None:
     from envcomplex.sim.drive import DriveError
 
+    drives = []
+
     def short(*args, **kwargs):
+        drives.append(1)
         raise DriveError("the drive ended (crash) at 2.0 s, before one 4 s segment")
 
     monkeypatch.setattr(md, "drive", short)
@@ -381,6 +385,8 @@ def test_a_drive_too_short_is_listed_and_leaves_nothing(
         ]
     assert not (out / ".tmp").exists()  # the temporary video was removed
     assert not list((out / "videos" / "train").iterdir())
+    assert md.main([*argv, "--out", str(out)]) == 1 and len(drives) == 1  # not driven again
+    assert len(read_skipped(out / "skipped.csv")) == 1  # and still listed
 
 
 def test_scores_are_the_rubric_of_the_stored_keyframe_boxes(tiny: Path) -> None:

@@ -477,3 +477,42 @@ def test_withheld_dynamics_train_as_videos_without(toy, tmp_path, capsys) -> Non
     meta = json.loads((tmp_path / "out" / "model.json").read_text())
     assert meta["train_config"]["withhold_dynamics"] == 0.5
     assert meta["training_data"]["dynamics_sources"]["none"] == 150
+
+
+def test_init_fine_tunes_by_default_and_a_given_flag_wins() -> None:
+    parser = train_module.build_parser()
+    base = ["--data", "d", "--out", "o"]
+    plain = train_module.train_config_from_args(parser.parse_args(base))
+    assert plain == TrainConfig()  # from random weights: TrainConfig's defaults
+    tuned = train_module.train_config_from_args(parser.parse_args([*base, "--init", "w"]))
+    assert {k: getattr(tuned, k) for k in train_module.FINE_TUNE} == train_module.FINE_TUNE
+    assert tuned.batch_size == TrainConfig().batch_size  # what FINE_TUNE leaves alone
+    given = parser.parse_args([*base, "--init", "w", "--lr", "1e-5", "--val-fraction", "0.2"])
+    given = train_module.train_config_from_args(given)
+    assert (given.lr, given.val_fraction, given.epochs) == (1e-5, 0.2, 12)
+
+
+def test_min_steps_repeats_few_samples_within_an_epoch(toy, tmp_path) -> None:
+    """Eight samples, batch 4, two epochs: ``min_steps`` 12 shows each sample three times
+    an epoch (6 steps an epoch), and the loss of those steps is what the history holds."""
+    config = TrainConfig(epochs=2, batch_size=4, schedule="cosine", val_fraction=0.0,
+                         min_steps=12)  # fmt: skip
+    assert config.repeats_for(8) == 3 and TrainConfig().repeats_for(8) == 1
+    with pytest.raises(ValueError, match="min_steps must be an int >= 0"):
+        TrainConfig(min_steps=-1)
+    seen = []
+    real = train_module.iterate_batches
+
+    def counting(store, order, *args, **kwargs):
+        seen.append(len(order))
+        return real(store, order, *args, **kwargs)
+
+    model_config = train_module.model_config_for(toy, **SMALL)
+    idx = np.arange(8)
+    try:
+        train_module.iterate_batches = counting
+        train_module.fit(toy, idx, np.zeros(0, np.int64), model_config, config, tmp_path,
+                         progress=False)  # fmt: skip
+    finally:
+        train_module.iterate_batches = real
+    assert seen[:2] == [24, 24]

@@ -548,8 +548,12 @@ def _main(argv: list[str] | None) -> int:
     atomic_write_json(out / "dataset.json", {"config": asdict(config), "videos": args.videos})
 
     done = {r["index"] for r in read_records(out, config, args.videos)}
+    # a drive its input left too short counts as done: the same seed drives it the same way
+    listed = {row.item for row in job.rows if row.outcome == "skipped"}
     pending = job.plan(
-        range(args.videos), key=lambda k: video_name(config.seed, k), done=done.__contains__
+        range(args.videos),
+        key=lambda k: video_name(config.seed, k),
+        done=lambda k: k in done or video_name(config.seed, k) in listed,
     )
     start = time.perf_counter()
     bar = job.progress(len(pending), "make_dataset", "video", args.no_progress)
