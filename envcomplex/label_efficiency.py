@@ -229,8 +229,8 @@ def plan_points(preset: Preset, stores: Mapping[str, Path], work: Path) -> list[
     configs = preset.recipes()
     sizes = [n for n in preset.sizes if n < len(ids)] + [len(ids)]
     points = []
-    for seed in range(preset.seeds):
-        for method in METHODS:
+    for seed in range(preset.seeds):  # a seed's curves whole before the next seed's
+        for method in reversed(METHODS):  # the cheap --init points first, from scratch last
             ranked = order(method, ids, seed, entropy)
             kind = "scratch" if method == "scratch" else "init"
             for n in sizes:
@@ -392,33 +392,45 @@ def headline(by_method: Mapping[str, Any], seconds_per_segment: float) -> dict[s
     return out
 
 
-def plot(by_method: Mapping[str, Any], pool_size: int, path: Path) -> Path:
-    """The three curves of each metric against N (log axis, N = 0 at the left), with their
-    intervals."""
+def plot(figures: Mapping[str, Any], path: Path) -> Path:
+    """The three curves of each metric against N (log axis; N = 0, the shipped classifier,
+    at the left), with their intervals."""
     from envcomplex.plotting import pyplot, save_png
 
+    by_method, pool_size = figures["curves"], figures["pool_segments"]
+    sizes = sorted({p["n"] for m in METHODS for p in by_method[m]["accuracy"] if p["n"]})
+    at_zero = sizes[0] / 2 if sizes else 1.0  # where N = 0 is drawn on the log axis
     plt = pyplot()
     fig, axes = plt.subplots(1, len(METRICS), figsize=(4.6 * len(METRICS), 3.6), dpi=110)
     names = {"scratch": "from scratch, random order", "init": "--init, random order",
              "init-uncertainty": "--init, uncertainty order"}  # fmt: skip
     for ax, metric in zip(axes, METRICS):
-        for method in METHODS:
+        for dodge, method in zip((0.94, 1.0, 1.06), METHODS):  # apart, to see each interval
             points = by_method[method][metric]
-            x = [max(p["n"], 25) for p in points]  # N = 0 drawn at 25 on the log axis
+            x = [(p["n"] or at_zero) * dodge for p in points]
             y = [p["mean"] for p in points]
-            low = [p["mean"] - p["ci_low"] for p in points]
-            high = [p["ci_high"] - p["mean"] for p in points]
-            ax.errorbar(x, y, yerr=[low, high], capsize=3, marker="o", ms=3, label=names[method])
+            err = [
+                [p["mean"] - p["ci_low"] for p in points],
+                [p["ci_high"] - p["mean"] for p in points],
+            ]
+            ax.errorbar(x, y, yerr=err, capsize=3, marker="o", ms=3, label=names[method])
         ax.set_xscale("log")
-        ticks = [25, *sorted({p["n"] for p in by_method["scratch"][metric] if p["n"]})]
-        ax.set_xticks(ticks, ["0", *[str(t) if t != pool_size else f"all\n{t}" for t in ticks[1:]]])
+        ax.set_xticks(
+            [at_zero, *sizes], ["0", *[f"all\n{n}" if n == pool_size else str(n) for n in sizes]]
+        )
+        ax.minorticks_off()
         ax.tick_params(axis="x", labelsize=7)
         ax.set_title(metric.replace("_", " "))
         ax.set_xlabel("labelled target segments")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Target domain: merge and roundabout, YOLO boxes, a second labeller "
-                 "(3 seeds, 95 % intervals over seeds and test videos)", fontsize=9)  # fmt: skip
+    preset = figures["preset"]
+    seeds = max(p["n_seeds"] for m in METHODS for p in by_method[m]["accuracy"] if p["n"])
+    fig.suptitle(
+        f"Target domain: {preset['envs']}, {preset['detector']} boxes, a second labeller "
+        f"(up to {seeds} of {preset['seeds']} seeds; 95 % intervals over seeds and test "
+        "videos)", fontsize=9,
+    )  # fmt: skip
     fig.tight_layout()
     return save_png(fig, path)
 
@@ -515,7 +527,10 @@ def _main(argv: list[str] | None) -> int:
     else:
         results = _train(job, points, backend, args.out)
     figures = summarise(preset, stores, list(results.values()), len(points), args.boot)
-    figures["wall_s"] = time.perf_counter() - start
+    figures["wall_s"] = time.perf_counter() - start  # this run's, resumed work left out
+    drives = [json.loads(f.read_text())["seconds"]
+              for f in (args.out / "work").glob("target-*/scores/*.json")]  # fmt: skip
+    figures["drive_cpu_hours"] = sum(drives) / 3600  # make_dataset's, every video's
     figures["command"] = "python -m benchmarks.label_efficiency " + " ".join(
         sys.argv[1:] if argv is None else argv
     )
@@ -524,7 +539,7 @@ def _main(argv: list[str] | None) -> int:
         atomic_write_json(args.json, figures)
         print(f"wrote {args.json}")
     if args.plot is not None and "curves" in figures:
-        print(f"wrote {plot(figures['curves'], figures['pool_segments'], args.plot)}")
+        print(f"wrote {plot(figures, args.plot)}")
     return job.finish()
 
 

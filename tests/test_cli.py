@@ -130,6 +130,9 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("benchmarks.out_of_reach", "--data M --store M --classifier no-such", "no-such"),
         ("benchmarks.complexity_risk", "--episodes 0", "--episodes"),
         ("benchmarks.backend_overhead", "--workers 0", "--workers"),
+        ("benchmarks.label_efficiency", "--preset huge --out M", "--preset must be one of"),
+        ("benchmarks.label_efficiency", "--workers 0 --out M", "--workers"),
+        ("benchmarks.label_efficiency", "--out B", "--out"),
     ]
     paths = {"M": str(tmp / "missing"), "B": str(tmp / "file" / "out")}
     out = []

@@ -311,6 +311,48 @@ def reach_rows(figures: dict) -> list[str]:
     return rows
 
 
+LABEL_METHODS = {
+    "scratch": "from scratch, random order",
+    "init": "`--init`, random order",
+    "init-uncertainty": "`--init`, uncertainty order",
+}
+
+
+def label_efficiency_rows(figures: dict) -> list[str]:
+    """The own-classifier page's label-efficiency tables: macro recall against N for each
+    method (mean [95 % interval], seeds), then the segments each needs to 90 % and 95 % of
+    the all-labels score, and the labelling time."""
+
+    def cell(p: dict) -> str:
+        return f"{p['mean']:.3f} [{p['ci_low']:.3f}, {p['ci_high']:.3f}] ({p['n_seeds']})"
+
+    curves = figures["curves"]
+    sizes = sorted({p["n"] for m in LABEL_METHODS for p in curves[m]["macro_recall"]})
+    rows = []
+    for n in sizes:
+        label = "0 (the shipped classifier)" if n == 0 else str(n)
+        if n == figures["pool_segments"]:
+            label = f"all ({n})"
+        points = [{p["n"]: p for p in curves[m]["macro_recall"]}.get(n) for m in LABEL_METHODS]
+        rows.append(_row(label, *("–" if p is None else cell(p) for p in points)))
+    if "headline" not in figures:
+        return rows
+
+    def count(need: dict) -> str:
+        return "not reached" if need["grid"] is None else f"{need['grid']}"
+
+    head = figures["headline"]
+    for method, name in LABEL_METHODS.items():
+        cells = []
+        for metric in ("macro_recall", "accuracy", "quadratic_weighted_kappa"):
+            need = head[metric]["methods"][method]
+            cells.append(f"{count(need['0.9'])} / {count(need['0.95'])}")
+        hours = head["macro_recall"]["methods"][method]["0.9"]["labelling_hours"]
+        cells.append("–" if hours is None else f"{hours:.1f} h")
+        rows.append(_row(name, *cells))
+    return rows
+
+
 GAP_SOURCES = ("sim_oracle", "sim_yolov3_tiny", "real_yolov3_tiny")
 
 
@@ -406,6 +448,11 @@ PAGE_TABLES = {
         prepare_speed_rows,
     ),
     "labelling speed": (DOCS / "labelling.md", RESULTS / "label_speed.json", label_speed_rows),
+    "own classifier: labels needed": (
+        DOCS / "own-classifier.md",
+        RESULTS / "label_efficiency.json",
+        label_efficiency_rows,
+    ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),

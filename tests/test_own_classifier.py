@@ -103,11 +103,14 @@ def test_from_a_folder_of_real_video_to_ones_own_classifier(
 
     # 3. fine-tune the simulator's weights on it; 4. evaluate the same configuration
     run = tmp_path / "run"
-    args = ["--data", str(store_dir), "--init", "complexity-sim", "--schedule", "cosine",
-            "--val-fraction", "0", "--epochs", "2", "--threads", "2"]  # fmt: skip
+    # --init's own defaults (FINE_TUNE), but for the steps: 2 epochs of 8 samples, no more
+    args = ["--data", str(store_dir), "--init", "complexity-sim", "--min-steps", "0",
+            "--epochs", "2", "--threads", "2"]  # fmt: skip
     _, out = _quiet(train, [*args, "--out", str(run)])
     assert "dynamics: 2 of 8 samples have real dynamics" in out
     meta = json.loads((run / "model.json").read_text())
+    tuned = meta["train_config"]
+    assert (tuned["lr"], tuned["schedule"], tuned["val_fraction"]) == (3e-4, "cosine", 0.0)
     data = meta["training_data"]
     assert (
         data["segments"] == 8 and data["videos"] == 6 and data["base_weights"] == "complexity-sim"

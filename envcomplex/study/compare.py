@@ -301,6 +301,22 @@ def plan_runs(args: Args) -> list[RunSpec]:
     ]
 
 
+def _finished(out: Path, specs: list[RunSpec]) -> tuple[dict[str, Any], list[RunSpec]]:
+    """The results of the runs ``out`` holds, by name, and the runs still to train; a run
+    of other settings under a run's name is a :class:`UsageError`."""
+    results, todo = {}, []
+    for spec in specs:
+        try:
+            done = load_finished(out / "runs" / spec.name, spec)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        if done is None:
+            todo.append(spec)
+        else:
+            results[spec.name] = done
+    return results, todo
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     from tqdm import tqdm
 
@@ -325,17 +341,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         job = Job(out, "benchmarks.compare_agents", job_settings(specs), remedy=remedy,
                   recorded=recorded_settings(out))  # fmt: skip
 
-    # skip the runs finished before
-    results, failures, todo = {}, {}, []
-    for spec in specs:
-        try:
-            done = load_finished(out / "runs" / spec.name, spec)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
-        if done is None:
-            todo.append(spec)
-        else:
-            results[spec.name] = done
+    results, todo = _finished(out, specs)  # skip the runs finished before
+    failures: dict[str, str] = {}
     if args.report_only:
         if not results:
             raise UsageError(f"--report-only: no finished runs of these settings in {out}")
