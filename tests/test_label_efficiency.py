@@ -108,7 +108,8 @@ def tiny_run(tmp_path_factory):
     le.PRESETS["tiny"] = TINY
     try:
         status = le.main(["--preset", "tiny", "--out", str(out), "--workers", "1",
-                          "--json", str(out.parent / "figures.json"), "--boot", "100"])  # fmt: skip
+                          "--json", str(out.parent / "figures.json"), "--boot", "100",
+                          "--plot", str(out.parent / "curves.png")])  # fmt: skip
     finally:
         del le.PRESETS["tiny"]
     assert status == 0
@@ -126,6 +127,8 @@ def _untrained(run):
 
 def test_a_tiny_run_gives_every_curve_and_resumes_with_nothing_to_do(tiny_run, capsys) -> None:
     figures = json.loads((tiny_run.parent / "figures.json").read_text())
+    assert (tiny_run.parent / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert figures["drive_cpu_hours"] > 0 and figures["headline"]["goal"]["text"]
     pool = figures["pool_segments"]
     assert figures["complete"] and figures["trainings_done"] == figures["trainings_planned"] == 5
     assert figures["test_segments"] >= 2 and sum(figures["test_levels"]) == figures["test_segments"]
