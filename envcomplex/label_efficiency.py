@@ -232,7 +232,7 @@ def plan_points(preset: Preset, stores: Mapping[str, Path], work: Path) -> list[
     for seed in range(preset.seeds):  # a seed's curves whole before the next seed's
         for method in reversed(METHODS):  # the cheap --init points first, from scratch last
             ranked = order(method, ids, seed, entropy)
-            kind = "scratch" if method == "scratch" else "init"
+            kind = _kind(method)
             for n in sizes:
                 every = n == len(ids)
                 if every and method == "init-uncertainty":
@@ -303,29 +303,40 @@ def score(labels: np.ndarray, predicted: np.ndarray) -> dict[str, float]:
 # -- the figures -------------------------------------------------------------------------------
 
 
-def interval(
-    predictions: Sequence[np.ndarray], labels: np.ndarray, groups: np.ndarray, metric: str,
+def intervals(
+    predictions: Sequence[np.ndarray], labels: np.ndarray, groups: np.ndarray,
     n_boot: int = 1000, seed: int = 0,
-) -> dict[str, float]:  # fmt: skip
-    """The mean over seeds of ``metric`` and its 95 % interval, from a bootstrap that
-    resamples the seeds and the test videos (a video's segments together)."""
+) -> dict[str, dict[str, float]]:  # fmt: skip
+    """For each of :data:`METRICS`, the mean over seeds and its 95 % interval, from one
+    bootstrap that resamples the seeds and the test videos (a video's segments together);
+    every metric is read off the same draws."""
     from envcomplex.metrics import classification_report
 
-    def value(pred: np.ndarray, rows: np.ndarray) -> float:
-        return float(getattr(classification_report(labels[rows], pred[rows]), metric))
+    def values(pred: np.ndarray, rows: np.ndarray) -> list[float]:
+        report = classification_report(labels[rows], pred[rows])
+        return [float(getattr(report, m)) for m in METRICS]
 
     every = np.arange(len(labels))
-    mean = float(np.mean([value(p, every) for p in predictions]))
+    means = np.mean([values(p, every) for p in predictions], axis=0)
     videos = np.unique(groups)
     rows_of = [np.flatnonzero(groups == v) for v in videos]
     rng = np.random.default_rng(seed)
-    draws = np.empty(n_boot)
+    draws = np.empty((n_boot, len(METRICS)))
     for b in range(n_boot):
         rows = np.concatenate([rows_of[k] for k in rng.integers(0, len(videos), len(videos))])
         picked = rng.integers(0, len(predictions), len(predictions))
-        draws[b] = np.mean([value(predictions[k], rows) for k in picked])
-    low, high = np.quantile(draws, [0.025, 0.975])
-    return {"mean": mean, "ci_low": float(low), "ci_high": float(high), "n_seeds": len(predictions)}
+        draws[b] = np.mean([values(predictions[k], rows) for k in picked], axis=0)
+    low, high = np.quantile(draws, [0.025, 0.975], axis=0)
+    return {
+        m: {"mean": float(means[j]), "ci_low": float(low[j]), "ci_high": float(high[j]),
+            "n_seeds": len(predictions)}
+        for j, m in enumerate(METRICS)
+    }  # fmt: skip
+
+
+def _kind(method: str) -> str:
+    """The training a way's points come from: ``scratch`` or ``init`` (both ``--init`` ways)."""
+    return "scratch" if method == "scratch" else "init"
 
 
 def curves(
@@ -333,18 +344,17 @@ def curves(
     groups: np.ndarray, pool_size: int, n_boot: int,
 ) -> dict[str, Any]:  # fmt: skip
     """``{method: {metric: [{n, mean, ci_low, ci_high, n_seeds}, ...]}}``, N = 0 (the
-    shipped classifier) first and the all-labels point last."""
+    shipped classifier) first and the all-labels point last (the one training of both
+    ``--init`` ways)."""
     out: dict[str, Any] = {}
     for method in METHODS:
-        kind = "scratch" if method == "scratch" else "init"
         by_n: dict[int, list[np.ndarray]] = {0: [shipped]}
         for r in results:
-            if r["method"] == method or (r["n"] == pool_size and r["key"].startswith(kind)):
+            every = r["n"] == pool_size and _kind(r["method"]) == _kind(method)
+            if r["method"] == method or every:
                 by_n.setdefault(r["n"], []).append(np.asarray(r["predicted"]))
-        out[method] = {
-            m: [{"n": n, **interval(p, labels, groups, m, n_boot)} for n, p in sorted(by_n.items())]
-            for m in METRICS
-        }
+        stats = {n: intervals(p, labels, groups, n_boot) for n, p in sorted(by_n.items())}
+        out[method] = {m: [{"n": n, **s[m]} for n, s in stats.items()] for m in METRICS}
     return out
 
 
@@ -625,7 +635,7 @@ __all__ = [
     "recipes",
     "curves",
     "headline",
-    "interval",
+    "intervals",
     "main",
     "make_target",
     "needed",

@@ -91,9 +91,9 @@ def test_the_interval_holds_the_mean_and_widens_with_disagreeing_seeds() -> None
     groups = np.repeat([f"v{k}" for k in range(25)], 4)
     right = labels.copy()
     wrong = (labels + 1) % 5
-    same = le.interval([right, right, right], labels, groups, "accuracy", n_boot=200)
+    same = le.intervals([right, right, right], labels, groups, n_boot=200)["accuracy"]
     assert same == {"mean": 1.0, "ci_low": 1.0, "ci_high": 1.0, "n_seeds": 3}
-    mixed = le.interval([right, wrong, right], labels, groups, "accuracy", n_boot=200)
+    mixed = le.intervals([right, wrong, right], labels, groups, n_boot=200)["accuracy"]
     assert mixed["mean"] == pytest.approx(2 / 3)
     assert mixed["ci_low"] < mixed["mean"] < mixed["ci_high"]
 
