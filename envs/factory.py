@@ -7,6 +7,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from envcomplex.sim.dial import ComplexityDial
+from envcomplex.sim.rubric import DEFAULT_THRESHOLDS
 from envcomplex.sim.scenario import ScenarioRandomization, ScenarioRanges
 from envcomplex.wrappers import ComplexityObservation
 from envs.options import OPTION_NAMES, REWARDS, SPEEDS, EnvOptions
@@ -43,7 +45,7 @@ def make_complexity_env(
         render_mode: passed to the base env (``"rgb_array"`` for its top-down view).
         **kwargs: the fields of :class:`~envs.options.EnvOptions` (``detector``,
             ``classifier``, ``feature``, ``vehicles_observed``, ``reward``, ``speeds``,
-            ``conditions``) and the other arguments of :class:`ComplexityObservation`
+            ``conditions``, ``levels``: the complexity dial) and the other arguments of :class:`ComplexityObservation`
             (``keyframe_hz``, ``window_s``, ``flatten``, ``image_size``,
             ``rubric_thresholds``, ``torch_threads``); any other raises ``TypeError`` naming it.
             The complexity the wrapper computes sees everything in the camera's view,
@@ -68,8 +70,12 @@ def make_complexity_env(
     if options.conditions is not None:
         ranges = replace(ranges, condition_probs=options.conditions)
     base = gym.make(base_id, render_mode=render_mode, config=options.highway_config(config))
+    env: gym.Env = ScenarioRandomization(base, ranges)
+    if options.levels is not None:
+        thresholds = wrapper.get("rubric_thresholds", DEFAULT_THRESHOLDS)
+        env = ComplexityDial(env, options.levels, thresholds=thresholds)
     return ComplexityObservation(
-        ScenarioRandomization(base, ranges),
+        env,
         classifier=options.classifier,
         detector=options.detector,
         feature=options.feature,

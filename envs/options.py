@@ -2,7 +2,8 @@
 
 - :data:`REWARDS`, :data:`SPEEDS`: the named rewards and target speeds an option picks.
 - :class:`EnvOptions`: perception (detector, classifier, feature), what the agent observes
-  and is paid (vehicles observed, reward, speeds) and the camera conditions; checked once,
+  and is paid (vehicles observed, reward, speeds), the camera conditions and the complexity
+  dial's levels (:mod:`envcomplex.sim.dial`); checked once,
   when it is made, with errors naming the option (:class:`EnvOptionError`).
 - ``to_kwargs()`` gives ``gym.make``'s keyword arguments, so a registered id keeps plain,
   JSON-able kwargs (``env.spec.kwargs``, a run's ``env_kwargs``); ``from_kwargs()`` reads
@@ -16,6 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from envcomplex.sim.dial import check_levels
 from envcomplex.sim.scenario import CONDITIONS, ScenarioRanges
 from envcomplex.wrappers import FEATURES
 
@@ -62,6 +64,8 @@ class EnvOptions:
         reward: a name of :data:`REWARDS`.
         speeds: a name of :data:`SPEEDS`, the ego's target speeds.
         conditions: the probabilities of day, night and rain; None keeps the scenario's.
+        levels: start each episode in traffic of one of these rubric levels
+            (:class:`envcomplex.sim.dial.ComplexityDial`); None: wherever the scenario falls.
 
     Example:
         >>> options = EnvOptions(vehicles_observed=2, speeds="full-range")
@@ -80,6 +84,7 @@ class EnvOptions:
     reward: str = "highway"
     speeds: str = "highway"
     conditions: tuple[float, float, float] | None = None
+    levels: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.feature not in FEATURES:
@@ -102,6 +107,13 @@ class EnvOptions:
                     f"got {self.conditions!r}",
                 ) from None
             object.__setattr__(self, "conditions", probs)  # a list from JSON: a tuple
+        if self.levels is not None:
+            try:
+                object.__setattr__(self, "levels", check_levels(self.levels))
+            except (TypeError, ValueError):
+                raise EnvOptionError(
+                    "levels", f"must be distinct levels in 0..4, got {self.levels!r}"
+                ) from None
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> EnvOptions:
@@ -134,6 +146,8 @@ class EnvOptions:
             out["feature"] = self.feature
         if self.conditions is not None:
             out["conditions"] = list(self.conditions)
+        if self.levels is not None:
+            out["levels"] = list(self.levels)
         return out
 
     def _differences(self) -> list[tuple[str, str]]:
@@ -144,6 +158,7 @@ class EnvOptions:
             ("speeds", None if self.speeds == "highway" else self.speeds),
             ("feature", None if self.feature == "probs" else self.feature),
             ("conditions", None if self.conditions is None else _probs(self.conditions)),
+            ("levels", None if self.levels is None else "-".join(map(str, self.levels))),
         ]
         return [(k, v) for k, v in named if v is not None]
 
@@ -165,10 +180,12 @@ class EnvOptions:
 
     def description(self) -> str:
         """Every option an agent meets, for report.md: ``vehicles observed the env's (5),
-        reward highway, speeds highway`` (feature and conditions where not the env's own)."""
+        reward highway, speeds highway`` (feature, conditions and levels where not the env's
+        own)."""
         observed = self.vehicles_observed or f"the env's ({DEFAULT_VEHICLES_OBSERVED})"
         parts = [f"vehicles observed {observed}", f"reward {self.reward}", f"speeds {self.speeds}"]
-        parts += [f"{k} {v}" for k, v in self._differences() if k in ("feature", "conditions")]
+        shown = ("feature", "conditions", "levels")
+        parts += [f"{k} {v}" for k, v in self._differences() if k in shown]
         return ", ".join(parts)
 
     def highway_config(self, config: Mapping[str, Any] | None = None) -> dict[str, Any]:

@@ -133,6 +133,10 @@ def _cases(tmp: Path) -> list[tuple[str, str, list[str], str]]:
         ("benchmarks.label_efficiency", "--preset huge --out M", "--preset must be one of"),
         ("benchmarks.label_efficiency", "--workers 0 --out M", "--workers"),
         ("benchmarks.label_efficiency", "--out B", "--out"),
+        ("benchmarks.stress", "--policy M.zip", "no such file"),
+        ("benchmarks.stress", "--policy idm --episodes 0", "--episodes"),
+        ("benchmarks.dial_speed", "--resets 0", "--resets"),
+        ("envcomplex.sim.dial", "--envs nope-v0 --out M", "--envs 'nope-v0'"),
     ]
     paths = {"M": str(tmp / "missing"), "B": str(tmp / "file" / "out")}
     out = []

@@ -181,4 +181,22 @@ class SimulationStepHook:
                 _uninstall(env)
 
 
-__all__ = ["OnReset", "OnStep", "SimulationStepHook"]
+def fire_reset(env: Any) -> None:
+    """Run every hook's ``on_reset`` now, as after a reset: for a wrapper that moves the
+    scene on after ``env.reset()`` (the complexity dial's warm-up), so that the hooks start
+    from the scene the episode starts in."""
+    base = getattr(env, "unwrapped", env)
+    for hook in list(base.__dict__.get(_REGISTRY_ATTR, ())):
+        hook._fire_reset(base)
+
+
+def step_unhooked(env: Any, dt: float) -> None:
+    """One simulation step of ``env``'s road (``road.act()``, ``road.step(dt)``) that fires
+    no hook: traffic moved on before an episode starts (the dial's warm-up) is no part of
+    the episode's keyframes or dynamics."""
+    road = getattr(env, "unwrapped", env).road
+    road.act()
+    type(road).step(road, dt)
+
+
+__all__ = ["OnReset", "OnStep", "SimulationStepHook", "fire_reset", "step_unhooked"]

@@ -115,7 +115,9 @@ class ScenarioRandomization(gym.Wrapper):
     """Draw a new :class:`Scenario` at every reset, from the reset seed.
 
     ``info["scenario"]`` (at reset) holds the scenario as a dict; ``self.scenario`` holds it
-    for other wrappers (the dashcam reads ``condition``).
+    for other wrappers (the dashcam reads ``condition``). ``reset(options={"ranges": r})``
+    draws this one scenario from the :class:`ScenarioRanges` ``r`` instead (the complexity
+    dial narrows the ranges to where its asked level is likely).
 
     Example:
         >>> import highway_env  # noqa: F401
@@ -135,8 +137,13 @@ class ScenarioRandomization(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             self._rng = np.random.default_rng([seed, _SALT])
-        self.scenario = sample_scenario(self._rng, self.ranges)
         options = dict(options or {})
+        ranges = options.pop("ranges", self.ranges)
+        if not isinstance(ranges, ScenarioRanges):
+            raise TypeError(
+                f"options['ranges'] must be ScenarioRanges, got {type(ranges).__name__}"
+            )
+        self.scenario = sample_scenario(self._rng, ranges)
         if not _is_highway(self.env):  # merge and roundabout build fixed roads and traffic
             self.scenario = replace(
                 self.scenario, vehicles_density=None, vehicles_count=None, lanes_count=None

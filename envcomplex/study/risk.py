@@ -123,7 +123,7 @@ class IdmPolicy:
 
     name = "idm"
 
-    def reset(self, env: Any) -> None:
+    def reset(self, env: Any, seed: int) -> None:
         from envcomplex.sim.drive import make_idm_ego
 
         make_idm_ego(env)
@@ -138,7 +138,7 @@ class AgentPolicy:
     def __init__(self, model: Any, name: str) -> None:
         self.model, self.name = model, name
 
-    def reset(self, env: Any) -> None:
+    def reset(self, env: Any, seed: int) -> None:
         pass
 
     def act(self, obs: Any) -> Any:
@@ -146,18 +146,22 @@ class AgentPolicy:
 
 
 def run_episode(env: Any, policy: Any, seed: int) -> dict[str, Any]:
-    """Drive one episode from ``reset(seed=seed)``; its condition, crash and step scores.
+    """Drive one episode from ``reset(seed=seed)``; its condition, crash, return, mean speed,
+    step scores and, where the env has the complexity dial, its ``info["dial"]``.
 
     ``crash_step`` is the policy step (1-based) during which the ego crashed, None if never;
     ``scores[name][t - 1]`` is the score of the window ending at step ``t``.
     """
     obs, info = env.reset(seed=seed)
-    policy.reset(env)
+    dial = info.get("dial")
+    policy.reset(env, seed)
     scores: dict[str, list[float]] = {name: [] for name in SCORES}
-    crash_step, done = None, False
+    crash_step, done, total, speeds = None, False, 0.0, []
     while not done:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
         done = terminated or truncated
+        total += float(reward)
+        speeds.append(float(env.unwrapped.vehicle.speed))
         for name, value in step_scores(env, info).items():
             scores[name].append(value)
         if crash_step is None and env.unwrapped.vehicle.crashed:
@@ -167,6 +171,9 @@ def run_episode(env: Any, policy: Any, seed: int) -> dict[str, Any]:
         "condition": str(env.get_wrapper_attr("condition")),
         "n_steps": len(scores["rubric_level"]),
         "crash_step": crash_step,
+        "return": total,
+        "mean_speed": float(np.mean(speeds)),
+        **({} if dial is None else {"dial": dial}),
         "scores": scores,
     }
 
@@ -211,16 +218,25 @@ def load_agent(path: Path, algo: str | None) -> tuple[Any, dict[str, Any]]:
 
 
 def agent_env(
-    model: Any, spec: Mapping[str, Any], classifier: str, scenario: str, duration_s: int
+    model: Any,
+    spec: Mapping[str, Any],
+    classifier: str,
+    scenario: str,
+    duration_s: int,
+    levels: Sequence[int] | None = None,
 ) -> Any:
     """The env a trained agent drives: its training env and variant, with perception on
-    (the variant's observation is unchanged; ``info`` then carries the prediction)."""
+    (the variant's observation is unchanged; ``info`` then carries the prediction), and the
+    complexity dial at ``levels`` if given."""
     from agents.variants import VariantObservation
 
     env_id = spec.get("env", "ComplexityHighway-v0")
     if not str(env_id).startswith("Complexity"):
         raise ValueError(f"--policy: the agent was trained on {env_id}, not a Complexity* env")
-    env = make_env(classifier, scenario, duration_s, env_id, spec.get("env_kwargs"))
+    env_kwargs = dict(spec.get("env_kwargs") or {})
+    if levels is not None:
+        env_kwargs["levels"] = list(levels)
+    env = make_env(classifier, scenario, duration_s, env_id, env_kwargs)
     env = VariantObservation(env, spec.get("variant", "baseline"), seed=int(spec.get("seed", 0)))
     if env.observation_space != model.observation_space:
         raise ValueError(
@@ -372,7 +388,7 @@ def _job(folder: Path, settings: Mapping[str, Any]) -> Job:
     return Job(folder, "benchmarks.complexity_risk", settings, recorded=_recorded(folder))
 
 
-def _episodes(
+def drive_episodes(
     job: Job, env_maker: Any, policy: Any, seeds: Sequence[int]
 ) -> tuple[list[dict[str, Any]], float, int, list[str]]:
     """Every episode of ``seeds``: read if written before, else driven and written into the
@@ -513,7 +529,7 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
             start_over(args.out / name, "settings.json")
     jobs = {name: _job(args.out / name, {**common, **extra}) for name, _, _, extra in runs}
     for name, policy, env_maker, _ in runs:  # every folder checked before any driving
-        episodes, spent_s, steps, failed = _episodes(jobs[name], env_maker, policy, seeds)
+        episodes, spent_s, steps, failed = drive_episodes(jobs[name], env_maker, policy, seeds)
         if not episodes:
             raise RuntimeError(f"{name}: every episode failed ({jobs[name].out / 'skipped.csv'})")
         by_policy[name] = episodes
@@ -571,6 +587,7 @@ __all__ = [
     "IdmPolicy",
     "agent_env",
     "cli",
+    "drive_episodes",
     "horizon_steps",
     "load_agent",
     "main",
