@@ -318,6 +318,24 @@ LABEL_METHODS = {
 }
 
 
+def dial_rows(figures: dict) -> list[str]:
+    """The env page's dial table: per env and asked level, the hit rate, tries and seconds
+    per reset against the plain reset, or why the level cannot be asked for."""
+    rows = []
+    for env_id, m in figures["envs"].items():
+        plain = m["plain_reset_s"]
+        rows.append(_row(f"`{env_id}`", "plain reset", "", "", f"{plain * 1e3:.0f} ms", "1"))
+        for level, v in m["levels"].items():
+            if not v["reachable"]:
+                rows.append(_row("", level, "not reachable", "", "", ""))
+                continue
+            rows.append(
+                _row("", level, f"{v['hit_rate']:.0%}", f"{v['tries']:.1f}",
+                     f"{v['reset_s'] * 1e3:.0f} ms", f"{v['ratio']:.1f}")  # fmt: skip
+            )
+    return rows
+
+
 def label_efficiency_rows(figures: dict) -> list[str]:
     """The own-classifier page's label-efficiency tables: macro recall against N for each
     method (mean [95 % interval], seeds), then the segments each needs to 90 % and 95 % of
@@ -454,6 +472,7 @@ PAGE_TABLES = {
         label_efficiency_rows,
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
+    "complexity dial": (DOCS / "env.md", RESULTS / "dial_speed.json", dial_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
     "agent study under speed-from-zero": (DOCS / "agents.md", STUDY_SPEED, agent_study.table_rows),

@@ -72,18 +72,21 @@ def warm_up(
     seconds: float = WARM_UP_S,
     keyframe_hz: float = KEYFRAME_HZ,
     thresholds: Sequence[float] = DEFAULT_THRESHOLDS,
+    oracle: Any = None,
 ) -> WarmUp:
     """Drive ``env``'s scene on for ``seconds`` with the ego under highway-env's IDM and
     score the last window of keyframes with the rubric; the ego is handed back to its own
     controller where the IDM left it. No simulation-step hook fires (the warm-up is no part
-    of the episode), the env's clock and step count stay at 0."""
+    of the episode), the env's clock and step count stay at 0. ``oracle``: an
+    :class:`~envcomplex.sim.detectors.oracle.OracleDetector` at 640x360 to reuse (making one
+    costs more than a tenth of a try)."""
     from envcomplex.sim.detectors.oracle import OracleDetector
     from envcomplex.sim.drive import make_idm_ego
 
     base = env.unwrapped
     ego = base.vehicle
     driver = make_idm_ego(env)
-    oracle = OracleDetector(*IMAGE_SIZE)
+    oracle = oracle or OracleDetector(*IMAGE_SIZE)
     window = RubricWindow(int(round(WARM_UP_S * keyframe_hz)), IMAGE_SIZE)
     snapshots = [oracle.snapshot(base)]
     dt = 1.0 / float(base.config["simulation_frequency"])
@@ -231,6 +234,9 @@ def calibrate(env_id: str, tries: int, seed: int = 0, progress: Any = None) -> C
 
     env = ScenarioRandomization(gym.make(env_id))
     whole = ScenarioRanges()
+    from envcomplex.sim.detectors.oracle import OracleDetector
+
+    oracle = OracleDetector(*IMAGE_SIZE)
     parts = parts_of(whole, _is_highway(env))
     tries_per_part = math.ceil(tries / len(parts))
     seeds = np.random.SeedSequence([seed, _SALT]).generate_state(len(parts) * tries_per_part)
@@ -239,7 +245,7 @@ def calibrate(env_id: str, tries: int, seed: int = 0, progress: Any = None) -> C
         for j in range(tries_per_part):
             try_seed = int(seeds[k * tries_per_part + j] % (2**31 - 1))
             env.reset(seed=try_seed, options={"ranges": part.ranges(whole)})
-            result = warm_up(env)
+            result = warm_up(env, oracle=oracle)
             if result.crashed:
                 crashed += 1
             else:
@@ -308,6 +314,7 @@ class ComplexityDial(gym.Wrapper):
             self._ranges = [p.ranges(whole) for p in calibration.parts]
             self._weights = {k: calibration.weights(k) for k in self.levels}
         self._rng = np.random.default_rng(_SALT)
+        self._oracle: Any = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
@@ -336,7 +343,11 @@ class ComplexityDial(gym.Wrapper):
         _, info = self.env.reset(
             seed=seed, options={**(options or {}), "ranges": self._ranges[part]}
         )
-        return info, warm_up(self.env, thresholds=self.thresholds)
+        if self._oracle is None:
+            from envcomplex.sim.detectors.oracle import OracleDetector
+
+            self._oracle = OracleDetector(*IMAGE_SIZE)
+        return info, warm_up(self.env, thresholds=self.thresholds, oracle=self._oracle)
 
     def _start(self, info: dict, result: WarmUp, target: int, tries: int, seed: int):
         fire_reset(self.env)  # the hooks start from the warmed-up scene
