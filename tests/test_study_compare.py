@@ -367,3 +367,45 @@ def test_a_kill_mid_run_resumes_to_the_rows_of_one_run(tmp_path) -> None:
     assert compare.cli([*argv, "--out", str(tmp_path / "whole")]) == 0
     rows = [json.loads((d / "results.json").read_text()) for d in (killed, tmp_path / "whole")]
     assert rows[0] == rows[1]
+
+
+def test_level_episodes_evaluate_each_run_level_by_level(tmp_path) -> None:
+    out = tmp_path / "levels"
+    argv = ["--env", "ComplexityHighway-v0", "--variants", "baseline", "oracle", "--seeds", "1",
+            "--timesteps", "20", "--eval-episodes", "1", "--level-episodes", "1",
+            "--workers", "1", "--out", str(out)]  # fmt: skip
+    summary = compare.main(argv)
+    assert summary["runs_finished"] == 2 and set(summary["by_level"]) == {"0", "1", "2", "3", "4"}
+    for s in summary["by_level"].values():
+        assert set(s["variants"]) == {"baseline", "oracle"}
+        assert s["variants"]["oracle"]["crash_rate"]["n_values"] == 1
+        assert "oracle" in s["differences_vs_baseline"]
+    result = json.loads(next((out / "runs").glob("*oracle*/result.json")).read_text())
+    started = [c["episodes"][0] for c in result["episodes_by_level"].values()]
+    assert len(started) == 5 and {e["scenario_seed"] for e in started} == {runs.LEVEL_SEED_OFFSET}
+    assert result["spec"]["level_episodes"] == 1
+    report = (out / "report.md").read_text()
+    assert "## By complexity level" in report
+    assert len(re.findall(r"^\| [0-4] \| (baseline|oracle) \|", report, re.M)) == 10
+    # without the option a run's spec, and so its key and folder settings, are as before
+    args = compare.parse_args(argv[:-2] + ["--level-episodes", "0"]).resolved()
+    spec = compare.plan_runs(args)[0]
+    assert "level_episodes" not in spec.to_dict() and spec.key() != result["key"]
+    with pytest.raises(ValueError, match="--level-episodes needs a Complexity"):
+        compare.parse_args([*TINY, "--level-episodes", "2"]).resolved()
+
+
+def test_a_level_no_run_reaches_is_reported_as_such() -> None:
+    from envcomplex.study.report import _level_lines
+    from envcomplex.study.summary import level_summary
+
+    row = {"variant": "baseline", "seed": 0, "scenario_seed": 7, "episode_return": 1.0,
+           "crashed": True, "mean_speed": 20.0}  # fmt: skip
+    results = {"r": {"episodes_by_level": {"0": {"episodes": [row]},
+                                           "4": {"unreachable": "level 4 cannot be reached"}}}}  # fmt: skip
+    by_level = level_summary(results, ["baseline"])
+    assert by_level["4"] == {"unreachable": "level 4 cannot be reached"}
+    assert by_level["0"]["variants"]["baseline"]["crash_rate"]["mean"] == 1.0
+    lines = _level_lines(by_level)
+    assert "| 4 | – | not reachable | | | | |" in lines
+    assert any(line.startswith("| 0 | baseline | 1.000") for line in lines)

@@ -88,6 +88,14 @@ class Args:
             "type": int,
         },
     )
+    level_episodes: int = field(
+        default=0,
+        metadata={
+            "help": "Complexity* envs: also held-out episodes started at each complexity "
+            "level 0..4 by the dial, this many per level and run (0: none)",
+            "type": int,
+        },
+    )
     algo: str = field(default="dqn", metadata={"help": "dqn or ppo"})
     detector: str = field(
         default="oracle", metadata={"help": "detector of the Complexity* envs (oracle, yolo)"}
@@ -202,6 +210,12 @@ class Args:
         for key in ("seeds", "timesteps", "eval_episodes"):
             if filled[key] < 1:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {filled[key]}")
+        if self.level_episodes < 0:
+            raise ValueError(f"--level-episodes must be >= 0, got {self.level_episodes}")
+        if self.level_episodes and not self.env.startswith("Complexity"):
+            raise ValueError(
+                f"--level-episodes needs a Complexity* env (the dial), not {self.env!r}"
+            )
         self.executor()  # checks --workers, --backend and --ray-address
         _check_env_id(self.env)
         _check_env_options(self.env, replace(self, **filled).env_options())
@@ -295,7 +309,17 @@ def plan_runs(args: Args) -> list[RunSpec]:
     env_kwargs = args.env_options().to_kwargs() if args.env.startswith("Complexity") else {}
     agent = args.agent_config().to_dict()
     return [
-        RunSpec(v, s, args.env, args.algo, args.timesteps, args.eval_episodes, env_kwargs, agent)
+        RunSpec(
+            v,
+            s,
+            args.env,
+            args.algo,
+            args.timesteps,
+            args.eval_episodes,
+            env_kwargs,
+            agent,
+            args.level_episodes,
+        )  # fmt: skip
         for s in range(args.seeds)
         for v in args.variants
     ]

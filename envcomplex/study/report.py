@@ -22,6 +22,7 @@ from envcomplex.study.summary import (
     METRICS,
     control_summary,
     detectable_crash_rate_range,
+    level_summary,
     missing,
     selection_summary,
     summarise,
@@ -183,6 +184,7 @@ def write_report(
     lines += _difference_lines(summary["differences_vs_baseline"])
     lines += _control_lines(summary.get("differences_vs_noise"))
     lines += _selection_lines(summary.get("selection"))
+    lines += _level_lines(summary.get("by_level"))
     lines += _crash_lines(summary["crash_kinds"])
     lines += _training_lines(summary["training"])
     if results:
@@ -207,9 +209,11 @@ def _summary(rows, variants, args, specs, results, failures, command, commit) ->
     summary = summarise(rows, variants)
     selection = selection_summary(results, variants)
     control = control_summary(rows, results, variants, selection)
+    levels = level_summary(results, variants)
     summary.update(
         {
             **({"selection": selection} if selection else {}),
+            **({"by_level": levels} if levels else {}),
             **({"differences_vs_noise": control} if control else {}),
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
@@ -316,6 +320,41 @@ def _control_lines(control: dict | None) -> list[str]:
             for v, d in diffs.items()
         ),
     ]
+
+
+def _level_lines(by_level: dict | None) -> list[str]:
+    """Crash rate, speed and return per complexity level, and the paired difference of each
+    variant's crash rate against baseline."""
+    if not by_level:
+        return []
+    lines = [
+        "",
+        "## By complexity level (held-out episodes started at each level by the dial)",
+        "",
+        "Each run's policy on the same scenarios per level (`levels=[k]`, "
+        "docs/env.md#the-complexity-dial-traffic-of-a-chosen-level); mean [95 % "
+        "hierarchical bootstrap interval]; Δ paired against baseline by seed and scenario.",
+        "",
+        "| level | variant | crash rate | mean speed [m/s] | return | Δ crash rate | p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for level, s in by_level.items():
+        if "unreachable" in s:
+            lines.append(f"| {level} | – | not reachable | | | | |")
+            continue
+        for v, m in s["variants"].items():
+            d = s["differences_vs_baseline"].get(v)
+            delta, p = ("", "") if d is None else (
+                format_interval(d["crash_rate"]),
+                "–" if missing(d["crash_rate"]["p_sign_flip"])
+                else f"{d['crash_rate']['p_sign_flip']:.3f}",
+            )  # fmt: skip
+            lines.append(
+                f"| {level} | {v} | {format_interval(m['crash_rate'])} | "
+                f"{format_interval(m['speed'], 2)} | {format_interval(m['return'])} | "
+                f"{delta} | {p} |"
+            )
+    return lines
 
 
 def _selection_lines(selection: dict | None) -> list[str]:

@@ -35,6 +35,7 @@ class RunSpec:
     eval_episodes: int
     env_kwargs: dict[str, Any]
     agent: dict[str, Any]
+    level_episodes: int = 0  # held-out episodes at each complexity level (the dial); 0: none
 
     @property
     def options(self) -> EnvOptions | None:
@@ -48,8 +49,16 @@ class RunSpec:
         options = "" if self.options is None else self.options.run_name()
         return f"{self.env}__{self.variant}__{self.algo}{options}__seed{self.seed}"
 
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as a result holds it; ``level_episodes`` only where set, so a run made
+        before it had the field has the same spec, key and folder settings as before."""
+        d = asdict(self)
+        if not self.level_episodes:
+            d.pop("level_episodes")
+        return d
+
     def key(self) -> str:
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
 
 def train_and_evaluate(
@@ -112,13 +121,15 @@ def train_and_evaluate(
         select.val_env.close()
     episodes = evaluate(model, eval_env, seeds)
     eval_env.close()
+    if spec.level_episodes:
+        extra["episodes_by_level"] = evaluate_by_level(model, spec)
     env.close()
     model_zip = io.BytesIO()
     model.save(model_zip)
     last = curve["returns"][-100:]
     result = {
         "key": spec.key(),
-        "spec": asdict(spec),
+        "spec": spec.to_dict(),
         "train_s": train_s,
         "eval_s": time.perf_counter() - start - train_s,
         "ep_rew_mean_last100": sum(last) / len(last) if last else None,
@@ -128,6 +139,33 @@ def train_and_evaluate(
         **extra,
     }
     return result, model_zip.getvalue()
+
+
+LEVEL_SEED_OFFSET = 3_000_000  # the per-level held-out scenarios: apart from every other
+
+
+def evaluate_by_level(model: Any, spec: RunSpec) -> dict[str, Any]:
+    """``spec.level_episodes`` held-out episodes started at each complexity level by the
+    dial (:mod:`envcomplex.sim.dial`), as rows; a level the dial cannot reach in the env
+    gives its reason instead. The same scenario seeds for every run."""
+    from dataclasses import replace
+
+    from agents import eval_seeds, evaluate, make_variant_env
+
+    seeds = eval_seeds(spec.level_episodes, offset=LEVEL_SEED_OFFSET)
+    out: dict[str, Any] = {}
+    for level in range(5):
+        options = replace(spec.options, levels=(level,))
+        try:
+            env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, options)
+        except ValueError as e:  # a level the calibration never saw in this env
+            out[str(level)] = {"unreachable": str(e)}
+            continue
+        rows = [{"variant": spec.variant, "seed": spec.seed, **e.to_dict()}
+                for e in evaluate(model, env, seeds)]  # fmt: skip
+        env.close()
+        out[str(level)] = {"episodes": rows}
+    return out
 
 
 def _cumsum(values: list[int]) -> list[int]:
@@ -167,7 +205,7 @@ def load_finished(run_dir: Path, spec: RunSpec) -> dict[str, Any] | None:
 def job_settings(specs: list[RunSpec]) -> dict[str, Any]:
     """What every run of one ``--out`` shares: the spec without its variant and seed (a
     folder may grow by variants and seeds, as the study's did)."""
-    return {k: v for k, v in asdict(specs[0]).items() if k not in ("variant", "seed")}
+    return {k: v for k, v in specs[0].to_dict().items() if k not in ("variant", "seed")}
 
 
 def recorded_settings(out: Path) -> dict[str, Any] | None:
@@ -180,7 +218,9 @@ def recorded_settings(out: Path) -> dict[str, Any] | None:
 
 
 __all__ = [
+    "LEVEL_SEED_OFFSET",
     "RunSpec",
+    "evaluate_by_level",
     "job_settings",
     "load_finished",
     "recorded_settings",

@@ -110,6 +110,7 @@ def drive_cell(cell: Cell) -> dict[str, Any]:
 
     torch.set_num_threads(1)
     policy, agent = _policy(cell.policy)
+    policy.name = f"{cell.name} {cell.cell}"  # what its progress bar says
     job = _job(cell)
 
     def env_maker() -> Any:

@@ -105,6 +105,30 @@ def control_summary(
     return out
 
 
+def level_summary(results: dict[str, dict], variants: list[str]) -> dict[str, Any]:
+    """Per complexity level, the held-out episodes started there by the dial
+    (``episodes_by_level`` of each run): per-variant intervals and paired differences
+    against ``baseline``, as :func:`summarise` gives them; a level no run could reach gives
+    the reason. Empty where no run has them."""
+    by_level: dict[str, list[dict]] = defaultdict(list)
+    unreachable: dict[str, str] = {}
+    for _, r in sorted(results.items()):
+        for level, cell in r.get("episodes_by_level", {}).items():
+            if "unreachable" in cell:
+                unreachable[level] = cell["unreachable"]
+            else:
+                by_level[level] += cell["episodes"]
+    out: dict[str, Any] = {}
+    for level in sorted(set(by_level) | set(unreachable)):
+        rows = by_level.get(level)
+        if rows:
+            present = [v for v in variants if any(r["variant"] == v for r in rows)]
+            out[level] = summarise(rows, present)
+        else:
+            out[level] = {"unreachable": unreachable[level]}
+    return out
+
+
 def _last_rows(result: dict[str, Any]) -> list[dict]:
     """A run's last policy's held-out episodes, as report rows (variant and seed added)."""
     spec = result["spec"]
@@ -172,6 +196,7 @@ __all__ = [
     "crash_kinds",
     "detectable_crash_rate_range",
     "differences",
+    "level_summary",
     "missing",
     "paired_difference",
     "selection_summary",
