@@ -96,11 +96,11 @@ def test_the_hooks_start_from_the_warmed_up_scene() -> None:
 
 
 def test_env_checkers_pass_and_gym_make_takes_the_option() -> None:
-    env = gym.make("ComplexityHighway-v0", levels=[3, 4], classifier=None)
-    assert env.spec.kwargs["levels"] == [3, 4]
-    assert env.get_wrapper_attr("levels") == (3, 4)
+    env = gym.make("ComplexityHighway-v0", levels=[2, 0], classifier=None)  # cheap levels
+    assert env.spec.kwargs["levels"] == [2, 0]
+    assert env.get_wrapper_attr("levels") == (0, 2)
     gym_check_env(env, skip_render_check=True)
-    sb3_check_env(gym.make("ComplexityHighway-v0", levels=[4], classifier=None))
+    sb3_check_env(gym.make("ComplexityHighway-v0", levels=[0], classifier=None))
     plain = gym.make("ComplexityHighway-v0", classifier=None)
     assert not plain.has_wrapper_attr("levels")
 
