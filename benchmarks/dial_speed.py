@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from benchmarks._common import finish, parser
 from envcomplex.cli import at_least
 
 ENV_IDS = ("ComplexityHighway-v0", "ComplexityMerge-v0", "ComplexityRoundabout-v0")
+LEVELS = (0, 1, 2, 3, 4)
 
 
 def time_resets(env: Any, seeds: range) -> tuple[list[float], list[dict]]:
@@ -35,15 +37,17 @@ def time_resets(env: Any, seeds: range) -> tuple[list[float], list[dict]]:
     return seconds, dials
 
 
-def measure(env_id: str, resets: int, seed: int, classifier: str | None) -> dict[str, Any]:
-    """The plain reset of ``env_id`` and the dial's at each level."""
+def measure(
+    env_id: str, resets: int, seed: int, classifier: str | None, levels: Sequence[int] = LEVELS
+) -> dict[str, Any]:
+    """The plain reset of ``env_id`` and the dial's at each of ``levels``."""
     import gymnasium as gym
 
     seeds = range(seed, seed + resets)
     plain_s, _ = time_resets(gym.make(env_id, classifier=classifier), seeds)
     plain = statistics.mean(plain_s)
     out: dict[str, Any] = {"plain_reset_s": plain, "levels": {}}
-    for level in range(5):
+    for level in levels:
         try:
             env = gym.make(env_id, classifier=classifier, levels=[level])
         except ValueError as e:
@@ -97,6 +101,14 @@ def main(argv: list[str] | None = None) -> dict:
     p = parser("python -m benchmarks.dial_speed", __doc__.splitlines()[0])
     p.add_argument("--envs", nargs="+", default=list(ENV_IDS), choices=ENV_IDS)
     p.add_argument("--resets", type=at_least(1), default=20, help="seeded resets per level")
+    p.add_argument(
+        "--levels",
+        type=int,
+        nargs="+",
+        default=list(LEVELS),
+        choices=LEVELS,
+        help="the levels to ask for",
+    )
     p.add_argument("--seed", type=int, default=0, help="first reset seed")
     p.add_argument(
         "--classifier", default="sim", help="ComplexityNet weights; 'none': no perception"
@@ -112,7 +124,7 @@ def main(argv: list[str] | None = None) -> dict:
         "envs": {},
     }
     for env_id in args.envs:
-        figures["envs"][env_id] = measure(env_id, args.resets, args.seed, classifier)
+        figures["envs"][env_id] = measure(env_id, args.resets, args.seed, classifier, args.levels)
     if args.plot is not None:
         print(f"wrote {plot(figures, args.plot)}")
     finish(figures, args.json)
