@@ -352,6 +352,8 @@ class ComplexityDial(gym.Wrapper):
     def _start(self, info: dict, result: WarmUp, target: int, tries: int, seed: int):
         fire_reset(self.env)  # the hooks start from the warmed-up scene
         base = self.env.unwrapped
+        if "speed" in info:  # highway-env's reset info, of the scene before the warm-up
+            info["speed"] = float(base.vehicle.speed)
         info["dial"] = {
             "target": target,
             "level": result.level,
