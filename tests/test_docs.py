@@ -336,6 +336,28 @@ def dial_rows(figures: dict) -> list[str]:
     return rows
 
 
+def stress_rows(figures: dict) -> list[str]:
+    """A policy level by level: per level, episodes started there (crash rate, speed,
+    return, dial hits, seconds for them) and the windows of plain episodes (how many, the
+    share followed by a crash)."""
+    rows = []
+    for name, p in figures["policies"].items():
+        for level in map(str, range(5)):
+            e, w = p["episode"][level], p["window"][level]
+            if e is None:
+                rows.append(_row(name, level, "not reachable", "", "", "", "", ""))
+                continue
+            crash = e["crashed"]
+            rows.append(
+                _row(name, level,
+                     f"{crash['mean']:.2f} [{crash['ci_low']:.2f}, {crash['ci_high']:.2f}]",
+                     f"{e['mean_speed']['mean']:.1f}", f"{e['return']['mean']:.1f}",
+                     f"{e['dial_hit_rate']:.0%}", f"{p['seconds'][f'level-{level}'] / 60:.1f} min",
+                     f"{w['windows']}: {w['crashes']}")  # fmt: skip
+            )
+    return rows
+
+
 def label_efficiency_rows(figures: dict) -> list[str]:
     """The own-classifier page's label-efficiency tables: macro recall against N for each
     method (mean [95 % interval], seeds), then the segments each needs to 90 % and 95 % of
@@ -473,6 +495,7 @@ PAGE_TABLES = {
     ),
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "complexity dial": (DOCS / "env.md", RESULTS / "dial_speed.json", dial_rows),
+    "stress on IDM": (DOCS / "agents.md", RESULTS / "stress_idm.json", stress_rows),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
     "agent study under speed-from-zero": (DOCS / "agents.md", STUDY_SPEED, agent_study.table_rows),
