@@ -330,8 +330,14 @@ def dial_rows(figures: dict) -> list[str]:
                 rows.append(_row("", level, "not reachable", "", "", ""))
                 continue
             rows.append(
-                _row("", level, f"{v['hit_rate']:.0%}", f"{v['tries']:.1f}",
-                     f"{v['reset_s'] * 1e3:.0f} ms", f"{v['ratio']:.1f}")  # fmt: skip
+                _row(
+                    "",
+                    level,
+                    f"{v['hit_rate']:.0%}",
+                    f"{v['tries']:.1f}",
+                    f"{v['reset_s'] * 1e3:.0f} ms",
+                    f"{v['ratio']:.1f}",
+                )  # fmt: skip
             )
     return rows
 
@@ -349,11 +355,16 @@ def stress_rows(figures: dict) -> list[str]:
                 continue
             crash = e["crashed"]
             rows.append(
-                _row(name, level,
-                     f"{crash['mean']:.2f} [{crash['ci_low']:.2f}, {crash['ci_high']:.2f}]",
-                     f"{e['mean_speed']['mean']:.1f}", f"{e['return']['mean']:.1f}",
-                     f"{e['dial_hit_rate']:.0%}", f"{p['seconds'][f'level-{level}'] / 60:.1f} min",
-                     f"{w['windows']}: {w['crashes']}")  # fmt: skip
+                _row(
+                    name,
+                    level,
+                    f"{crash['mean']:.2f} [{crash['ci_low']:.2f}, {crash['ci_high']:.2f}]",
+                    f"{e['mean_speed']['mean']:.1f}",
+                    f"{e['return']['mean']:.1f}",
+                    f"{e['dial_hit_rate']:.0%}",
+                    f"{p['seconds'][f'level-{level}'] / 60:.1f} min",
+                    f"{w['windows']}: {w['crashes']}",
+                )  # fmt: skip
             )
     return rows
 
