@@ -45,8 +45,8 @@ def make_complexity_env(
         render_mode: passed to the base env (``"rgb_array"`` for its top-down view).
         **kwargs: the fields of :class:`~envs.options.EnvOptions` (``detector``,
             ``classifier``, ``feature``, ``vehicles_observed``, ``reward``, ``speeds``,
-            ``conditions``, ``levels``: the complexity dial) and the other arguments of :class:`ComplexityObservation`
-            (``keyframe_hz``, ``window_s``, ``flatten``, ``image_size``,
+            ``conditions``, ``levels``: the complexity dial) and the other arguments of
+            :class:`ComplexityObservation` (``keyframe_hz``, ``window_s``, ``flatten``, ``image_size``,
             ``rubric_thresholds``, ``torch_threads``); any other raises ``TypeError`` naming it.
             The complexity the wrapper computes sees everything in the camera's view,
             however few vehicles the kinematics observe.

@@ -124,7 +124,7 @@ def test_a_level_the_calibration_never_saw_is_refused_with_the_levels_it_saw() -
         ComplexityDial(env, (2,), calibration=seen)
 
 
-@pytest.mark.parametrize("levels", [(5,), (), (1, 1), ("a",), (True,), (-1, 2)])
+@pytest.mark.parametrize("levels", [(5,), (), (1, 1), ("a",), (True,), (-1, 2), 3, (1.5,)])
 def test_bad_levels_are_named(levels) -> None:
     with pytest.raises(ValueError, match="levels must be distinct levels in 0..4"):
         check_levels(levels)

@@ -368,10 +368,11 @@ class ComplexityDial(gym.Wrapper):
 def check_levels(levels: Sequence[int]) -> tuple[int, ...]:
     """``levels`` as a sorted tuple of distinct ints in 0..4; else ValueError naming them."""
     try:
-        out = tuple(sorted({int(k) for k in levels if not isinstance(k, bool) and int(k) == k}))
+        given = list(levels)
+        out = tuple(sorted({int(k) for k in given if not isinstance(k, bool) and int(k) == k}))
     except (TypeError, ValueError):
-        out = ()
-    if not out or len(out) != len(list(levels)) or not all(0 <= k < N_LEVELS for k in out):
+        given, out = [], ()
+    if not out or len(out) != len(given) or not all(0 <= k < N_LEVELS for k in out):
         raise ValueError(f"levels must be distinct levels in 0..{N_LEVELS - 1}, got {levels!r}")
     return out
 
