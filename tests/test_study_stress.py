@@ -157,3 +157,22 @@ def test_bad_input_is_one_error_line(argv, message, tmp_path, capsys) -> None:
     assert code == 2
     err = capsys.readouterr().err
     assert message in err and err.startswith("error:") and "Traceback" not in err
+
+
+def test_a_cell_that_breaks_whole_is_listed_and_the_others_go_on(tmp_path, monkeypatch, capsys):
+    real = stress.drive_cell
+
+    def broken(cell):
+        if cell.cell == "level-0":
+            raise RuntimeError("the env would not build")
+        return real(cell)
+
+    monkeypatch.setattr(stress, "drive_cell", broken)
+    out, figures = tmp_path / "stress", tmp_path / "f.json"
+    argv = ["--policy", "idm", "--env", "ComplexityMerge-v0", "--episodes", "1", "--duration",
+            "2", "--boot", "100", "--workers", "1", "--out", str(out), "--json", str(figures)]  # fmt: skip
+    assert stress.main(argv) == 1
+    assert "idm level-0 failed: RuntimeError: the env would not build" in capsys.readouterr().err
+    f = json.loads(figures.read_text())["policies"]["idm"]
+    assert f["episode"]["0"] is None and f["plain"]["episodes"] == 1
+    assert set(f["seconds"]) == {"plain"} | {f"level-{k}" for k in (1, 2)}

@@ -172,9 +172,11 @@ def episode_values(episodes: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarra
 
 def episode_table(
     episodes: Sequence[Mapping[str, Any]], n_boot: int, seed: int = 0
-) -> dict[str, Any]:
+) -> dict[str, Any] | None:
     """Crash rate, mean speed and return of episodes, each with its bootstrap interval, and
-    the dial's hit rate."""
+    the dial's hit rate (None: no episode)."""
+    if not episodes:
+        return None
     values = episode_values(episodes)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(episodes), (n_boot, len(episodes)))
@@ -210,7 +212,8 @@ def window_table(
 ) -> dict[str, Any]:
     """The share of windows at each level followed by a crash, with an episode bootstrap."""
     windows, crashes = window_counts(episodes, first_step, horizon_steps)
-    picks = np.random.default_rng(seed).integers(0, len(episodes), (n_boot, len(episodes)))
+    n = max(1, len(episodes))  # no episode: no window, NaN rates
+    picks = np.random.default_rng(seed).integers(0, n, (n_boot, len(episodes)))
     with np.errstate(invalid="ignore", divide="ignore"):
         rates = crashes.sum(0) / windows.sum(0)
         draws = crashes[picks].sum(1) / windows[picks].sum(1)  # (n_boot, 5)
@@ -256,7 +259,7 @@ def paired_window_difference(
     b_by_seed = {e["seed"]: e for e in b}
     wa, ca = window_counts([by_seed[s] for s in both], first_step, horizon_steps)
     wb, cb = window_counts([b_by_seed[s] for s in both], first_step, horizon_steps)
-    picks = np.random.default_rng(seed).integers(0, len(both), (n_boot, len(both)))
+    picks = np.random.default_rng(seed).integers(0, max(1, len(both)), (n_boot, len(both)))
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = cb.sum(0) / wb.sum(0) - ca.sum(0) / wa.sum(0)
         draws = cb[picks].sum(1) / wb[picks].sum(1) - ca[picks].sum(1) / wa[picks].sum(1)
@@ -419,9 +422,13 @@ def _main(argv: list[str] | None) -> int:
         _job(c)
     start = time.perf_counter()
     driven: dict[tuple[str, str], dict[str, Any]] = {}
+    broken = []  # cells that failed as a whole (their env or policy), the others go on
     for cell, result, error in run_tasks(drive_cell, cells, backend):
         if error is not None:
-            raise RuntimeError(f"{cell.name} {cell.cell}: {error.strip().splitlines()[-1]}")
+            broken.append(cell)
+            print(f"{cell.name} {cell.cell} failed: {error.strip().splitlines()[-1]}",
+                  file=sys.stderr)  # fmt: skip
+            continue
         driven[(cell.name, cell.cell)] = result
     figures = _figures(
         sys.argv[1:] if argv is None else argv, args, cells, names, env_id, reasons, driven
@@ -433,7 +440,7 @@ def _main(argv: list[str] | None) -> int:
         print(f"wrote {args.json}")
     if args.plot is not None:
         print(f"wrote {plot(figures, args.plot)}")
-    return 1 if any(r["failed"] for r in driven.values()) else 0
+    return 1 if broken or any(r["failed"] for r in driven.values()) else 0
 
 
 def _figures(
@@ -468,7 +475,7 @@ def _figures(
             "episode": started,
             "window": window_table(plain, first, horizon, args.boot),
             "plain": episode_table(plain, args.boot),
-            "seconds": {c: driven[(name, c)]["driven_now_s"] for n, c in driven if n == name},
+            "seconds": {c: r["driven_now_s"] for (n, c), r in driven.items() if n == name},
         }
     differences: dict[str, Any] = {}
     for name in names[1:]:
