@@ -346,20 +346,27 @@ def _parser() -> ArgumentParser:
     return p
 
 
-def _names(specs: Sequence[str]) -> list[str]:
+def _run_spec(spec: str) -> dict[str, Any]:
+    """The run spec in the ``result.json`` beside a policy's model.zip ({} for idm, random,
+    or a model without one); a missing model.zip is a :class:`UsageError`."""
+    if spec in ("idm", "random"):
+        return {}
+    path = Path(spec)
+    if not path.is_file():
+        raise UsageError(f"--policy {spec}: no such file (or idm, random)")
+    result = path.parent / "result.json"
+    return json.loads(result.read_text()).get("spec", {}) if result.is_file() else {}
+
+
+def _names(specs: Sequence[str], run_specs: Sequence[Mapping[str, Any]]) -> list[str]:
     """A name per policy: idm, random, or the agent's variant-algo-seed (from its result)."""
-    names = []
-    for spec in specs:
+    names: list[str] = []
+    for spec, run_spec in zip(specs, run_specs):
         if spec in ("idm", "random"):
             name = spec
         else:
-            path = Path(spec)
-            if not path.is_file():
-                raise UsageError(f"--policy {spec}: no such file (or idm, random)")
-            result = path.parent / "result.json"
-            run_spec = json.loads(result.read_text()).get("spec", {}) if result.is_file() else {}
             name = "-".join(str(run_spec[k]) for k in ("variant", "algo", "seed") if k in run_spec)
-            name = name or path.parent.name
+            name = name or Path(spec).parent.name
         while name in names:
             name += "'"
         names.append(name)
@@ -392,13 +399,11 @@ def _main(argv: list[str] | None) -> int:
         backend = Backend(args.backend, args.workers, 1, args.ray_address)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    names = _names(args.policy)
+    run_specs = [_run_spec(spec) for spec in args.policy]
+    names = _names(args.policy, run_specs)
     env_ids = {}
-    for spec, name in zip(args.policy, names):
-        result = Path(spec).parent / "result.json"
-        trained_on = None
-        if spec not in ("idm", "random") and result.is_file():
-            trained_on = json.loads(result.read_text()).get("spec", {}).get("env")
+    for spec, name, run_spec in zip(args.policy, names, run_specs):
+        trained_on = run_spec.get("env")
         if trained_on and args.env and trained_on != args.env:
             raise UsageError(f"--policy {spec} was trained on {trained_on}, not --env {args.env}")
         env_ids[name] = trained_on or args.env or ENV_DEFAULT
