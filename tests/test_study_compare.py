@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import replace
 
@@ -384,15 +385,56 @@ def test_level_episodes_evaluate_each_run_level_by_level(tmp_path) -> None:
     started = [c["episodes"][0] for c in result["episodes_by_level"].values()]
     assert len(started) == 5 and {e["scenario_seed"] for e in started} == {runs.LEVEL_SEED_OFFSET}
     assert result["spec"]["level_episodes"] == 1
+    windows = result["window_episodes"]  # five plain episodes, each step's rubric level
+    assert [e["seed"] for e in windows["episodes"]] == [
+        runs.LEVEL_SEED_OFFSET + k for k in range(5)
+    ]
+    for e in windows["episodes"]:
+        assert len(e["scores"]["rubric_level"]) == e["n_steps"] > 0
+        assert set(e["scores"]["rubric_level"]) <= set(range(5))
+        assert e["crash_step"] is None or 1 <= e["crash_step"] <= e["n_steps"]
+    by_window = summary["by_window_level"]
+    assert set(by_window["variants"]) == {"baseline", "oracle"}
+    assert set(by_window["differences_vs_baseline"]) == {"oracle"}
+    counted = sum(c["windows"] for c in by_window["variants"]["oracle"].values())
+    first = math.ceil(windows["window_s"] * windows["policy_hz"] - 1e-9)
+    assert counted == sum(  # from the first full window until the crash or the last seen
+        max(0, e["crash_step"] - first if e["crash_step"] else e["n_steps"] - 2 * first + 1)
+        for e in windows["episodes"]
+    )
     report = (out / "report.md").read_text()
     assert "## By complexity level" in report
-    assert len(re.findall(r"^\| [0-4] \| (baseline|oracle) \|", report, re.M)) == 10
+    level_rows = r"^\| [0-4] \| (baseline|oracle) \| [0-9.]+ \[[^|]+\| [0-9.]+ \["
+    assert len(re.findall(level_rows, report, re.M)) == 10  # crash rate, then speed
+    assert "## By the level of each 4 s window" in report
+    assert len(re.findall(r"^\| [0-4] \| (baseline|oracle) \| \d+ \| \d+ \|", report, re.M)) == 10
     # without the option a run's spec, and so its key and folder settings, are as before
     args = compare.parse_args(argv[:-2] + ["--level-episodes", "0"]).resolved()
     spec = compare.plan_runs(args)[0]
     assert "level_episodes" not in spec.to_dict() and spec.key() != result["key"]
     with pytest.raises(ValueError, match="--level-episodes needs a Complexity"):
         compare.parse_args([*TINY, "--level-episodes", "2"]).resolved()
+
+
+def test_window_summary_pairs_the_same_seed_and_scenario() -> None:
+    from envcomplex.study.summary import window_summary
+
+    def run(variant: str, crash_step: int | None) -> dict:
+        episode = {"seed": 5, "n_steps": 10, "crash_step": crash_step,
+                   "scores": {"rubric_level": [3] * 10}}  # fmt: skip
+        w = {"window_s": 2.0, "policy_hz": 1.0, "episodes": [episode]}
+        return {"spec": {"variant": variant, "seed": 0}, "window_episodes": w}
+
+    # baseline crashes in step 6: windows ending at steps 2..5 counted, the last 2 s before it
+    # (steps 4, 5) positive; oracle never crashes: windows 2..8 (the later ones' next 2 s
+    # were not seen), none positive
+    s = window_summary({"a": run("baseline", 6), "b": run("oracle", None)}, ["baseline", "oracle"])
+    base, oracle = s["variants"]["baseline"]["3"], s["variants"]["oracle"]["3"]
+    assert (base["windows"], base["crashes"], base["mean"]) == (4, 2, 0.5)
+    assert (oracle["windows"], oracle["crashes"], oracle["mean"]) == (7, 0, 0.0)
+    assert s["differences_vs_baseline"]["oracle"]["3"]["mean"] == -0.5
+    assert s["variants"]["oracle"]["0"]["windows"] == 0
+    assert window_summary({"a": {"spec": {"variant": "baseline", "seed": 0}}}, ["baseline"]) == {}
 
 
 def test_a_level_no_run_reaches_is_reported_as_such() -> None:

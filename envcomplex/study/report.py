@@ -26,6 +26,7 @@ from envcomplex.study.summary import (
     missing,
     selection_summary,
     summarise,
+    window_summary,
 )
 
 PACKAGES = ("envcomplex", "torch", "stable-baselines3", "gymnasium", "highway-env", "numpy")
@@ -185,6 +186,7 @@ def write_report(
     lines += _control_lines(summary.get("differences_vs_noise"))
     lines += _selection_lines(summary.get("selection"))
     lines += _level_lines(summary.get("by_level"))
+    lines += _window_lines(summary.get("by_window_level"))
     lines += _crash_lines(summary["crash_kinds"])
     lines += _training_lines(summary["training"])
     if results:
@@ -210,10 +212,12 @@ def _summary(rows, variants, args, specs, results, failures, command, commit) ->
     selection = selection_summary(results, variants)
     control = control_summary(rows, results, variants, selection)
     levels = level_summary(results, variants)
+    windows = window_summary(results, variants)
     summary.update(
         {
             **({"selection": selection} if selection else {}),
             **({"by_level": levels} if levels else {}),
+            **({"by_window_level": windows} if windows else {}),
             **({"differences_vs_noise": control} if control else {}),
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
@@ -353,6 +357,36 @@ def _level_lines(by_level: dict | None) -> list[str]:
                 f"| {level} | {v} | {format_interval(m['crash_rate'])} | "
                 f"{format_interval(m['speed'], 2)} | {format_interval(m['return'])} | "
                 f"{delta} | {p} |"
+            )
+    return lines
+
+
+def _window_lines(by_window: dict | None) -> list[str]:
+    """Per level, the share of plain held-out windows followed by a crash, and each
+    variant's paired difference against baseline."""
+    if not by_window:
+        return []
+    w = by_window["window_s"]
+    lines = [
+        "",
+        f"## By the level of each {w:g} s window (plain held-out episodes)",
+        "",
+        f"Every window of the last {w:g} s ending at a policy step, until the ego crashes, "
+        f"by its rubric level: the share followed by a crash within the next {w:g} s; mean "
+        "[95 % bootstrap interval over episodes, pooled over seeds]; Δ paired against "
+        "baseline by seed and scenario.",
+        "",
+        "| level | variant | windows | crashes | crash rate | Δ crash rate |",
+        "|---|---|---|---|---|---|",
+    ]
+    levels = next(iter(by_window["variants"].values()))
+    for level in levels:
+        for v, table in by_window["variants"].items():
+            c, d = table[level], by_window["differences_vs_baseline"].get(v)
+            delta = "" if d is None else format_interval(d[level])
+            lines.append(
+                f"| {level} | {v} | {c['windows']} | {c['crashes']} | "
+                f"{format_interval(c)} | {delta} |"
             )
     return lines
 

@@ -123,6 +123,7 @@ def train_and_evaluate(
     eval_env.close()
     if spec.level_episodes:
         extra["episodes_by_level"] = evaluate_by_level(model, spec)
+        extra["window_episodes"] = evaluate_windows(model, spec)
     env.close()
     model_zip = io.BytesIO()
     model.save(model_zip)
@@ -166,6 +167,41 @@ def evaluate_by_level(model: Any, spec: RunSpec) -> dict[str, Any]:
         env.close()
         out[str(level)] = {"episodes": rows}
     return out
+
+
+def evaluate_windows(model: Any, spec: RunSpec) -> dict[str, Any]:
+    """The per-window way of judging a policy by level: ``5 * spec.level_episodes`` plain
+    held-out episodes (no dial; as many as the dial's five cells together), each with the
+    rubric level of the window ending at every policy step and the step it crashed in, as
+    :func:`envcomplex.study.stress.window_table` reads them."""
+    from agents import eval_seeds, make_variant_env
+
+    env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.options)
+    seeds = eval_seeds(5 * spec.level_episodes, offset=LEVEL_SEED_OFFSET)
+    episodes = [_window_episode(model, env, s) for s in seeds]
+    out = {
+        "policy_hz": float(env.unwrapped.config["policy_frequency"]),
+        "window_s": float(env.get_wrapper_attr("window_s")),
+        "episodes": episodes,
+    }
+    env.close()
+    return out
+
+
+def _window_episode(model: Any, env: Any, seed: int) -> dict[str, Any]:
+    """One deterministic episode from ``reset(seed=seed)``: its steps, the 1-based step the
+    ego crashed in (None if never) and each step's ``info["complexity_true"]``."""
+    obs, _ = env.reset(seed=seed)
+    levels: list[int] = []
+    crash_step, done = None, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+        done = terminated or truncated
+        levels.append(int(info["complexity_true"]))
+        if crash_step is None and env.unwrapped.vehicle.crashed:
+            crash_step = len(levels)
+    return {"seed": seed, "n_steps": len(levels), "crash_step": crash_step,
+            "scores": {"rubric_level": levels}}  # fmt: skip
 
 
 def _cumsum(values: list[int]) -> list[int]:
@@ -221,6 +257,7 @@ __all__ = [
     "LEVEL_SEED_OFFSET",
     "RunSpec",
     "evaluate_by_level",
+    "evaluate_windows",
     "job_settings",
     "load_finished",
     "recorded_settings",

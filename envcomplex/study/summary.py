@@ -6,7 +6,8 @@ variant gets hierarchical-bootstrap intervals over seeds, then scenarios
 sign-flip p and the smallest difference the seeds would find
 (:func:`paired_difference`), against ``baseline``, against the :data:`CONTROL`
 (:func:`control_summary`), and between the policies a run kept and its last
-(:func:`selection_summary`).
+(:func:`selection_summary`); level by level, over episodes the dial started at each level
+(:func:`level_summary`) and over the windows of plain episodes (:func:`window_summary`).
 """
 
 from __future__ import annotations
@@ -129,6 +130,40 @@ def level_summary(results: dict[str, dict], variants: list[str]) -> dict[str, An
     return out
 
 
+def window_summary(results: dict[str, dict], variants: list[str], n_boot: int = 2000) -> dict:
+    """Per complexity level, the share of plain held-out windows followed by a crash within
+    the next window (the runs' ``window_episodes``, pooled over training seeds, with an
+    episode bootstrap: :func:`envcomplex.study.stress.window_table`), and each variant's
+    difference to ``baseline`` paired by training seed and scenario. Empty where no run has
+    them."""
+    import math
+
+    from envcomplex.study.stress import paired_window_difference, window_table
+
+    episodes: dict[str, list[dict]] = defaultdict(list)
+    steps = window_s = 0.0
+    for _, r in sorted(results.items()):
+        w, spec = r.get("window_episodes"), r["spec"]
+        if w:
+            window_s = w["window_s"]
+            steps = math.ceil(w["window_s"] * w["policy_hz"] - 1e-9)
+            episodes[spec["variant"]] += [
+                {**e, "seed": f"{spec['seed']}/{e['seed']}"} for e in w["episodes"]
+            ]
+    if not episodes:
+        return {}
+    present = [v for v in variants if v in episodes]
+    return {
+        "window_s": window_s,
+        "variants": {v: window_table(episodes[v], steps, steps, n_boot) for v in present},
+        "differences_vs_baseline": {
+            v: paired_window_difference(episodes["baseline"], episodes[v], steps, steps, n_boot)
+            for v in present
+            if v != "baseline" and "baseline" in episodes
+        },
+    }
+
+
 def _last_rows(result: dict[str, Any]) -> list[dict]:
     """A run's last policy's held-out episodes, as report rows (variant and seed added)."""
     spec = result["spec"]
@@ -201,4 +236,5 @@ __all__ = [
     "paired_difference",
     "selection_summary",
     "summarise",
+    "window_summary",
 ]
