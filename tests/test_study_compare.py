@@ -407,6 +407,8 @@ def test_level_episodes_evaluate_each_run_level_by_level(tmp_path) -> None:
     level_rows = r"^\| [0-4] \| (baseline|oracle) \| [0-9.]+ \[[^|]+\| [0-9.]+ \["
     assert len(re.findall(level_rows, report, re.M)) == 10  # crash rate, then speed
     assert "## By the level of each 4 s window" in report
+    assert "![crash rate by level](levels.png)" in report
+    assert (out / "levels.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(re.findall(r"^\| [0-4] \| (baseline|oracle) \| \d+ \| \d+ \|", report, re.M)) == 10
     # without the option a run's spec, and so its key and folder settings, are as before
     args = compare.parse_args(argv[:-2] + ["--level-episodes", "0"]).resolved()

@@ -97,6 +97,29 @@ def plot_learning_curves(results: dict[str, dict], variants: list[str], path: Pa
     return save_png(fig, path)
 
 
+def plot_levels(summary: dict[str, Any], path: Path) -> Path:
+    """Each variant's crash rate against level: solid, held-out episodes the dial started at
+    the level; dashed, the windows of plain episodes followed by a crash in the next one."""
+    from envcomplex.study.stress import plot_levels as plot
+
+    by_level, by_window = summary["by_level"], summary.get("by_window_level", {})
+    windows = by_window.get("variants", {})
+    names = [
+        v for v in summary["variants"] if any(v in s.get("variants", {}) for s in by_level.values())
+    ]
+    lines = {
+        v: {
+            "episode": {
+                k: s["variants"][v]["crash_rate"] if v in s.get("variants", {}) else None
+                for k, s in by_level.items()
+            },
+            "window": windows.get(v, {}),
+        }
+        for v in names
+    }
+    return plot(lines, f"crash rate by level, {len(lines)} variants (95 % intervals)", path)
+
+
 def plot_bars(summary: dict[str, Any], variants: list[str], path: Path) -> Path:
     """Return, crash rate and speed per variant with their 95 % intervals."""
     plt = pyplot()
@@ -198,6 +221,9 @@ def write_report(
             "",
             "![evaluation](evaluation.png)",
         ]
+    if summary.get("by_level"):
+        plot_levels(summary, out / "levels.png")
+        lines += ["", "![crash rate by level](levels.png)"]
     if failures:
         lines += ["", "## Failed runs", ""]
         for name, error in sorted(failures.items()):
@@ -457,6 +483,7 @@ __all__ = [
     "format_interval",
     "git_commit",
     "plot_bars",
+    "plot_levels",
     "plot_learning_curves",
     "write_report",
 ]

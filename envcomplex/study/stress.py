@@ -269,31 +269,43 @@ def paired_window_difference(
 def plot(figures: Mapping[str, Any], path: Path) -> Path:
     """Crash rate against level, one colour per policy: solid, episodes started at the level
     (the dial); dashed, a crash in the next 4 s after a window of the level."""
+    lines = {
+        name: {
+            "episode": {
+                k: c and c.get("episodes") and c["crashed"] for k, c in p["episode"].items()
+            },
+            "window": p["window"],
+        }
+        for name, p in figures["policies"].items()
+    }
+    title = f"{figures['env']}: crash rate by level (95 % intervals over episodes)"
+    return plot_levels(lines, title, path)
+
+
+def plot_levels(
+    lines: Mapping[str, Mapping[str, Mapping[str, Any]]], title: str, path: Path
+) -> Path:
+    """Crash rate against level, one colour per name in ``lines``: its ``"episode"`` intervals
+    (``{level: {"mean", "ci_low", "ci_high"}}``, None where there is none) solid, its
+    ``"window"`` ones dashed."""
     from envcomplex.plotting import pyplot, save_png
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=110)
-    for k, (name, p) in enumerate(figures["policies"].items()):
+    for k, (name, ways) in enumerate(lines.items()):
         for way, style, dodge in (("episode", "-", -0.06), ("window", "--", 0.06)):
-            cells = p[way]
-            rows = [
-                (int(lv), c["crashed"] if way == "episode" else c)
-                for lv, c in cells.items()
-                if c is not None and (way == "window" or c.get("episodes"))
-            ]
+            rows = [(int(lv), c) for lv, c in ways.get(way, {}).items() if c]
             rows = [(lv, c) for lv, c in rows if math.isfinite(c["mean"])]
             if not rows:
                 continue
-            x = [lv + dodge for lv, _ in rows]
-            y = [c["mean"] for _, c in rows]
             err = [
                 [c["mean"] - c["ci_low"] for _, c in rows],
                 [c["ci_high"] - c["mean"] for _, c in rows],
             ]
             label = f"{name}: {'started at the level' if way == 'episode' else 'next 4 s'}"
             ax.errorbar(
-                x,
-                y,
+                [lv + dodge for lv, _ in rows],
+                [c["mean"] for _, c in rows],
                 yerr=np.nan_to_num(err),
                 fmt=style,
                 marker="o",
@@ -305,9 +317,7 @@ def plot(figures: Mapping[str, Any], path: Path) -> Path:
     ax.set_xticks(list(LEVELS))
     ax.set_xlabel("complexity level (rubric)")
     ax.set_ylabel("crash rate")
-    ax.set_title(
-        f"{figures['env']}: crash rate by level (95 % intervals over episodes)", fontsize=9
-    )
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -545,6 +555,7 @@ __all__ = [
     "main",
     "paired_episode_difference",
     "paired_window_difference",
+    "plot_levels",
     "plot",
     "window_counts",
     "window_table",
