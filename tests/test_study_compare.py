@@ -402,8 +402,17 @@ def test_level_episodes_evaluate_each_run_level_by_level(tmp_path) -> None:
         max(0, e["crash_step"] - first if e["crash_step"] else e["n_steps"] - 2 * first + 1)
         for e in windows["episodes"]
     )
+    complex_levels = summary["complex_levels"]  # levels 3 and 4 together, both ways
+    assert complex_levels["levels"] == "3-4"
+    assert complex_levels["episode"]["variants"]["oracle"]["crash_rate"]["n_values"] == 2
+    assert "oracle" in complex_levels["episode"]["differences_vs_baseline"]
+    pooled = complex_levels["window"]["variants"]["oracle"]["3-4"]["windows"]
+    assert pooled == sum(by_window["variants"]["oracle"][k]["windows"] for k in ("3", "4"))
     report = (out / "report.md").read_text()
     assert "## By complexity level" in report
+    assert "## Complex traffic: levels 3-4 together" in report
+    section = report.split("## Complex traffic")[1].split("\n## ")[0]
+    assert len(re.findall(r"^\| (baseline|oracle) \| [0-9.]+ \[.* \| \d+ \| ", section, re.M)) == 2
     level_rows = r"^\| [0-4] \| (baseline|oracle) \| [0-9.]+ \[[^|]+\| [0-9.]+ \["
     assert len(re.findall(level_rows, report, re.M)) == 10  # crash rate, then speed
     assert "## By the level of each 4 s window" in report

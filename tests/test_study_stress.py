@@ -36,6 +36,21 @@ def test_window_table_counts_windows_by_level_until_the_crash() -> None:
     assert table["3"]["mean"] == 1.0 and table["3"]["windows"] == 2
     assert table["1"]["mean"] == 0.0 and table["1"]["episodes"] == 1
     assert np.isnan(table["0"]["mean"]) and table["0"]["windows"] == 0
+    groups = {"3-4": (3, 4), "0-2": (0, 1, 2)}  # levels pooled: the windows of either
+    pooled = stress.window_table([crashed, calm], 4, 4, n_boot=200, groups=groups)
+    assert list(pooled) == ["3-4", "0-2"]
+    assert (pooled["3-4"]["windows"], pooled["3-4"]["crashes"], pooled["3-4"]["mean"]) == (
+        4,
+        4,
+        1.0,
+    )
+    assert (pooled["0-2"]["windows"], pooled["0-2"]["crashes"], pooled["0-2"]["mean"]) == (
+        5,
+        0,
+        0.0,
+    )
+    d = stress.paired_window_difference([crashed], [crashed], 4, 4, n_boot=50, groups=groups)
+    assert d["3-4"] == {"mean": 0.0, "ci_low": 0.0, "ci_high": 0.0}
 
 
 def test_episode_table_and_paired_differences() -> None:

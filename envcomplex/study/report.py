@@ -20,6 +20,7 @@ from envcomplex.plotting import pyplot, save_png
 from envcomplex.study.summary import (
     CONTROL,
     METRICS,
+    complex_summary,
     control_summary,
     detectable_crash_rate_range,
     level_summary,
@@ -210,6 +211,7 @@ def write_report(
     lines += _selection_lines(summary.get("selection"))
     lines += _level_lines(summary.get("by_level"))
     lines += _window_lines(summary.get("by_window_level"))
+    lines += _complex_lines(summary.get("complex_levels"))
     lines += _crash_lines(summary["crash_kinds"])
     lines += _training_lines(summary["training"])
     if results:
@@ -239,11 +241,13 @@ def _summary(rows, variants, args, specs, results, failures, command, commit) ->
     control = control_summary(rows, results, variants, selection)
     levels = level_summary(results, variants)
     windows = window_summary(results, variants)
+    complex_levels = complex_summary(results, variants)
     summary.update(
         {
             **({"selection": selection} if selection else {}),
             **({"by_level": levels} if levels else {}),
             **({"by_window_level": windows} if windows else {}),
+            **({"complex_levels": complex_levels} if complex_levels else {}),
             **({"differences_vs_noise": control} if control else {}),
             "command": command,
             "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
@@ -414,6 +418,55 @@ def _window_lines(by_window: dict | None) -> list[str]:
                 f"| {level} | {v} | {c['windows']} | {c['crashes']} | "
                 f"{format_interval(c)} | {delta} |"
             )
+    return lines
+
+
+def _complex_lines(complex_levels: dict | None) -> list[str]:
+    """Levels 3 and 4 together, both ways, with each variant's paired difference to
+    baseline and what the seeds could find."""
+    if not complex_levels:
+        return []
+    name = complex_levels["levels"]
+    episode, window = complex_levels.get("episode"), complex_levels.get("window")
+    variants = list((episode or window)["variants"])
+    lines = [
+        "",
+        f"## Complex traffic: levels {name} together",
+        "",
+        f"Started at level {name}: the dial's held-out episodes of both levels (paired by "
+        f"seed, level and scenario). Windows at {name}: the plain episodes' windows of either "
+        "level followed by a crash within the next window.",
+        "",
+        f"| variant | crash rate, started at {name} | Δ crash rate | p | Δ detectable (80 % power) "
+        f"| windows at {name} | crash rate after them | Δ crash rate |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for v in variants:
+        cells = [v]
+        if episode and v in episode["variants"]:
+            d = episode["differences_vs_baseline"].get(v, {}).get("crash_rate")
+            cells.append(format_interval(episode["variants"][v]["crash_rate"]))
+            cells += (
+                ["", "", ""]
+                if d is None
+                else [
+                    format_interval(d),
+                    "–" if missing(d["p_sign_flip"]) else f"{d['p_sign_flip']:.3f}",
+                    "–" if missing(d["detectable_80"]) else f"{d['detectable_80']:.3f}",
+                ]
+            )
+        else:
+            cells += ["–", "", "", ""]
+        if window and v in window["variants"]:
+            c, d = window["variants"][v][name], window["differences_vs_baseline"].get(v)
+            cells += [
+                str(c["windows"]),
+                format_interval(c),
+                "" if d is None else format_interval(d[name]),
+            ]
+        else:
+            cells += ["–", "–", ""]
+        lines.append("| " + " | ".join(cells) + " |")
     return lines
 
 

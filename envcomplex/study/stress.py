@@ -203,28 +203,43 @@ def window_counts(
     return windows, crashes
 
 
+def _grouped(counts: np.ndarray, groups: Mapping[str, Sequence[int]] | None) -> np.ndarray:
+    """Per-level counts ``(..., 5)`` summed into ``groups`` (``{name: levels}``; None: each
+    level alone), in the groups' order."""
+    if groups is None:
+        return counts
+    return np.stack([counts[..., list(levels)].sum(-1) for levels in groups.values()], -1)
+
+
+def _group_names(groups: Mapping[str, Sequence[int]] | None) -> list[str]:
+    return [str(k) for k in LEVELS] if groups is None else list(groups)
+
+
 def window_table(
     episodes: Sequence[Mapping[str, Any]],
     first_step: int,
     horizon_steps: int,
     n_boot: int,
     seed: int = 0,
+    groups: Mapping[str, Sequence[int]] | None = None,
 ) -> dict[str, Any]:
-    """The share of windows at each level followed by a crash, with an episode bootstrap."""
+    """The share of windows at each level (or each group of levels, ``{name: levels}``)
+    followed by a crash, with an episode bootstrap."""
     windows, crashes = window_counts(episodes, first_step, horizon_steps)
+    windows, crashes = _grouped(windows, groups), _grouped(crashes, groups)
     n = max(1, len(episodes))  # no episode: no window, NaN rates
     picks = np.random.default_rng(seed).integers(0, n, (n_boot, len(episodes)))
     with np.errstate(invalid="ignore", divide="ignore"):
         rates = crashes.sum(0) / windows.sum(0)
-        draws = crashes[picks].sum(1) / windows[picks].sum(1)  # (n_boot, 5)
+        draws = crashes[picks].sum(1) / windows[picks].sum(1)  # (n_boot, groups)
     return {
-        str(k): {
+        name: {
             "windows": int(windows[:, k].sum()),
             "crashes": int(crashes[:, k].sum()),
             "episodes": int((windows[:, k] > 0).sum()),
             **_interval(draws[:, k], float(rates[k])),
         }
-        for k in LEVELS
+        for k, name in enumerate(_group_names(groups))
     }
 
 
@@ -252,18 +267,28 @@ def paired_window_difference(
     horizon_steps: int,
     n_boot: int,
     seed: int = 0,
+    groups: Mapping[str, Sequence[int]] | None = None,
 ) -> dict[str, Any]:
-    """``b - a`` of the per-level window crash rates, the same seeds resampled for both."""
+    """``b - a`` of the per-level (or per-group) window crash rates, the same seeds
+    resampled for both."""
     by_seed = {e["seed"]: e for e in a}
     both = [s for s in (e["seed"] for e in b) if s in by_seed]
     b_by_seed = {e["seed"]: e for e in b}
-    wa, ca = window_counts([by_seed[s] for s in both], first_step, horizon_steps)
-    wb, cb = window_counts([b_by_seed[s] for s in both], first_step, horizon_steps)
+    wa, ca = (
+        _grouped(c, groups)
+        for c in window_counts([by_seed[s] for s in both], first_step, horizon_steps)
+    )
+    wb, cb = (
+        _grouped(c, groups)
+        for c in window_counts([b_by_seed[s] for s in both], first_step, horizon_steps)
+    )
     picks = np.random.default_rng(seed).integers(0, max(1, len(both)), (n_boot, len(both)))
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = cb.sum(0) / wb.sum(0) - ca.sum(0) / wa.sum(0)
         draws = cb[picks].sum(1) / wb[picks].sum(1) - ca[picks].sum(1) / wa[picks].sum(1)
-    return {str(k): _interval(draws[:, k], float(mean[k])) for k in LEVELS}
+    return {
+        name: _interval(draws[:, k], float(mean[k])) for k, name in enumerate(_group_names(groups))
+    }
 
 
 def plot(figures: Mapping[str, Any], path: Path) -> Path:

@@ -130,8 +130,13 @@ def level_summary(results: dict[str, dict], variants: list[str]) -> dict[str, An
     return out
 
 
-def window_summary(results: dict[str, dict], variants: list[str], n_boot: int = 2000) -> dict:
-    """Per complexity level, the share of plain held-out windows followed by a crash within
+def window_summary(
+    results: dict[str, dict],
+    variants: list[str],
+    n_boot: int = 2000,
+    groups: dict[str, tuple[int, ...]] | None = None,
+) -> dict:
+    """Per complexity level (or group of levels, ``{name: levels}``), the share of plain held-out windows followed by a crash within
     the next window (the runs' ``window_episodes``, pooled over training seeds, with an
     episode bootstrap: :func:`envcomplex.study.stress.window_table`), and each variant's
     difference to ``baseline`` paired by training seed and scenario. Empty where no run has
@@ -155,13 +160,41 @@ def window_summary(results: dict[str, dict], variants: list[str], n_boot: int = 
     present = [v for v in variants if v in episodes]
     return {
         "window_s": window_s,
-        "variants": {v: window_table(episodes[v], steps, steps, n_boot) for v in present},
+        "variants": {
+            v: window_table(episodes[v], steps, steps, n_boot, groups=groups) for v in present
+        },
         "differences_vs_baseline": {
-            v: paired_window_difference(episodes["baseline"], episodes[v], steps, steps, n_boot)
+            v: paired_window_difference(
+                episodes["baseline"], episodes[v], steps, steps, n_boot, groups=groups
+            )
             for v in present
             if v != "baseline" and "baseline" in episodes
         },
     }
+
+
+COMPLEX_LEVELS = {"3-4": (3, 4)}  # the complex traffic the level study asks about
+
+
+def complex_summary(results: dict[str, dict], variants: list[str], n_boot: int = 2000) -> dict:
+    """Levels 3 and 4 together (:data:`COMPLEX_LEVELS`), both ways: the held-out episodes the
+    dial started at either level, paired by seed, level and scenario (:func:`summarise`), and
+    the windows of either level in plain episodes (:func:`window_summary`). Empty where no
+    run has either."""
+    ((name, levels),) = COMPLEX_LEVELS.items()
+    rows = [
+        {**e, "scenario_seed": f"{level}/{e['scenario_seed']}"}
+        for _, r in sorted(results.items())
+        for level in levels
+        for e in r.get("episodes_by_level", {}).get(str(level), {}).get("episodes", [])
+    ]
+    out: dict[str, Any] = {"levels": name}
+    if rows:
+        present = [v for v in variants if any(r["variant"] == v for r in rows)]
+        out["episode"] = summarise(rows, present)
+    if windows := window_summary(results, variants, n_boot, groups=COMPLEX_LEVELS):
+        out["window"] = windows
+    return out if len(out) > 1 else {}
 
 
 def _last_rows(result: dict[str, Any]) -> list[dict]:
@@ -225,8 +258,10 @@ def detectable_crash_rate_range(differences: dict[str, Any]) -> tuple[float, flo
 
 
 __all__ = [
+    "COMPLEX_LEVELS",
     "CONTROL",
     "METRICS",
+    "complex_summary",
     "control_summary",
     "crash_kinds",
     "detectable_crash_rate_range",
