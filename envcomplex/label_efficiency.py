@@ -404,12 +404,16 @@ def headline(by_method: Mapping[str, Any], seconds_per_segment: float) -> dict[s
 
 def plot(figures: Mapping[str, Any], path: Path) -> Path:
     """The three curves of each metric against N (log axis; N = 0, the shipped classifier,
-    at the left), with their intervals."""
+    at the left; all the pool's labels at the right, a grid step past the largest N below),
+    with their intervals."""
     from envcomplex.plotting import pyplot, save_png
 
     by_method, pool_size = figures["curves"], figures["pool_segments"]
     sizes = sorted({p["n"] for m in METHODS for p in by_method[m]["accuracy"] if p["n"]})
     at_zero = sizes[0] / 2 if sizes else 1.0  # where N = 0 is drawn on the log axis
+    # and all labels one grid step right of the largest N below it, apart from that N's label
+    at_all = 2 * sizes[-2] if len(sizes) > 1 and sizes[-1] == pool_size else pool_size
+    position = {0: at_zero, **{n: n for n in sizes}, pool_size: at_all}
     plt = pyplot()
     fig, axes = plt.subplots(1, len(METRICS), figsize=(4.6 * len(METRICS), 3.6), dpi=110)
     names = {"scratch": "from scratch, random order", "init": "--init, random order",
@@ -417,7 +421,7 @@ def plot(figures: Mapping[str, Any], path: Path) -> Path:
     for ax, metric in zip(axes, METRICS):
         for dodge, method in zip((0.94, 1.0, 1.06), METHODS):  # apart, to see each interval
             points = by_method[method][metric]
-            x = [(p["n"] or at_zero) * dodge for p in points]
+            x = [position[p["n"]] * dodge for p in points]
             y = [p["mean"] for p in points]
             err = [
                 [p["mean"] - p["ci_low"] for p in points],
@@ -426,7 +430,8 @@ def plot(figures: Mapping[str, Any], path: Path) -> Path:
             ax.errorbar(x, y, yerr=err, capsize=3, marker="o", ms=3, label=names[method])
         ax.set_xscale("log")
         ax.set_xticks(
-            [at_zero, *sizes], ["0", *[f"all\n{n}" if n == pool_size else str(n) for n in sizes]]
+            [position[n] for n in (0, *sizes)],
+            ["0", *[f"all\n({n})" if n == pool_size else str(n) for n in sizes]],
         )
         ax.minorticks_off()
         ax.tick_params(axis="x", labelsize=7)
@@ -537,7 +542,8 @@ def _main(argv: list[str] | None) -> int:
     else:
         results = _train(job, points, backend, args.out)
     figures = summarise(preset, stores, list(results.values()), len(points), args.boot)
-    figures["wall_s"] = time.perf_counter() - start  # this run's, resumed work left out
+    if not args.report_only:  # this run's, resumed work left out; a report alone has none
+        figures["wall_s"] = time.perf_counter() - start
     drives = [json.loads(f.read_text())["seconds"]
               for f in (args.out / "work").glob("target-*/scores/*.json")]  # fmt: skip
     figures["drive_cpu_hours"] = sum(drives) / 3600  # make_dataset's, every video's
