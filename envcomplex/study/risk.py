@@ -38,7 +38,14 @@ from envcomplex.cli import ArgumentParser
 from envcomplex.io import atomic_write_json
 from envcomplex.jobs import Job, start_over
 from envcomplex.plotting import pyplot, save_png
-from envcomplex.study.roc import MIN_CRASH_EPISODES, bootstrap_aucs, label_windows, roc_auc
+from envcomplex.study.roc import (
+    MIN_CRASH_EPISODES,
+    bootstrap_aucs,
+    env_timing,
+    first_full_step,
+    label_windows,
+    roc_auc,
+)
 
 SCORES = {
     "predicted_expected": "classifier: expected level, sum_k k p_k",
@@ -517,10 +524,9 @@ def _run(args: Any, eval_seeds: Any) -> dict[str, Any]:
             )
         )
     probe = make_env(args.classifier, args.scenario, args.duration)
-    policy_hz = float(probe.unwrapped.config["policy_frequency"])
-    window_s = float(probe.get_wrapper_attr("window_s"))
+    policy_hz, window_s = env_timing(probe)
     probe.close()
-    first_step = math.ceil(window_s * policy_hz - 1e-9)
+    first_step = first_full_step(window_s, policy_hz)
     for h in args.horizons:
         horizon_steps(h, policy_hz)
     by_policy, figures = {}, {}

@@ -1,5 +1,6 @@
 """ROC AUC of a risk score, with intervals that resample whole episodes.
 
+- :func:`first_full_step`, :func:`env_timing`: where an env's windows start.
 - :func:`label_windows`: which windows of an episode are samples at a horizon, and their
   labels (a crash within the horizon after the window).
 - :func:`roc_auc`: Mann-Whitney AUC, ties counting half, optionally weighted.
@@ -20,6 +21,17 @@ MIN_CRASH_EPISODES = 10  # a cell with fewer crashed episodes has an AUC not to 
 
 
 # -- windows and labels ---------------------------------------------------------------------
+
+
+def first_full_step(window_s: float, policy_hz: float) -> int:
+    """The first policy step whose window of ``window_s`` seconds is full (1-based)."""
+    return math.ceil(window_s * policy_hz - 1e-9)
+
+
+def env_timing(env: Any) -> tuple[float, float]:
+    """A Complexity* env's ``(policy_hz, window_s)``: policy steps a second, and the seconds
+    of traffic each complexity window covers."""
+    return float(env.unwrapped.config["policy_frequency"]), float(env.get_wrapper_attr("window_s"))
 
 
 def label_windows(
@@ -186,4 +198,12 @@ def bootstrap_aucs(
     return out
 
 
-__all__ = ["MIN_CRASH_EPISODES", "AucInterval", "bootstrap_aucs", "label_windows", "roc_auc"]
+__all__ = [
+    "MIN_CRASH_EPISODES",
+    "AucInterval",
+    "bootstrap_aucs",
+    "env_timing",
+    "first_full_step",
+    "label_windows",
+    "roc_auc",
+]

@@ -175,15 +175,13 @@ def evaluate_windows(model: Any, spec: RunSpec) -> dict[str, Any]:
     rubric level of the window ending at every policy step and the step it crashed in, as
     :func:`envcomplex.study.stress.window_table` reads them."""
     from agents import eval_seeds, make_variant_env
+    from envcomplex.study.roc import env_timing
 
     env = make_variant_env(spec.env, spec.variant, spec.seed + 10_000, spec.options)
     seeds = eval_seeds(5 * spec.level_episodes, offset=LEVEL_SEED_OFFSET)
     episodes = [_window_episode(model, env, s) for s in seeds]
-    out = {
-        "policy_hz": float(env.unwrapped.config["policy_frequency"]),
-        "window_s": float(env.get_wrapper_attr("window_s")),
-        "episodes": episodes,
-    }
+    policy_hz, window_s = env_timing(env)
+    out = {"policy_hz": policy_hz, "window_s": window_s, "episodes": episodes}
     env.close()
     return out
 

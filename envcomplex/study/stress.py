@@ -41,7 +41,7 @@ from envcomplex.io import atomic_write_json
 from envcomplex.jobs import Job, start_over
 from envcomplex.parallel import Backend, add_backend_arguments, run_tasks
 from envcomplex.study import risk
-from envcomplex.study.roc import label_windows
+from envcomplex.study.roc import env_timing, first_full_step, label_windows
 
 LEVELS = range(5)
 PLAIN = "plain"  # the cell of episodes without the dial
@@ -495,10 +495,9 @@ def _figures(
     import gymnasium as gym
 
     probe = gym.make(env_id, classifier=None)
-    policy_hz = float(probe.unwrapped.config["policy_frequency"])
-    window_s = float(probe.get_wrapper_attr("window_s"))
+    policy_hz, window_s = env_timing(probe)
     probe.close()
-    first = horizon = math.ceil(window_s * policy_hz - 1e-9)
+    first = horizon = first_full_step(window_s, policy_hz)
     episodes = {(c.name, c.cell): read_cell(c) for c in cells}
     policies: dict[str, Any] = {}
     for name in names:

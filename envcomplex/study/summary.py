@@ -141,8 +141,7 @@ def window_summary(
     episode bootstrap: :func:`envcomplex.study.stress.window_table`), and each variant's
     difference to ``baseline`` paired by training seed and scenario. Empty where no run has
     them."""
-    import math
-
+    from envcomplex.study.roc import first_full_step
     from envcomplex.study.stress import paired_window_difference, window_table
 
     episodes: dict[str, list[dict]] = defaultdict(list)
@@ -151,7 +150,7 @@ def window_summary(
         w, spec = r.get("window_episodes"), r["spec"]
         if w:
             window_s = w["window_s"]
-            steps = math.ceil(w["window_s"] * w["policy_hz"] - 1e-9)
+            steps = first_full_step(w["window_s"], w["policy_hz"])
             episodes[spec["variant"]] += [
                 {**e, "seed": f"{spec['seed']}/{e['seed']}"} for e in w["episodes"]
             ]
