@@ -342,6 +342,10 @@ def dial_rows(figures: dict) -> list[str]:
     return rows
 
 
+def _minutes(seconds: float | None) -> str:
+    return "–" if seconds is None else f"{seconds / 60:.1f} min"
+
+
 def stress_rows(figures: dict) -> list[str]:
     """A policy level by level: per level, episodes started there (crash rate, speed,
     return, dial hits, seconds for them) and the windows of plain episodes (how many, the
@@ -362,7 +366,7 @@ def stress_rows(figures: dict) -> list[str]:
                     f"{e['mean_speed']['mean']:.1f}",
                     f"{e['return']['mean']:.1f}",
                     f"{e['dial_hit_rate']:.0%}",
-                    f"{p['seconds'][f'level-{level}'] / 60:.1f} min",
+                    _minutes(p["seconds"][f"level-{level}"]),
                     f"{w['windows']}: {w['crashes']}",
                 )  # fmt: skip
             )

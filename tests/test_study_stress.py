@@ -113,7 +113,10 @@ def test_idm_and_random_level_by_level_resumed_and_refused(tmp_path, capsys) -> 
     capsys.readouterr()
     assert stress.main(argv) == 0  # a rerun drives nothing
     again = json.loads(figures.read_text())
-    assert all(s == 0 for p in again["policies"].values() for s in p["seconds"].values())
+    assert again["driven_now_s"] == 0 < f["driven_now_s"]
+    for name, p in f["policies"].items():  # what each cell cost, kept with its episodes
+        assert again["policies"][name]["seconds"] == p["seconds"]
+        assert all(s > 0 for s in p["seconds"].values())
     for name in f["policies"]:
         assert again["policies"][name]["episode"] == f["policies"][name]["episode"]
     assert again["differences"] == f["differences"]
@@ -190,4 +193,5 @@ def test_a_cell_that_breaks_whole_is_listed_and_the_others_go_on(tmp_path, monke
     assert "idm level-0 failed: RuntimeError: the env would not build" in capsys.readouterr().err
     f = json.loads(figures.read_text())["policies"]["idm"]
     assert f["episode"]["0"] is None and f["plain"]["episodes"] == 1
-    assert set(f["seconds"]) == {"plain"} | {f"level-{k}" for k in (1, 2)}
+    assert f["seconds"]["level-0"] is None  # the broken cell drove nothing
+    assert all(f["seconds"][c] > 0 for c in ("plain", "level-1", "level-2"))

@@ -417,7 +417,8 @@ def drive_episodes(
             continue
         finally:
             bar.update(1)
-        spent_s += time.perf_counter() - start
+        episode["drive_s"] = time.perf_counter() - start  # what it cost, kept for a resume
+        spent_s += episode["drive_s"]
         steps += episode["n_steps"]
         atomic_write_json(folder / f"{seed}.json", episode)
     bar.close()

@@ -470,10 +470,9 @@ def _main(argv: list[str] | None) -> int:
                   file=sys.stderr)  # fmt: skip
             continue
         driven[(cell.name, cell.cell)] = result
-    figures = _figures(
-        sys.argv[1:] if argv is None else argv, args, cells, names, env_id, reasons, driven
-    )
+    figures = _figures(sys.argv[1:] if argv is None else argv, args, cells, names, env_id, reasons)
     figures["wall_s"] = time.perf_counter() - start
+    figures["driven_now_s"] = sum(r["driven_now_s"] for r in driven.values())  # 0: all resumed
     _print(figures)
     if args.json is not None:
         atomic_write_json(args.json, figures)
@@ -490,7 +489,6 @@ def _figures(
     names: Sequence[str],
     env_id: str,
     reasons: Mapping[int, str | None],
-    driven: Mapping[tuple[str, str], Mapping[str, Any]],
 ) -> dict[str, Any]:
     import gymnasium as gym
 
@@ -514,7 +512,7 @@ def _figures(
             "episode": started,
             "window": window_table(plain, first, horizon, args.boot),
             "plain": episode_table(plain, args.boot),
-            "seconds": {c: r["driven_now_s"] for (n, c), r in driven.items() if n == name},
+            "seconds": {c: _drive_seconds(e) for (n, c), e in episodes.items() if n == name},
         }
     differences: dict[str, Any] = {}
     for name in names[1:]:
@@ -547,6 +545,14 @@ def _figures(
         "policies": policies,
         "differences": differences,
     }
+
+
+def _drive_seconds(episodes: Sequence[Mapping[str, Any]]) -> float | None:
+    """The seconds a cell's episodes took to drive, this run's and earlier runs' (None
+    where there is no episode or one was written without them)."""
+    if not episodes or any("drive_s" not in e for e in episodes):
+        return None
+    return float(sum(e["drive_s"] for e in episodes))
 
 
 def _print(figures: Mapping[str, Any]) -> None:
