@@ -373,6 +373,25 @@ def stress_rows(figures: dict) -> list[str]:
     return rows
 
 
+def stress_agent_rows(figures: dict) -> list[str]:
+    """A trained policy level by level (as :func:`stress_rows`, IDM's own table left out),
+    then its paired differences to the reference policy, per level: the crash rate and
+    speed of episodes started there, and the crash rate after a window of the level."""
+
+    def interval(d: dict, fmt: str) -> str:
+        return f"{d['mean']:+{fmt}} [{d['ci_low']:+{fmt}}, {d['ci_high']:+{fmt}}]"
+
+    agents = {k: p for k, p in figures["policies"].items() if k != "idm"}
+    rows = stress_rows({**figures, "policies": agents})
+    for name, d in figures["differences"].items():
+        for level in map(str, range(5)):
+            e, w = d["episode"].get(level), d["window"][level]
+            started = ("not reachable", "") if e is None else (
+                interval(e["crashed"], ".2f"), interval(e["mean_speed"], ".1f"))  # fmt: skip
+            rows.append(_row(f"{name} - {d['to']}", level, *started, interval(w, ".2f")))
+    return rows
+
+
 def label_efficiency_rows(figures: dict) -> list[str]:
     """The own-classifier page's label-efficiency tables: macro recall against N for each
     method (mean [95 % interval], seeds), then the segments each needs to 90 % and 95 % of
@@ -511,6 +530,11 @@ PAGE_TABLES = {
     "domain gap": (DOCS / "real-video.md", RESULTS / "domain_gap.json", domain_gap_rows),
     "complexity dial": (DOCS / "env.md", RESULTS / "dial_speed.json", dial_rows),
     "stress on IDM": (DOCS / "agents.md", RESULTS / "stress_idm.json", stress_rows),
+    "stress on a study policy": (
+        DOCS / "agents.md",
+        RESULTS / "stress_study_baseline.json",
+        stress_agent_rows,
+    ),
     "agent study": (DOCS / "agents.md", STUDY, agent_study.table_rows),
     "agent study against noise": (DOCS / "agents.md", STUDY, agent_study.control_rows),
     "agent study under speed-from-zero": (DOCS / "agents.md", STUDY_SPEED, agent_study.table_rows),
