@@ -203,12 +203,21 @@ def window_counts(
     return windows, crashes
 
 
-def _grouped(counts: np.ndarray, groups: Mapping[str, Sequence[int]] | None) -> np.ndarray:
-    """Per-level counts ``(..., 5)`` summed into ``groups`` (``{name: levels}``; None: each
-    level alone), in the groups' order."""
+def _grouped_counts(
+    episodes: Sequence[Mapping[str, Any]],
+    first_step: int,
+    horizon_steps: int,
+    groups: Mapping[str, Sequence[int]] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`window_counts` summed into ``groups`` (``{name: levels}``, in their order;
+    None: each level alone)."""
+    windows, crashes = window_counts(episodes, first_step, horizon_steps)
     if groups is None:
-        return counts
-    return np.stack([counts[..., list(levels)].sum(-1) for levels in groups.values()], -1)
+        return windows, crashes
+    columns = [list(levels) for levels in groups.values()]
+    windows = np.stack([windows[:, c].sum(-1) for c in columns], -1)
+    crashes = np.stack([crashes[:, c].sum(-1) for c in columns], -1)
+    return windows, crashes
 
 
 def _group_names(groups: Mapping[str, Sequence[int]] | None) -> list[str]:
@@ -225,8 +234,7 @@ def window_table(
 ) -> dict[str, Any]:
     """The share of windows at each level (or each group of levels, ``{name: levels}``)
     followed by a crash, with an episode bootstrap."""
-    windows, crashes = window_counts(episodes, first_step, horizon_steps)
-    windows, crashes = _grouped(windows, groups), _grouped(crashes, groups)
+    windows, crashes = _grouped_counts(episodes, first_step, horizon_steps, groups)
     n = max(1, len(episodes))  # no episode: no window, NaN rates
     picks = np.random.default_rng(seed).integers(0, n, (n_boot, len(episodes)))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -274,14 +282,8 @@ def paired_window_difference(
     by_seed = {e["seed"]: e for e in a}
     both = [s for s in (e["seed"] for e in b) if s in by_seed]
     b_by_seed = {e["seed"]: e for e in b}
-    wa, ca = (
-        _grouped(c, groups)
-        for c in window_counts([by_seed[s] for s in both], first_step, horizon_steps)
-    )
-    wb, cb = (
-        _grouped(c, groups)
-        for c in window_counts([b_by_seed[s] for s in both], first_step, horizon_steps)
-    )
+    wa, ca = _grouped_counts([by_seed[s] for s in both], first_step, horizon_steps, groups)
+    wb, cb = _grouped_counts([b_by_seed[s] for s in both], first_step, horizon_steps, groups)
     picks = np.random.default_rng(seed).integers(0, max(1, len(both)), (n_boot, len(both)))
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = cb.sum(0) / wb.sum(0) - ca.sum(0) / wa.sum(0)

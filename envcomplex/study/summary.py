@@ -136,11 +136,11 @@ def window_summary(
     n_boot: int = 2000,
     groups: dict[str, tuple[int, ...]] | None = None,
 ) -> dict:
-    """Per complexity level (or group of levels, ``{name: levels}``), the share of plain held-out windows followed by a crash within
-    the next window (the runs' ``window_episodes``, pooled over training seeds, with an
-    episode bootstrap: :func:`envcomplex.study.stress.window_table`), and each variant's
-    difference to ``baseline`` paired by training seed and scenario. Empty where no run has
-    them."""
+    """Per complexity level (or group of levels, ``{name: levels}``), the share of plain
+    held-out windows followed by a crash within the next window (the runs'
+    ``window_episodes``, pooled over training seeds, with an episode bootstrap:
+    :func:`envcomplex.study.stress.window_table`), and each variant's difference to
+    ``baseline`` paired by training seed and scenario. Empty where no run has them."""
     from envcomplex.study.roc import first_full_step
     from envcomplex.study.stress import paired_window_difference, window_table
 
@@ -150,7 +150,7 @@ def window_summary(
         w, spec = r.get("window_episodes"), r["spec"]
         if w:
             window_s = w["window_s"]
-            steps = first_full_step(w["window_s"], w["policy_hz"])
+            steps = first_full_step(window_s, w["policy_hz"])
             episodes[spec["variant"]] += [
                 {**e, "seed": f"{spec['seed']}/{e['seed']}"} for e in w["episodes"]
             ]
