@@ -20,6 +20,7 @@ only, so plain highway-env envs elsewhere in the process are untouched).
 
 from __future__ import annotations
 
+import functools
 import types
 from typing import Any
 
@@ -62,6 +63,12 @@ def _frame(lane: Any, offset: float) -> tuple[float, ...]:
             *bounds, offset)  # fmt: skip
 
 
+@functools.cache
+def _is_landmark(cls: type) -> bool:
+    """``isinstance(v, Landmark)`` by ``type(v)``, remembered (an ABC's isinstance is slow)."""
+    return issubclass(cls, Landmark)
+
+
 def neighbour_vehicles(road: Any, vehicle: Any, lane_index: tuple | None = None):
     """``Road.neighbour_vehicles(road, vehicle, lane_index)`` in plain float arithmetic:
     the vehicle ahead of ``vehicle`` on the lane and the one behind (either None)."""
@@ -79,7 +86,7 @@ def neighbour_vehicles(road: Any, vehicle: Any, lane_index: tuple | None = None)
     s_front = s_rear = None
     v_front = v_rear = None
     for v in road.vehicles + road.objects:
-        if v is vehicle or isinstance(v, Landmark):
+        if v is vehicle or _is_landmark(type(v)):
             continue
         x, y = v.position.tolist()
         for x0, y0, d0, d1, l0, l1, margin, lo, hi, offset in frames:
