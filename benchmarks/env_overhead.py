@@ -2,14 +2,19 @@
 
 In one run, on the same scenario seeds and the same action sequence, times a policy step of
 
-- ``base``: highway-fast-v0 with the same per-episode scenario randomisation (so that both
-  simulate the same traffic and only perception differs),
+- ``base``: highway-fast-v0 with the same per-episode scenario randomisation and the same
+  neighbour search (:mod:`envcomplex.sim.neighbours`), so that both simulate the same
+  traffic at the same cost and only perception differs,
+- ``highway_env_search``: the base with highway-env's own neighbour search, which gives the
+  same traffic (bit for bit) more slowly: ``neighbours_speedup`` is its step time over the
+  base's, and ``ratio_oracle_to_highway_env`` the oracle env's step over it (what the
+  complexity costs against highway-env as it comes),
 - ``oracle``: ComplexityHighway-v0 with the oracle detector (no pixels rendered),
 - ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
 
 and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time, of the
 median rounds; ``rounds_ms`` has every round's mean step).
-Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``. Also: the median reset time of each
+Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``, ``neighbours_speedup >= 1.2``. Also: the median reset time of each
 (``*_reset_ms``), and how often the classifier's level equals the rubric's inside the env
 (``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
 simulated videos, the env simulates at 5 Hz, so this is its accuracy after that shift.
@@ -48,6 +53,8 @@ def _classifier(path: str | None):
 
 
 TARGETS = {"oracle": 1.3, "yolo": 2.0}  # the most step time of each, in base steps
+_SPEEDUPS = {"highway_env_search": "neighbours_speedup"}  # a variant's figure over the base
+_LABELS = {"highway_env_search": "base with\nhighway-env's search"}
 
 
 def time_steps(
@@ -77,6 +84,7 @@ def main(argv: list[str] | None = None) -> dict:
     import torch
 
     import envs  # noqa: F401
+    from envcomplex.sim.neighbours import FastNeighbours
     from envcomplex.sim.scenario import ScenarioRandomization
 
     p = parser("python -m benchmarks.env_overhead", __doc__.splitlines()[0])
@@ -95,7 +103,10 @@ def main(argv: list[str] | None = None) -> dict:
     actions = np.random.default_rng(args.seed).choice(
         5, size=args.steps, p=[0.1, 0.5, 0.1, 0.2, 0.1]
     )
-    variants = {"base": lambda: ScenarioRandomization(gym.make("highway-fast-v0"))}
+    variants = {
+        "base": lambda: ScenarioRandomization(FastNeighbours(gym.make("highway-fast-v0"))),
+        "highway_env_search": lambda: ScenarioRandomization(gym.make("highway-fast-v0")),
+    }
     variants["oracle"] = lambda: gym.make(
         "ComplexityHighway-v0", classifier=model, detector="oracle"
     )
@@ -125,6 +136,9 @@ def main(argv: list[str] | None = None) -> dict:
         "ratio_oracle": ms["oracle"] / ms["base"],
         "base_steps_per_s": 1e3 / ms["base"],
         "oracle_steps_per_s": 1e3 / ms["oracle"],
+        "highway_env_search_step_ms": ms["highway_env_search"],
+        "neighbours_speedup": ms["highway_env_search"] / ms["base"],
+        "ratio_oracle_to_highway_env": ms["oracle"] / ms["highway_env_search"],
     }
     if "yolo" in ms:
         figures.update(
@@ -166,10 +180,10 @@ def plot_rounds(figures: dict, path: Path) -> Path:
         if name in TARGETS:  # where the target puts the median step, dashed
             limit = TARGETS[name] * statistics.median(rounds["base"])
             ax.hlines(limit, x - 0.35, x + 0.35, colors="#d62728", linestyles="dashed")
-        ratio = figures.get(f"ratio_{name}")
+        ratio = figures.get(f"ratio_{name}", figures.get(_SPEEDUPS.get(name, "")))
         label = f"{median:.1f} ms" + (f"\nratio {ratio:.2f}" if ratio is not None else "")
         ax.text(x, max(values) * 1.02, label, ha="center", va="bottom", fontsize=9)
-    ax.set_xticks(range(len(rounds)), [f"{n}" for n in rounds])
+    ax.set_xticks(range(len(rounds)), [_LABELS.get(n, n) for n in rounds])
     ax.set_ylabel("policy step [ms]")
     top = max(max(max(v) for v in rounds.values()), 2.0 * statistics.median(rounds["base"]))
     ax.set_ylim(0, top * 1.2)
