@@ -13,8 +13,8 @@ In one run, on the same scenario seeds and the same action sequence, times a pol
 - ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
 
 and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time, of the
-median rounds; ``rounds_ms`` has every round's mean step).
-Targets: ``ratio_oracle <= 1.3``, ``ratio_yolo <= 2.0``, ``neighbours_speedup >= 1.2``. Also: the median reset time of each
+median rounds; ``rounds_ms`` has every round's mean step). Targets: ``ratio_oracle <= 1.3``,
+``ratio_yolo <= 2.0``, ``neighbours_speedup >= 1.2``. Also: the median reset time of each
 (``*_reset_ms``), and how often the classifier's level equals the rubric's inside the env
 (``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
 simulated videos, the env simulates at 5 Hz, so this is its accuracy after that shift.
