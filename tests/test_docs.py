@@ -488,7 +488,6 @@ HEADLINES = {
     "classifier": (RESULTS / "classifier_5fold.json", classifier_rows),
     "detector": (RESULTS / "sim_perception.json", detector_rows),
     "env overhead": (RESULTS / "env_overhead.json", env_overhead_rows),
-    "heat map": (RESULTS / "heatmap_speed.json", heatmap_rows),
     "agent study": (STUDY, agent_study.table_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
     "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
@@ -522,6 +521,7 @@ PAGE_TABLES = {
         prepare_speed_rows,
     ),
     "labelling speed": (DOCS / "labelling.md", RESULTS / "label_speed.json", label_speed_rows),
+    "heat map": (DOCS / "classifier.md", RESULTS / "heatmap_speed.json", heatmap_rows),
     "own classifier: labels needed": (
         DOCS / "own-classifier.md",
         RESULTS / "label_efficiency.json",
@@ -572,11 +572,11 @@ def test_docs_page_table_matches_its_json(table):
 
 
 def test_a_changed_figure_is_caught():
-    readme = README.read_text(encoding="utf-8")
-    path, build = HEADLINES["heat map"]
+    page, path, build = PAGE_TABLES["heat map"]
+    text = page.read_text(encoding="utf-8")
     row = build(_json(path))[0]
-    changed = readme.replace(row, row.replace(" ms |", "1 ms |", 1))
-    assert missing_rows(readme, path, build) == []
+    changed = text.replace(row, row.replace(" ms |", "1 ms |", 1))
+    assert missing_rows(text, path, build) == []
     assert missing_rows(changed, path, build) == [row]
 
 
