@@ -3,18 +3,18 @@
 In one run, on the same scenario seeds and the same action sequence, times a policy step of
 
 - ``base``: highway-fast-v0 with the same per-episode scenario randomisation and the same
-  neighbour search (:mod:`envcomplex.sim.neighbours`), so that both simulate the same
-  traffic at the same cost and only perception differs,
-- ``highway_env_search``: the base with highway-env's own neighbour search, which gives the
-  same traffic (bit for bit) more slowly: ``neighbours_speedup`` is its step time over the
-  base's, and ``ratio_oracle_to_highway_env`` the oracle env's step over it (what the
-  complexity costs against highway-env as it comes),
+  faster simulation (:mod:`envcomplex.sim.fast`: neighbour search and observation), so that
+  both simulate the same traffic at the same cost and only perception differs,
+- ``highway_env``: the base as highway-env simulates it, which gives the same episodes (bit
+  for bit) more slowly: ``simulation_speedup`` is its step time over the base's, and
+  ``ratio_oracle_to_highway_env`` the oracle env's step over it (what the complexity costs
+  against highway-env as it comes),
 - ``oracle``: ComplexityHighway-v0 with the oracle detector (no pixels rendered),
 - ``yolo``: ComplexityHighway-v0 with the shipped YOLO detector on rendered dashcam frames,
 
 and reports ``ratio_oracle`` and ``ratio_yolo`` (wrapped step time / base step time, of the
 median rounds; ``rounds_ms`` has every round's mean step). Targets: ``ratio_oracle <= 1.3``,
-``ratio_yolo <= 2.0``, ``neighbours_speedup >= 1.2``. Also: the median reset time of each
+``ratio_yolo <= 2.0``, ``simulation_speedup >= 1.2``. Also: the median reset time of each
 (``*_reset_ms``), and how often the classifier's level equals the rubric's inside the env
 (``*_agreement``, ``*_agreement_within_1``): the shipped classifier was trained on 15 Hz
 simulated videos, the env simulates at 5 Hz, so this is its accuracy after that shift.
@@ -53,8 +53,8 @@ def _classifier(path: str | None):
 
 
 TARGETS = {"oracle": 1.3, "yolo": 2.0}  # the most step time of each, in base steps
-_SPEEDUPS = {"highway_env_search": "neighbours_speedup"}  # a variant's figure over the base
-_LABELS = {"highway_env_search": "base with\nhighway-env's search"}
+_SPEEDUPS = {"highway_env": "simulation_speedup"}  # a variant's figure over the base
+_LABELS = {"highway_env": "base as\nhighway-env simulates"}
 
 
 def time_steps(
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> dict:
     import torch
 
     import envs  # noqa: F401
-    from envcomplex.sim.neighbours import FastNeighbours
+    from envcomplex.sim.fast import FastSimulation
     from envcomplex.sim.scenario import ScenarioRandomization
 
     p = parser("python -m benchmarks.env_overhead", __doc__.splitlines()[0])
@@ -104,8 +104,8 @@ def main(argv: list[str] | None = None) -> dict:
         5, size=args.steps, p=[0.1, 0.5, 0.1, 0.2, 0.1]
     )
     variants = {
-        "base": lambda: ScenarioRandomization(FastNeighbours(gym.make("highway-fast-v0"))),
-        "highway_env_search": lambda: ScenarioRandomization(gym.make("highway-fast-v0")),
+        "base": lambda: ScenarioRandomization(FastSimulation(gym.make("highway-fast-v0"))),
+        "highway_env": lambda: ScenarioRandomization(gym.make("highway-fast-v0")),
     }
     variants["oracle"] = lambda: gym.make(
         "ComplexityHighway-v0", classifier=model, detector="oracle"
@@ -136,9 +136,9 @@ def main(argv: list[str] | None = None) -> dict:
         "ratio_oracle": ms["oracle"] / ms["base"],
         "base_steps_per_s": 1e3 / ms["base"],
         "oracle_steps_per_s": 1e3 / ms["oracle"],
-        "highway_env_search_step_ms": ms["highway_env_search"],
-        "neighbours_speedup": ms["highway_env_search"] / ms["base"],
-        "ratio_oracle_to_highway_env": ms["oracle"] / ms["highway_env_search"],
+        "highway_env_step_ms": ms["highway_env"],
+        "simulation_speedup": ms["highway_env"] / ms["base"],
+        "ratio_oracle_to_highway_env": ms["oracle"] / ms["highway_env"],
     }
     if "yolo" in ms:
         figures.update(

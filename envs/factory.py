@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 
 from envcomplex.sim.dial import ComplexityDial
-from envcomplex.sim.neighbours import FastNeighbours
+from envcomplex.sim.fast import FastSimulation
 from envcomplex.sim.rubric import DEFAULT_THRESHOLDS
 from envcomplex.sim.scenario import ScenarioRandomization, ScenarioRanges
 from envcomplex.wrappers import ComplexityObservation
@@ -71,7 +71,7 @@ def make_complexity_env(
     if options.conditions is not None:
         ranges = replace(ranges, condition_probs=options.conditions)
     base = gym.make(base_id, render_mode=render_mode, config=options.highway_config(config))
-    base = FastNeighbours(base)  # the same traffic, its neighbour search faster
+    base = FastSimulation(base)  # the same episodes, its neighbour search and observation faster
     env: gym.Env = ScenarioRandomization(base, ranges)
     if options.levels is not None:
         thresholds = wrapper.get("rubric_thresholds", DEFAULT_THRESHOLDS)

@@ -17,13 +17,11 @@ def test_a_short_run_writes_its_figures_and_plot(tmp_path) -> None:
     saved = json.loads(out.read_text())
     assert saved["ratio_oracle"] == pytest.approx(figures["ratio_oracle"])
     assert saved["ratio_oracle"] == pytest.approx(saved["oracle_step_ms"] / saved["base_step_ms"])
-    variants = {"base", "highway_env_search", "oracle"} | (
-        {"yolo"} if "yolo_step_ms" in saved else set()
-    )
+    variants = {"base", "highway_env", "oracle"} | ({"yolo"} if "yolo_step_ms" in saved else set())
     assert set(saved["rounds_ms"]) == variants
     assert all(len(v) == 2 and min(v) > 0 for v in saved["rounds_ms"].values())
     assert 0.0 <= saved["oracle_agreement"] <= saved["oracle_agreement_within_1"] <= 1.0
-    assert saved["neighbours_speedup"] == pytest.approx(
-        saved["highway_env_search_step_ms"] / saved["base_step_ms"]
+    assert saved["simulation_speedup"] == pytest.approx(
+        saved["highway_env_step_ms"] / saved["base_step_ms"]
     )
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

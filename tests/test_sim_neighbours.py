@@ -1,19 +1,16 @@
-"""The neighbour search gives highway-env's answers, vehicle for vehicle, and an env with it
-drives bit for bit as one without."""
+"""The neighbour search gives highway-env's answers, vehicle for vehicle (whole episodes:
+tests/test_sim_fast.py)."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import highway_env  # noqa: F401
-import numpy as np
 import pytest
 from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
-import envcomplex.sim.neighbours as neighbours
-import envs  # noqa: F401  (registers ComplexityHighway-v0)
-from envcomplex.sim.neighbours import FastNeighbours, neighbour_vehicles
+from envcomplex.sim.neighbours import neighbour_vehicles
 
 
 def _lane_indices(road, vehicle):
@@ -76,57 +73,3 @@ def test_ties_and_landmarks_go_as_in_highway_env():
     assert want[0] is others[1] and want[1] is others[2]  # highway-env's own tie rule
     got = neighbour_vehicles(road, ego)
     assert got[0] is want[0] and got[1] is want[1]
-
-
-def _drive(env, episodes=2):
-    """Every observation, reward and info value of a few seeded episodes."""
-    rng = np.random.default_rng(0)
-    out = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=10 + episode)
-        out.append(obs)
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(int(rng.integers(5)))
-            out += [obs, reward, info.get("complexity_true"), info.get("crashed")]
-            done = terminated or truncated
-    return out
-
-
-def _same(a, b):
-    assert len(a) == len(b)
-    for x, y in zip(a, b):
-        if isinstance(x, dict):
-            assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
-        else:
-            assert np.array_equal(x, y)
-
-
-def test_episodes_bit_for_bit_on_dense_highway():
-    config = {"vehicles_count": 40, "lanes_count": 4, "vehicles_density": 2}
-    plain = _drive(gym.make("highway-fast-v0", config=config))
-    fast = _drive(FastNeighbours(gym.make("highway-fast-v0", config=config)))
-    _same(plain, fast)
-
-
-def test_complexity_env_drives_as_without(monkeypatch):
-    """``ComplexityHighway-v0`` (which puts it on every reset's road) drives exactly as the
-    same env whose roads keep highway-env's search."""
-    kwargs = {"detector": "oracle", "classifier": "sim", "speeds": "full-range"}
-    fast_env = gym.make("ComplexityHighway-v0", **kwargs)
-    fast = _drive(fast_env, episodes=1)
-    assert fast_env.unwrapped.road.neighbour_vehicles.__func__ is neighbour_vehicles
-    monkeypatch.setattr(neighbours, "speed_up", lambda road: None)
-    plain_env = gym.make("ComplexityHighway-v0", **kwargs)
-    plain = _drive(plain_env, episodes=1)
-    assert "neighbour_vehicles" not in plain_env.unwrapped.road.__dict__
-    _same(plain, fast)
-
-
-def test_other_envs_are_untouched():
-    fast = FastNeighbours(gym.make("highway-fast-v0"))
-    plain = gym.make("highway-fast-v0")
-    fast.reset(seed=0)
-    plain.reset(seed=0)
-    assert "neighbour_vehicles" in fast.unwrapped.road.__dict__
-    assert "neighbour_vehicles" not in plain.unwrapped.road.__dict__

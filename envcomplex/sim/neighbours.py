@@ -10,12 +10,12 @@ It is exact, not close: Python floats are IEEE doubles like numpy's float64, a s
 lane's projection is the same two products and a sum (``np.dot`` of two 2-vectors rounds
 that way; a matrix product would not), the on-lane test and the order of the search are
 the same, and so ties go to the same vehicle. An env with it drives exactly as one without
-(``tests/test_neighbours.py`` checks whole episodes bit for bit). A search over any lane
+(``tests/test_sim_fast.py`` checks whole episodes bit for bit). A search over any lane
 that is not a :class:`~highway_env.road.lane.StraightLane` (the merge's sine lane, the
 roundabout's arcs) is left to highway-env's own code.
 
-:class:`FastNeighbours` puts it on the road of every reset of one env (the road object
-only, so plain highway-env envs elsewhere in the process are untouched).
+:func:`speed_up` puts it on one road object; :class:`envcomplex.sim.fast.FastSimulation`
+does so on every reset of an env.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ import functools
 import types
 from typing import Any
 
-import gymnasium as gym
 from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
@@ -108,22 +107,4 @@ def speed_up(road: Any) -> None:
     road.neighbour_vehicles = types.MethodType(neighbour_vehicles, road)
 
 
-class FastNeighbours(gym.Wrapper):
-    """A highway-env env whose every reset's road searches neighbours with
-    :func:`neighbour_vehicles`; it drives exactly as the env without.
-
-    Example:
-        >>> import highway_env  # noqa: F401
-        >>> env = FastNeighbours(gym.make("highway-fast-v0"))
-        >>> _ = env.reset(seed=0)
-        >>> env.unwrapped.road.neighbour_vehicles.__func__ is neighbour_vehicles
-        True
-    """
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        speed_up(self.env.unwrapped.road)
-        return obs, info
-
-
-__all__ = ["FastNeighbours", "neighbour_vehicles", "speed_up"]
+__all__ = ["neighbour_vehicles", "speed_up"]
