@@ -93,6 +93,11 @@ def env_overhead_rows(figures: dict) -> list[str]:
         ),
         _row("target", "", "<= 1.3", "<= 2.0"),
         _row(
+            "ratio to highway-env's own step",
+            *(f"{figures[f'{v}_step_ms'] / figures['highway_env_step_ms']:.2f}"
+              for v in ("base", "oracle", "yolo")),
+        ),  # fmt: skip
+        _row(
             "reset [ms]", *(f"{figures[f'{v}_reset_ms']:.0f}" for v in ("base", "oracle", "yolo"))
         ),
         _row(
