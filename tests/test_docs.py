@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 import benchmarks.agent_study as agent_study
+from envcomplex.study import report as study_report
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -94,8 +95,10 @@ def env_overhead_rows(figures: dict) -> list[str]:
         _row("target", "", "<= 1.3", "<= 2.0"),
         _row(
             "ratio to highway-env's own step",
-            *(f"{figures[f'{v}_step_ms'] / figures['highway_env_step_ms']:.2f}"
-              for v in ("base", "oracle", "yolo")),
+            *(
+                f"{figures[f'{v}_step_ms'] / figures['highway_env_step_ms']:.2f}"
+                for v in ("base", "oracle", "yolo")
+            ),
         ),  # fmt: skip
         _row(
             "reset [ms]", *(f"{figures[f'{v}_reset_ms']:.0f}" for v in ("base", "oracle", "yolo"))
@@ -486,6 +489,30 @@ def selection_sentence(study: dict) -> str:
     )
 
 
+LEVELS = DOCS / "study" / "levels" / "summary.json"  # the level study's compare_agents summary
+
+
+def _data_rows(lines: list[str]) -> list[str]:
+    """The rows of a report.md table, without its header and rule."""
+    heads = ("| level |", "| variant |", "|---")
+    return [line for line in lines if line.startswith("|") and not line.startswith(heads)]
+
+
+def level_complex_rows(summary: dict) -> list[str]:
+    """The level study's levels 3-4 table, as compare_agents' report.md writes it."""
+    return _data_rows(study_report._complex_lines(summary["complex_levels"]))
+
+
+def level_rows(summary: dict) -> list[str]:
+    """The level study's table of episodes started at each level."""
+    return _data_rows(study_report._level_lines(summary["by_level"]))
+
+
+def level_window_rows(summary: dict) -> list[str]:
+    """The level study's table of the windows of each level."""
+    return _data_rows(study_report._window_lines(summary["by_window_level"]))
+
+
 STUDY = DOCS / "study" / "study.json"  # the study's settings, gathered by agent_study
 STUDY_SPEED = DOCS / "study" / "speed-from-zero" / "study.json"  # both settings, speed-from-zero
 
@@ -496,6 +523,7 @@ HEADLINES = {
     "agent study": (STUDY, agent_study.table_rows),
     "real-video speed": (RESULTS / "predict_speed.json", predict_speed_rows),
     "risk monitor": (RESULTS / "complexity_risk.json", risk_rows),
+    "level study": (LEVELS, level_complex_rows),
 }
 
 # tables of the docs pages that are read from JSON files too: (page, file, rows)
@@ -548,6 +576,9 @@ PAGE_TABLES = {
         STUDY_SPEED,
         agent_study.control_rows,
     ),
+    "level study, levels 3-4": (DOCS / "agents.md", LEVELS, level_complex_rows),
+    "level study, started at each level": (DOCS / "agents.md", LEVELS, level_rows),
+    "level study, windows of each level": (DOCS / "agents.md", LEVELS, level_window_rows),
     "full preset's baseline": (
         DOCS / "agents.md",
         DOCS / "compare-full" / "summary.json",
@@ -691,3 +722,10 @@ def test_pages_speak_of_the_project_only(page):
     text = page.read_text(encoding="utf-8")
     found = re.findall(r"\b(?:[Ss]ession \d+|[Rr]uns? \d+(?:-\d+)?\b)", text)
     assert not found, f"{page.name}: {found}"
+
+
+def test_the_level_study_is_whole_and_its_pages_name_its_commit():
+    summary = _json(LEVELS)
+    assert summary["runs_finished"] == summary["runs_planned"] == 15 and not summary["runs_failed"]
+    for page in (README, DOCS / "agents.md"):
+        assert f"`{summary['git_commit'][:7]}`" in page.read_text(encoding="utf-8"), page.name
