@@ -225,6 +225,8 @@ class LocalExecutor(Executor):
                         continue
                 _drain(channel, progress)
                 yield Done(args[index], result, error)
+            pool.close()  # let the workers exit on their own (terminate leaks their semaphores)
+            pool.join()
 
 
 class RayExecutor(Executor):
