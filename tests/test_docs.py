@@ -99,7 +99,7 @@ def env_overhead_rows(figures: dict) -> list[str]:
                 f"{figures[f'{v}_step_ms'] / figures['highway_env_step_ms']:.2f}"
                 for v in ("base", "oracle", "yolo")
             ),
-        ),  # fmt: skip
+        ),
         _row(
             "reset [ms]", *(f"{figures[f'{v}_reset_ms']:.0f}" for v in ("base", "oracle", "yolo"))
         ),
@@ -493,9 +493,8 @@ LEVELS = DOCS / "study" / "levels" / "summary.json"  # the level study's compare
 
 
 def _data_rows(lines: list[str]) -> list[str]:
-    """The rows of a report.md table, without its header and rule."""
-    heads = ("| level |", "| variant |", "|---")
-    return [line for line in lines if line.startswith("|") and not line.startswith(heads)]
+    """The rows of the one report.md table in ``lines``, without its header and rule."""
+    return [line for line in lines if line.startswith("|")][2:]
 
 
 def level_complex_rows(summary: dict) -> list[str]:
